@@ -1,0 +1,48 @@
+"""Figures like the paper's: Fig 2-3 (ankle and hip, generated vs human) and Fig 13 (ZMP
+between the stability margins).  Rendered off-screen (matplotlib's Agg backend)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def trajectories_figure(columns: dict, human: dict, title: str):
+    """Ankle (Fig 2) and hip (Fig 3) x and y against time, generated and scaled human."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    t = columns["time"]
+    for row, part in enumerate(("ankle_r", "hip")):
+        for col, axis in enumerate(("x", "y")):
+            ax = axes[row, col]
+            ax.plot(t, columns[f"{part}_{axis}"], label="generated")
+            ax.plot(t, human[f"{part}_{axis}"], "--", label="human (scaled)")
+            name = "right ankle" if part == "ankle_r" else "hip"
+            ax.set_ylabel(f"{name} {axis} (m)")
+            ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def zmp_figure(columns: dict, title: str, extra: dict | None = None):
+    """ZMP between the support polygon's edges (Fig 13)."""
+    fig, ax = plt.subplots(figsize=(10, 4))
+    t = columns["time"]
+    ax.fill_between(t, columns["support_min_x"], columns["support_max_x"], color="0.85", label="support polygon")
+    ax.plot(t, columns["support_min_x"], color="0.4", lw=0.8)
+    ax.plot(t, columns["support_max_x"], color="0.4", lw=0.8)
+    ax.plot(t, columns["zmp_x"], color="C3", label="ZMP (Eq 6)")
+    for label, values in (extra or {}).items():
+        ax.plot(t, values, lw=1.0, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("x (m)")
+    ax.set_title(title)
+    ax.legend(loc="upper left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,187 @@
+"""Scenario files: YAML, validated against the published JSON Schema, with dotted overrides.
+
+The schema (``cosim/data/scenario.schema.json``, printed by ``cosim schema``) is the single
+source of the keys, types, units, ranges and defaults; editors that speak JSON Schema can
+validate a scenario with it.  Validation uses the ``jsonschema`` package (the reference
+implementation) rather than hand-written checks; the few rules that span several keys
+(xed, xsd within Ds/2) are checked after it.
+
+Every error is a :class:`ScenarioError` whose message is one line naming the file, the line
+where known, and the dotted key.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from .errors import UserError
+
+
+class ScenarioError(UserError):
+    pass
+
+
+@lru_cache(maxsize=1)
+def schema() -> dict:
+    with resources.files("cosim.data").joinpath("scenario.schema.json").open() as f:
+        return json.load(f)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario with every default filled in (plain nested dicts, SI units)."""
+
+    data: dict
+    source: str
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+    def get(self, dotted: str) -> Any:
+        node: Any = self.data
+        for part in dotted.split("."):
+            node = node[part]
+        return node
+
+    @property
+    def xed(self) -> float:
+        value = self.data["control"]["xed"]
+        return self.data["gait"]["step_length"] / 4 if value is None else float(value)
+
+    @property
+    def xsd(self) -> float:
+        value = self.data["control"]["xsd"]
+        return self.data["gait"]["step_length"] / 4 if value is None else float(value)
+
+
+def _key_lines(node, path=()) -> dict[tuple, int]:
+    """Map each key path of a composed YAML document to its 1-based line."""
+    lines = {}
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            sub = path + (key_node.value,)
+            lines[sub] = key_node.start_mark.line + 1
+            lines.update(_key_lines(value_node, sub))
+    return lines
+
+
+def _fill_defaults(data: dict, node_schema: dict) -> None:
+    """Insert the schema's defaults for missing keys, creating optional sections."""
+    for key, sub in node_schema.get("properties", {}).items():
+        if sub.get("type") == "object":
+            data.setdefault(key, {})
+            if isinstance(data[key], dict):
+                _fill_defaults(data[key], sub)
+        elif key not in data and "default" in sub:
+            data[key] = copy.deepcopy(sub["default"])
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``gait.cycle_time=2.5`` -> (["gait", "cycle_time"], 2.5); values are parsed as YAML."""
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. gait.cycle_time=2.5")
+    key, raw = text.split("=", 1)
+    parts = key.strip().split(".")
+    if not all(parts):
+        raise ScenarioError(f"--set {text!r}: empty part in the key {key!r}")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise ScenarioError(f"--set {key}: cannot read the value {raw!r}") from None
+    return parts, value
+
+
+def apply_override(data: dict, parts: list[str], value: Any) -> None:
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if not isinstance(child, dict):
+            raise ScenarioError(f"--set {'.'.join(parts)}: {'.'.join(parts[:i + 1])} is not a section")
+        node = child
+    node[parts[-1]] = value
+
+
+def _describe(error: jsonschema.ValidationError) -> tuple[tuple, str]:
+    path = tuple(str(p) for p in error.absolute_path)
+    if error.validator == "additionalProperties":
+        extra = sorted(set(error.instance) - set(error.schema.get("properties", {})))
+        path = path + (extra[0],)
+        return path, "unknown key"
+    if error.validator == "required":
+        missing = [k for k in error.validator_value if k not in error.instance]
+        return path + (missing[0],), "missing required key"
+    unit = error.schema.get("x-unit") if isinstance(error.schema, dict) else None
+    message = error.message
+    if unit and unit != "1":
+        message += f" (unit: {unit})"
+    return path, message
+
+
+def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
+             overridden: frozenset = frozenset()) -> Scenario:
+    """Validate a loaded document, fill defaults, check cross-key rules."""
+    lines = lines or {}
+
+    def fail(path: tuple, message: str):
+        if path in overridden:
+            raise ScenarioError(f"--set {'.'.join(path)}: {message}")
+        where = source
+        line = lines.get(path) or next((lines[path[:i]] for i in range(len(path) - 1, 0, -1) if path[:i] in lines), None)
+        if line:
+            where += f":{line}"
+        key = ".".join(path) if path else "(top level)"
+        raise ScenarioError(f"{where}: {key}: {message}")
+
+    if not isinstance(data, dict):
+        fail((), "a scenario must be a mapping of sections (robot, gait, ...)")
+    validator = jsonschema.Draft202012Validator(schema())
+    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if errors:
+        fail(*_describe(errors[0]))
+    data = copy.deepcopy(data)
+    _fill_defaults(data, schema())
+    half_step = data["gait"]["step_length"] / 2
+    for key in ("xed", "xsd"):
+        value = data["control"][key]
+        if value is not None and value > half_step:
+            fail(("control", key), f"{value} m is beyond Ds/2 = {half_step:g} m")
+    return Scenario(data=data, source=source)
+
+
+def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
+    """Read, override, validate.  Only ``yaml.safe_load`` is used: no tags, no code."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+        lines = _key_lines(yaml.compose(text, Loader=yaml.SafeLoader))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark else str(path)
+        problem = getattr(exc, "problem", None) or "malformed YAML"
+        raise ScenarioError(f"{where}: malformed YAML: {problem}") from None
+    if data is None:
+        data = {}
+    overridden = set()
+    if isinstance(data, dict):
+        for text_override in overrides:
+            parts, value = parse_override(text_override)
+            apply_override(data, parts, value)
+            overridden.add(tuple(parts))
+    return validate(data, str(path), lines, frozenset(overridden))

@@ -1,0 +1,95 @@
+"""The command line: outputs of a good run, and one clear line for every class of bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from cosim.scenario import load, schema
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+
+
+def cosim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def test_pattern_run_writes_every_output(tmp_path):
+    out = tmp_path / "run"
+    r = cosim("pattern", PAPER, "--out", out)
+    assert r.returncode == 0, r.stderr
+    for name in ("trace.csv", "segments.csv", "summary.json", "trajectories.png", "zmp.png"):
+        assert (out / name).stat().st_size > 0
+    assert not list(out.glob(".*tmp"))
+    trace = pd.read_csv(out / "trace.csv")
+    assert trace.columns[0] == "time" and len(trace) == 7501
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["min_margin_m"] == pytest.approx(trace["margin"].min(), abs=1e-9)
+    assert set(summary["rms_from_scaled_human_m"]) == {"hip_x", "hip_y", "ankle_r_x", "ankle_r_y"}
+    seg = pd.read_csv(out / "segments.csv")
+    assert list(seg.columns[:4]) == ["segment", "mass_kg", "length_m", "inertia_kgm2"]
+    assert seg.mass_kg.sum() == pytest.approx(1.0)
+
+
+def test_overrides_reach_the_pattern(tmp_path):
+    r = cosim("pattern", PAPER, "--set", "gait.cycle_time=2.5", "--set", "gait.cycles=2", "--out", tmp_path / "o")
+    assert r.returncode == 0, r.stderr
+    trace = pd.read_csv(tmp_path / "o" / "trace.csv")
+    assert trace.time.iloc[-1] == pytest.approx(5.0)
+
+
+BAD = [
+    ("unknown key", "robot:\n  height: 0.4\n  mass: 1\n  colour: red\ngait: {cycle_time: 3, step_length: 0.12}\n", [], "robot.colour: unknown key"),
+    ("wrong type", "robot: {height: 0.4, mass: 1}\ngait:\n  cycle_time: fast\n  step_length: 0.12\n", [], "gait.cycle_time"),
+    ("negative height", "robot:\n  height: -0.4\n  mass: 1\ngait: {cycle_time: 3, step_length: 0.12}\n", [], "robot.height"),
+    ("xed beyond Ds/2", "robot: {height: 0.4, mass: 1}\ngait: {cycle_time: 3, step_length: 0.12}\ncontrol:\n  xed: 0.07\n", [], "control.xed"),
+    ("xsd override beyond Ds/2", "robot: {height: 0.4, mass: 1}\ngait: {cycle_time: 3, step_length: 0.12}\n", ["--set", "control.xsd=0.1"], "--set control.xsd"),
+    ("malformed YAML", "robot: {height: 0.4, mass: [1\ngait: {}\n", [], "malformed YAML"),
+    ("missing key", "robot: {height: 0.4}\ngait: {cycle_time: 3, step_length: 0.12}\n", [], "robot.mass: missing required key"),
+    ("not a mapping", "- 1\n- 2\n", [], "must be a mapping"),
+]
+
+
+@pytest.mark.parametrize("label,text,extra,expected", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_one_line_exit_2_no_output(tmp_path, label, text, extra, expected):
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    r = cosim("pattern", f, *extra, "--out", out)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_error_names_the_line(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("robot:\n  height: 0.4\n  mass: 1\ngait:\n  cycle_time: -3\n  step_length: 0.12\n")
+    r = cosim("pattern", f, "--out", tmp_path / "o")
+    assert f"{f}:5: gait.cycle_time" in r.stderr
+
+
+def test_missing_file(tmp_path):
+    r = cosim("pattern", tmp_path / "nope.yaml", "--out", tmp_path / "o")
+    assert r.returncode == 2 and "not found" in r.stderr and not (tmp_path / "o").exists()
+
+
+def test_shipped_scenarios_validate_and_schema_is_valid():
+    import jsonschema
+
+    jsonschema.Draft202012Validator.check_schema(schema())
+    for path in (ROOT / "scenarios").glob("*.yaml"):
+        s = load(path)
+        assert s["gait"]["sample_rate"] > 0
+    assert load(PAPER)["gait"]["cycle_time"] == 3.0
+
+
+def test_unreachable_pattern_is_a_clear_error(tmp_path):
+    r = cosim("pattern", PAPER, "--set", "gait.human.hip_height_min=0.25", "--set",
+              "gait.human.hip_height_max=0.26", "--out", tmp_path / "o")
+    assert r.returncode == 2 and "cannot reach" in r.stderr and len(r.stderr.strip().splitlines()) == 1
