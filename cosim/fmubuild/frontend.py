@@ -1,0 +1,128 @@
+"""Modelica -> explicit CasADi functions, through pymoca.
+
+pymoca flattens a model into residual equations over CasADi expressions.  The FMI layer needs
+explicit functions ``der(x) = f(x, u, p)`` and ``y = g(x, u, p)``, so the equations are put in
+causal order here: repeatedly take an equation with a single unknown left, check that it is
+affine in that unknown (its derivative does not depend on it) and solve it.  An equation that
+is not affine in its last unknown, or a set of equations where no equation has a single unknown
+(an algebraic loop), is an error naming the equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+
+class ModelError(ValueError):
+    """A Modelica model that the build cannot turn into explicit equations."""
+
+
+def _patch_casadi() -> None:
+    # pymoca 0.12 uses the Python 2 division hooks, which CasADi 3.8 no longer defines
+    for cls in (ca.MX, ca.SX, ca.DM):
+        if not hasattr(cls, "__div__"):
+            cls.__div__ = cls.__truediv__
+            cls.__rdiv__ = cls.__rtruediv__
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    start: float
+    description: str = ""
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class ExplicitModel:
+    """A model in explicit form: ``ode(x, u, p) -> der(x)``, ``out(x, u, p) -> y``."""
+
+    name: str
+    states: tuple[Variable, ...]
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    parameters: tuple[Variable, ...]
+    ode: ca.Function
+    out: ca.Function
+
+
+def _meta(symbol, var) -> Variable:
+    def num(v, default=0.0):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return default
+
+    return Variable(name=symbol.name(), start=num(getattr(var, "start", 0.0)),
+                    description=str(getattr(var, "comment", "") or ""), unit=str(getattr(var, "unit", "") or ""))
+
+
+def load_model(folder: Path, name: str) -> ExplicitModel:
+    """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``."""
+    _patch_casadi()
+    from pymoca.backends.casadi.api import transfer_model
+
+    try:
+        m = transfer_model(str(folder), name, {"replace_constant_values": True, "cache": False})
+    except Exception as exc:  # pymoca raises bare Exceptions and parser errors
+        raise ModelError(f"{name}: pymoca cannot flatten the model: {exc}") from None
+    states = [s.symbol for s in m.states]
+    ders = [s.symbol for s in m.der_states]
+    inputs = [s.symbol for s in m.inputs]
+    params = [s.symbol for s in m.parameters]
+    algebraic = [s.symbol for s in m.alg_states]
+    unknowns = {str(v): v for v in ders + algebraic}
+    equations = [ca.MX(e) for e in m.equations]
+    if len(equations) != len(unknowns):
+        raise ModelError(f"{name}: {len(equations)} equations for {len(unknowns)} unknowns")
+    solved: dict[str, ca.MX] = {}
+    pending = list(range(len(equations)))
+    while pending:
+        progress = False
+        for i in list(pending):
+            eq = equations[i]
+            left = [v for n, v in unknowns.items() if n not in solved and ca.depends_on(eq, v)]
+            if len(left) > 1:
+                continue
+            if not left:
+                raise ModelError(f"{name}: equation {i + 1} ({eq}) determines no unknown (overdetermined)")
+            var = left[0]
+            slope = ca.jacobian(eq, var)
+            if ca.depends_on(slope, var):
+                raise ModelError(f"{name}: equation {i + 1} is not affine in {var.name()}: {eq}")
+            value = -ca.substitute(eq, var, ca.MX(0)) / slope
+            solved[var.name()] = value
+            # substitute the solution into every pending equation
+            for j in pending:
+                if j != i:
+                    equations[j] = ca.substitute(equations[j], var, value)
+            pending.remove(i)
+            progress = True
+        if not progress:
+            names = sorted({v.name() for i in pending for n, v in unknowns.items()
+                            if n not in solved and ca.depends_on(equations[i], v)})
+            raise ModelError(f"{name}: algebraic loop among equations {[i + 1 for i in pending]} "
+                             f"in {', '.join(names)}")
+    x, u, p = ca.vertcat(*states), ca.vertcat(*inputs), ca.vertcat(*params)
+    xdot = ca.vertcat(*[solved[d.name()] for d in ders])
+    output_symbols = []
+    by_name = {v.name(): v for v in states + inputs + algebraic}
+    for out_name in m.outputs:
+        sym = by_name[out_name]
+        output_symbols.append(solved.get(out_name, sym))
+    y = ca.vertcat(*output_symbols)
+    ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+    out = ca.Function("out", [x, u, p], [y], ["x", "u", "p"], ["y"])
+    meta = {v.symbol.name(): v for v in list(m.states) + list(m.inputs) + list(m.alg_states) + list(m.parameters)}
+    return ExplicitModel(
+        name=name,
+        states=tuple(_meta(s, meta[s.name()]) for s in states),
+        inputs=tuple(_meta(s, meta[s.name()]) for s in inputs),
+        outputs=tuple(_meta(by_name[o], meta[o]) for o in m.outputs),
+        parameters=tuple(Variable(s.symbol.name(), float(s.value), str(getattr(s, "comment", "") or ""))
+                         for s in m.parameters),
+        ode=ode, out=out,
+    )
