@@ -65,8 +65,9 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     tau_w = 0.25 * 3.141592653589793 * n * d ^ 2 * (if sigma > 0 then sigma else 0.0) * r_p;
   end SMAWire;
 
-  model SMAJointActuator "The paper's Fig 4: pulley, SMA wire, bias spring, with its drive electronics"
-    extends JointActuator;
+  partial model SMADrive "SMA wire on a pulley against a bias spring, with its drive electronics"
+    // The model that extends this one declares theta_ref and theta (as inputs, or theta as a
+    // state); inherited equations are instantiated in that model, where both names resolve.
     extends SMAWire;
     parameter Real k_s(unit = "N.m/rad") = 0.05 "bias spring stiffness";
     parameter Real tau_s0(unit = "N.m") = 0.0 "bias spring preload torque";
@@ -76,51 +77,48 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real V_hold(unit = "V") = 0 "feed-forward voltage that holds the wire at its working temperature";
     Real e_int(unit = "rad.s", start = 0, fixed = true) "integrated tracking error (conditionally integrated: no wind-up)";
     Real V_demand(unit = "V") "controller output before saturation";
+    Real tau_s(unit = "N.m") "bias spring torque, opposing the wire";
+  equation
+    // Eq 14: contracting the wire turns the joint positively
+    epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
+    // Drive: feed-forward plus PI on the angle error, saturated to 0..V_max (the wire can only
+    // be heated; the bias spring returns the joint); the integrator stops while the output is
+    // saturated in the error's direction.
+    V_demand = V_hold + K_p * (theta_ref - theta) + K_i * e_int;
+    V = if V_demand > V_max then V_max else if V_demand < 0 then 0.0 else V_demand;
+    der(e_int) = if (V_demand >= V_max and theta_ref > theta) or (V_demand <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
+    tau_s = k_s * (theta - theta0) + tau_s0;
+  end SMADrive;
+
+  model SMAJointActuator "The paper's Fig 4: pulley, SMA wire, bias spring, with its drive electronics"
+    extends JointActuator;
+    extends SMADrive;
     output Real T_out(unit = "K") = T;
     output Real xi_out = xi;
     output Real sigma_out(unit = "Pa") = sigma;
     output Real V_out(unit = "V") = V;
     output Real current_out(unit = "A") = current;
   equation
-    // Eq 14: contracting the wire turns the joint positively
-    epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
-    // Drive: feed-forward plus PI on the angle error, saturated to 0..V_max (the wire can only
-    // be heated); the integrator stops while the output is saturated in the error's direction.
-    V_demand = V_hold + K_p * (theta_ref - theta) + K_i * e_int;
-    V = if V_demand > V_max then V_max else if V_demand < 0 then 0.0 else V_demand;
-    der(e_int) = if (V_demand >= V_max and theta_ref > theta) or (V_demand <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
-    tau = tau_w - (k_s * (theta - theta0) + tau_s0);
+    tau = tau_w - tau_s;
   end SMAJointActuator;
 
   model SMAJointStandalone "The SMA joint actuator driving its own joint load (Eq 12)"
-    extends SMAWire;
+    extends SMADrive;
     parameter Real I_e(unit = "kg.m2") = 1e-4 "inertia about the joint";
     parameter Real c_r(unit = "N.m.s/rad") = 1e-3 "rotational damping";
-    parameter Real k_s(unit = "N.m/rad") = 0.05 "bias spring stiffness";
-    parameter Real tau_s0(unit = "N.m") = 0.0 "bias spring preload torque";
-    parameter Real V_max(unit = "V") = 18 "drive voltage limit (Eq 19)";
-    parameter Real K_p(unit = "V/rad") = 200 "proportional gain";
-    parameter Real K_i(unit = "V/(rad.s)") = 400 "integral gain";
-    parameter Real V_hold(unit = "V") = 0 "feed-forward voltage";
     input Real theta_ref(unit = "rad") "reference joint angle";
     input Real tau_load(unit = "N.m") "torque the joint must carry (tau_g of Eq 12)";
     output Real theta(unit = "rad", start = 0, fixed = true) "joint angle";
     Real omega(unit = "rad/s", start = 0, fixed = true) "joint angular velocity";
-    Real e_int(unit = "rad.s", start = 0, fixed = true);
-    Real V_demand(unit = "V");
     output Real tau_w_out(unit = "N.m") = tau_w;
     output Real T_out(unit = "K") = T;
     output Real xi_out = xi;
     output Real sigma_out(unit = "Pa") = sigma;
     output Real V_out(unit = "V") = V;
   equation
-    epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
-    V_demand = V_hold + K_p * (theta_ref - theta) + K_i * e_int;
-    V = if V_demand > V_max then V_max else if V_demand < 0 then 0.0 else V_demand;
-    der(e_int) = if (V_demand >= V_max and theta_ref > theta) or (V_demand <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
     der(theta) = omega;
     // Eq 12: I_e theta'' + c_r theta' + tau_g + tau_s = tau_w
-    der(omega) = (tau_w - c_r * omega - tau_load - (k_s * (theta - theta0) + tau_s0)) / I_e;
+    der(omega) = (tau_w - c_r * omega - tau_load - tau_s) / I_e;
   end SMAJointStandalone;
 
   model FirstOrderLagJoint "The paper's simplification: the joint follows its reference with the lag of Eq 17"

@@ -38,20 +38,31 @@ def reference_rates(p, T, xi, theta, omega, e_int, theta_ref, tau_load):
     return T_rate, omega, domega
 
 
+def state_vector(model, **values):
+    return [values[s.name] for s in model.states]
+
+
+def rates(model, p, inputs, **state):
+    """der(x) of the flattened model, by state name."""
+    xdot = np.array(model.ode(state_vector(model, **state), inputs, list(p.values()))).ravel()
+    return dict(zip((s.name for s in model.states), xdot))
+
+
 def test_standalone_joint_rates_match_the_equations(standalone):
     m = standalone
     rng = np.random.default_rng(3)
-    names = [s.name for s in m.states]
-    assert names == ["T", "xi", "theta", "omega", "e_int"]
+    assert sorted(s.name for s in m.states) == ["T", "e_int", "omega", "theta", "xi"]
     for _ in range(20):
         p = params(m, l0=rng.uniform(0.05, 0.2), d=rng.uniform(50e-6, 150e-6), V_max=rng.uniform(1, 5))
-        T, xi, theta, omega, e_int = rng.uniform(293, 360), rng.uniform(0, 1), rng.uniform(-0.3, 0.3), rng.uniform(-1, 1), rng.uniform(-0.01, 0.01)
+        state = dict(T=rng.uniform(293, 360), xi=rng.uniform(0, 1), theta=rng.uniform(-0.3, 0.3),
+                     omega=rng.uniform(-1, 1), e_int=rng.uniform(-0.01, 0.01))
         theta_ref, tau_load = rng.uniform(-0.3, 0.3), rng.uniform(-0.05, 0.05)
-        xdot = np.array(m.ode([T, xi, theta, omega, e_int], [theta_ref, tau_load], list(p.values()))).ravel()
-        T_rate, dtheta, domega = reference_rates(p, T, xi, theta, omega, e_int, theta_ref, tau_load)
-        assert xdot[0] == pytest.approx(T_rate, rel=1e-12)
-        assert xdot[2] == pytest.approx(dtheta, rel=1e-12)
-        assert xdot[3] == pytest.approx(domega, rel=1e-9, abs=1e-9)
+        got = rates(m, p, [theta_ref, tau_load], **state)
+        T_rate, dtheta, domega = reference_rates(p, state["T"], state["xi"], state["theta"], state["omega"],
+                                                 state["e_int"], theta_ref, tau_load)
+        assert got["T"] == pytest.approx(T_rate, rel=1e-12)
+        assert got["theta"] == pytest.approx(dtheta, rel=1e-12)
+        assert got["omega"] == pytest.approx(domega, rel=1e-9, abs=1e-9)
 
 
 @pytest.mark.parametrize("d_um,tau_paper", [(99, 0.9), (126, 1.14), (63, 0.57)])
@@ -61,8 +72,7 @@ def test_cooling_time_constant_is_eq17(standalone, d_um, tau_paper):
     m = standalone
     p = params(m, d=d_um * 1e-6, V_max=0.0)
     eps = 1e-3
-    x0 = [p["T_inf"] + eps, 1.0, 0.0, 0.0, 0.0]
-    slope = np.array(m.ode(x0, [0.0, 0.0], list(p.values()))).ravel()[0] / eps
+    slope = rates(m, p, [0.0, 0.0], T=p["T_inf"] + eps, xi=1.0, theta=0.0, omega=0.0, e_int=0.0)["T"] / eps
     tau = -1 / slope
     assert tau == pytest.approx(6500 * 837.36 * d_um * 1e-6 / (4 * 150), rel=1e-9)
     assert tau == pytest.approx(tau_paper, rel=0.01)
@@ -74,13 +84,13 @@ def test_hysteresis_branches_hold_xi_between_them(standalone):
     # heating through the A_s..A_f band on the heating branch: xi follows the cosine
     T = 346.15  # halfway between A_s = 341.15 and A_f = 351.15
     xi_branch = 0.5 * (np.cos(PI * 0.5) + 1)
-    x = [T, xi_branch, 0.0, 0.0, 0.0]
-    xdot = np.array(m.ode(x, [1.0, 0.0], list(p.values()))).ravel()  # heating: big error -> V_max
-    assert xdot[0] > 0 and xdot[1] < 0
-    assert xdot[1] == pytest.approx(-0.5 * PI / 10 * np.sin(PI * 0.5) * xdot[0], rel=1e-9)
+    # heating: a big angle error drives V_max
+    r = rates(m, p, [1.0, 0.0], T=T, xi=xi_branch, theta=0.0, omega=0.0, e_int=0.0)
+    assert r["T"] > 0 and r["xi"] < 0
+    assert r["xi"] == pytest.approx(-0.5 * PI / 10 * np.sin(PI * 0.5) * r["T"], rel=1e-9)
     # inside the loop (no branch reached), cooling does not transform
-    xdot = np.array(m.ode([330.0, 0.5, 0.0, 0.0, 0.0], [-1.0, 0.0], list(p.values()))).ravel()
-    assert xdot[0] < 0 and xdot[1] == 0.0
+    r = rates(m, p, [-1.0, 0.0], T=330.0, xi=0.5, theta=0.0, omega=0.0, e_int=0.0)
+    assert r["T"] < 0 and r["xi"] == 0.0
 
 
 def test_every_actuator_shares_the_joint_interface():
@@ -104,7 +114,7 @@ def test_algebraic_loop_and_nonaffine_are_clear_errors(tmp_path):
         "package Bad\n model Loop\n input Real u; output Real y; Real z;\n equation\n"
         " y = z + u;\n z = y - 2*u;\n end Loop;\n"
         " model Cubic\n input Real u; output Real y;\n equation\n y^3 = u;\n end Cubic;\nend Bad;\n")
-    with pytest.raises(ModelError, match="Bad.Loop.*(algebraic loop|determines no unknown)"):
+    with pytest.raises(ModelError, match=r"Bad.Loop: algebraic loop among equations \[1, 2\] in y, z"):
         load_model(tmp_path, "Bad.Loop")
     with pytest.raises(ModelError, match="Bad.Cubic: equation 1 is not affine in y"):
         load_model(tmp_path, "Bad.Cubic")

@@ -49,15 +49,15 @@ class ExplicitModel:
     out: ca.Function
 
 
-def _meta(symbol, var) -> Variable:
-    def num(v, default=0.0):
-        try:
-            return float(v)
-        except (TypeError, ValueError):
-            return default
-
-    return Variable(name=symbol.name(), start=num(getattr(var, "start", 0.0)),
-                    description=str(getattr(var, "comment", "") or ""), unit=str(getattr(var, "unit", "") or ""))
+def _variable(var, value=None) -> Variable:
+    """Our description of a pymoca variable; ``value`` replaces its start (parameters)."""
+    start = var.start if value is None else value
+    try:
+        start = float(start)
+    except (TypeError, ValueError):  # a start given by an expression: the FMU starts from 0
+        start = 0.0
+    return Variable(name=var.symbol.name(), start=start, description=str(getattr(var, "comment", "") or ""),
+                    unit=str(getattr(var, "unit", "") or ""))
 
 
 def load_model(folder: Path, name: str) -> ExplicitModel:
@@ -74,7 +74,7 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
     inputs = [s.symbol for s in m.inputs]
     params = [s.symbol for s in m.parameters]
     algebraic = [s.symbol for s in m.alg_states]
-    unknowns = {str(v): v for v in ders + algebraic}
+    unknowns = {v.name(): v for v in ders + algebraic}
     equations = [ca.MX(e) for e in m.equations]
     if len(equations) != len(unknowns):
         raise ModelError(f"{name}: {len(equations)} equations for {len(unknowns)} unknowns")
@@ -108,21 +108,17 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
                              f"in {', '.join(names)}")
     x, u, p = ca.vertcat(*states), ca.vertcat(*inputs), ca.vertcat(*params)
     xdot = ca.vertcat(*[solved[d.name()] for d in ders])
-    output_symbols = []
-    by_name = {v.name(): v for v in states + inputs + algebraic}
-    for out_name in m.outputs:
-        sym = by_name[out_name]
-        output_symbols.append(solved.get(out_name, sym))
+    by_name = {v.symbol.name(): v for v in list(m.states) + list(m.inputs) + list(m.alg_states)}
+    # an output is a state or an input itself, or an algebraic variable that was solved
+    output_symbols = [solved.get(o, by_name[o].symbol) for o in m.outputs]
     y = ca.vertcat(*output_symbols)
     ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
     out = ca.Function("out", [x, u, p], [y], ["x", "u", "p"], ["y"])
-    meta = {v.symbol.name(): v for v in list(m.states) + list(m.inputs) + list(m.alg_states) + list(m.parameters)}
     return ExplicitModel(
         name=name,
-        states=tuple(_meta(s, meta[s.name()]) for s in states),
-        inputs=tuple(_meta(s, meta[s.name()]) for s in inputs),
-        outputs=tuple(_meta(by_name[o], meta[o]) for o in m.outputs),
-        parameters=tuple(Variable(s.symbol.name(), float(s.value), str(getattr(s, "comment", "") or ""))
-                         for s in m.parameters),
+        states=tuple(_variable(v) for v in m.states),
+        inputs=tuple(_variable(v) for v in m.inputs),
+        outputs=tuple(_variable(by_name[o]) for o in m.outputs),
+        parameters=tuple(_variable(v, v.value) for v in m.parameters),
         ode=ode, out=out,
     )
