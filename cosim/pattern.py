@@ -14,7 +14,7 @@ import numpy as np
 from .body import LEGS, SEGMENT_NAMES, BodyModel
 from .kinematics import (foot_point, heel_local, joint_angles, leg_inverse_kinematics,
                          segment_positions, toe_local)
-from .trajectory import GaitParameters, ankle_trajectory, hip_trajectory
+from .trajectory import AnkleTrajectory, GaitParameters, ankle_trajectory, hip_trajectory
 from .zmp import second_derivative, stability_margin, zmp_x
 
 JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
@@ -47,9 +47,9 @@ def sample_times(cycle_time: float, cycles: float, sample_rate: float) -> np.nda
     return np.arange(n) / sample_rate
 
 
-def foot_motion(gait: GaitParameters, body: BodyModel, time: np.ndarray, leg: str):
+def foot_motion(ankle_path: AnkleTrajectory, time: np.ndarray, leg: str):
     """Ankle (3, 2, n), pitch (3, n) and contact codes (n,) of one foot in world coordinates."""
-    ankle_path = ankle_trajectory(gait, body)
+    gait = ankle_path.gait
     tc, td = gait.cycle_time, gait.double_support_time
     shifted = time + FOOT_PHASE_SHIFT_STEPS[leg] * tc
     period = np.floor(shifted / (2 * tc))
@@ -129,9 +129,10 @@ def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: flo
     time = sample_times(gait.cycle_time, cycles, sample_rate)
     hip = hip_trajectory(gait, xed, xsd).evaluate(time)[0]
     trunk = np.zeros_like(time)  # the pattern keeps the trunk upright
+    ankle_path = ankle_trajectory(gait, body)  # both feet follow the same path, a step apart
     legs, contact = {}, {}
     for leg in LEGS:
-        ankle, pitch, contact[leg] = foot_motion(gait, body, time, leg)
+        ankle, pitch, contact[leg] = foot_motion(ankle_path, time, leg)
         thigh, shank = leg_inverse_kinematics(hip, ankle[0], body.thigh_length, body.shank_length,
                                               time=time, leg=leg)
         legs[leg] = {"thigh": thigh, "shank": shank, "foot": pitch[0]}

@@ -214,6 +214,22 @@ def heel_roll_pitch(s: np.ndarray, gait: GaitParameters):
     return qf * u, -qf * du / td, qf * ddu / td**2
 
 
+def toe_roll(phi, gait: GaitParameters, ankle_to_toe: float, ankle_height: float):
+    """Contact phase [0, Td) of Eq 1: the foot turns about its toe (at x = Laf from where the
+    ankle stood).  Returns ankle (3, 2, n) and pitch (pos, vel, acc)."""
+    th, dth, ddth = toe_roll_pitch(np.asarray(phi, float) / gait.double_support_time, gait)
+    return rolling_ankle(ankle_to_toe, (-ankle_to_toe, ankle_height), th, dth, ddth), (th, dth, ddth)
+
+
+def heel_roll(phi, gait: GaitParameters, heel_to_ankle: float, ankle_height: float):
+    """Contact phase [Tc, Tc + Td) of Eq 1: the foot lands on its heel (Lab behind the ankle's
+    final place 2 Ds) and turns down flat.  Returns ankle (3, 2, n) and pitch (pos, vel, acc)."""
+    s = (np.asarray(phi, float) - gait.cycle_time) / gait.double_support_time
+    th, dth, ddth = heel_roll_pitch(s, gait)
+    pivot = 2 * gait.step_length - heel_to_ankle
+    return rolling_ankle(pivot, (heel_to_ankle, ankle_height), th, dth, ddth), (th, dth, ddth)
+
+
 @dataclass(frozen=True)
 class AnkleTrajectory:
     """One foot's ankle path and pitch over its two-step period, at robot scale."""
@@ -225,18 +241,6 @@ class AnkleTrajectory:
     swing_x: Piecewise
     swing_y: Piecewise
     swing_pitch: Piecewise
-
-    def toe_roll(self, phi):
-        g = self.gait
-        th, dth, ddth = toe_roll_pitch(np.asarray(phi, float) / g.double_support_time, g)
-        return rolling_ankle(self.ankle_to_toe, (-self.ankle_to_toe, self.ankle_height), th, dth, ddth), (th, dth, ddth)
-
-    def heel_roll(self, phi):
-        g = self.gait
-        s = (np.asarray(phi, float) - g.cycle_time) / g.double_support_time
-        th, dth, ddth = heel_roll_pitch(s, g)
-        pivot = 2 * g.step_length - self.heel_to_ankle
-        return rolling_ankle(pivot, (self.heel_to_ankle, self.ankle_height), th, dth, ddth), (th, dth, ddth)
 
     def evaluate(self, phi: np.ndarray):
         """Ankle (3, 2, n) [pos/vel/acc][x/y] relative to where the foot started its period, and
@@ -250,9 +254,9 @@ class AnkleTrajectory:
         swing = (phi >= td) & (phi < tc)
         heel = (phi >= tc) & (phi < tc + td)
         flat = phi >= tc + td
-        a, th = self.toe_roll(phi[toe])
+        a, th = toe_roll(phi[toe], g, self.ankle_to_toe, self.ankle_height)
         ankle[:, :, toe], pitch[:, toe] = a, np.stack(th)
-        a, th = self.heel_roll(phi[heel])
+        a, th = heel_roll(phi[heel], g, self.heel_to_ankle, self.ankle_height)
         ankle[:, :, heel], pitch[:, heel] = a, np.stack(th)
         for k in range(3):
             ankle[k, 0, swing] = self.swing_x.evaluate(phi[swing], k)
@@ -267,10 +271,8 @@ def ankle_trajectory(gait: GaitParameters, body: BodyModel) -> AnkleTrajectory:
     """Solve the swing polynomials from the transition conditions of Eq 1."""
     gait.check()
     tc, td, tm = gait.cycle_time, gait.double_support_time, gait.apex_time
-    partial = AnkleTrajectory(gait, body.heel_to_ankle, body.ankle_to_toe, body.ankle_height,
-                              None, None, None)  # type: ignore[arg-type]
-    (start, start_pitch) = partial.toe_roll(np.array([td]))
-    (end, end_pitch) = partial.heel_roll(np.array([tc]))
+    start, start_pitch = toe_roll(np.array([td]), gait, body.ankle_to_toe, body.ankle_height)
+    end, end_pitch = heel_roll(np.array([tc]), gait, body.heel_to_ankle, body.ankle_height)
     start, end = start[:, :, 0], end[:, :, 0]
     breaks = [td, tm, tc]
     h1, h2 = tm - td, tc - tm

@@ -44,11 +44,12 @@ def test_ankle_continuity_at_every_phase_boundary(paper_gait, paper_body, leg):
     """Left and right limits agree in world coordinates at every phase boundary of both feet
     (including the step from one stride to the next)."""
     g = paper_gait
+    path = ankle_trajectory(g, paper_body)
     shift = 0.0 if leg == "r" else g.cycle_time  # the left foot's period starts a step later
     phases = [g.double_support_time, g.apex_time, g.cycle_time, g.cycle_time + g.double_support_time,
               2 * g.cycle_time]
     for t in (shift + p for p in phases):
-        (a0, p0, _), (a1, p1, _) = one_sided(lambda x: foot_motion(g, paper_body, x, leg), t)
+        (a0, p0, _), (a1, p1, _) = one_sided(lambda x: foot_motion(path, x, leg), t)
         for k, tol in ((0, 1e-9), (1, 1e-7), (2, 1e-6)):
             assert a0[k] == pytest.approx(a1[k], abs=tol), (t, k)
             assert p0[k] == pytest.approx(p1[k], abs=tol), (t, k)
@@ -80,7 +81,7 @@ def test_sampled_pattern_has_no_jumps_in_acceleration(paper_gait, paper_body):
     dt = t[1] - t[0]
     signals = [hip_trajectory(paper_gait, XED, XSD).evaluate(t)[0, i] for i in (0, 1)]
     for leg in ("r", "l"):
-        ankle, pitch, _ = foot_motion(paper_gait, paper_body, t, leg)
+        ankle, pitch, _ = foot_motion(ankle_trajectory(paper_gait, paper_body), t, leg)
         signals += [ankle[0, 0], ankle[0, 1], pitch[0]]
     for s in signals:
         acc = np.diff(s, 2) / dt**2
@@ -100,7 +101,7 @@ def test_roll_profile_is_flat_at_both_ends():
 
 def test_swing_ankle_moves_forward_only(paper_gait, paper_body):
     t = sample_times(paper_gait.cycle_time, 2.0, 1000.0)
-    ankle, _, _ = foot_motion(paper_gait, paper_body, t, "r")
+    ankle, _, _ = foot_motion(ankle_trajectory(paper_gait, paper_body), t, "r")
     assert np.diff(ankle[0, 0]).min() > -1e-12
 
 
