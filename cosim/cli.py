@@ -24,6 +24,15 @@ def parser() -> argparse.ArgumentParser:
     pat.add_argument("--xed", type=float, help="hip ahead of the rear ankle as double support starts, m (default: the scenario's)")
     pat.add_argument("--xsd", type=float, help="hip behind the front ankle as double support ends, m (default: the scenario's)")
     pat.add_argument("--out", required=True, type=Path, help="output folder")
+    fmus = sub.add_parser("fmus", help="build, check or inspect the actuator FMUs")
+    fsub = fmus.add_subparsers(dest="fmus_command", required=True)
+    for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),
+                       ("check", "fail if an FMU in fmus/ is stale against modelica/ and the build")):
+        f = fsub.add_parser(name, help=text)
+        f.add_argument("--modelica", type=Path, default=Path("modelica"), help="Modelica sources (default: modelica)")
+        f.add_argument("--fmus", type=Path, default=Path("fmus"), help="FMU folder (default: fmus)")
+    info = fsub.add_parser("info", help="print an FMU's interface")
+    info.add_argument("fmu", type=Path)
     sub.add_parser("schema", help="print the scenario JSON Schema")
     gait = sub.add_parser("gait", help="print the gait parameters measured on the human data")
     gait.add_argument("--json", action="store_true", help="as JSON")
@@ -34,6 +43,32 @@ def _load(args):
     from .scenario import load
 
     return load(args.scenario, args.overrides)
+
+
+def _fmus(args) -> int:
+    if args.fmus_command == "info":
+        from .fmu import describe, open_fmu
+
+        print(describe(open_fmu(args.fmu)))
+        return 0
+    from .fmubuild import build as fmubuild
+
+    if args.fmus_command == "build":
+        import time
+
+        start = time.perf_counter()
+        manifest = fmubuild.build(args.modelica, args.fmus)
+        for record in manifest["fmus"]:
+            print(f"built {args.fmus / record['file']} (FMI {record['fmi_version']}, {record['model']})")
+        print(f"{len(manifest['fmus'])} FMUs in {time.perf_counter() - start:.1f} s; manifest {args.fmus / fmubuild.MANIFEST}")
+        return 0
+    problems = fmubuild.check(args.modelica, args.fmus)
+    for problem in problems:
+        print(f"cosim: stale: {problem}", file=sys.stderr)
+    if problems:
+        return 1
+    print(f"{args.fmus}: every FMU is current with {args.modelica} and the build")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{verdict}: min ZMP margin {summary['min_margin_m'] * 1000:.2f} mm at "
                   f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
             return 0
+        if args.command == "fmus":
+            return _fmus(args)
         if args.command == "schema":
             from .scenario import schema
 
@@ -65,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # output piped into `head`
+        return 0
     except KeyboardInterrupt:
         print("cosim: interrupted", file=sys.stderr)
         return 130

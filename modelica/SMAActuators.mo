@@ -31,6 +31,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real xi0 = 1 "martensite fraction in the reference state";
     parameter Real T0(unit = "K") = 293.15 "temperature of the reference state";
     parameter Real k_xi(unit = "1/s") = 200 "rate that keeps xi on its hysteresis branch (drift correction)";
+    parameter Real xi_band = 1e-6 "tolerance within which xi counts as being on a branch";
     Real T(unit = "K", start = 293.15, fixed = true) "wire temperature";
     Real xi(start = 1, fixed = true) "martensite fraction";
     Real V(unit = "V") "voltage across each wire";
@@ -57,7 +58,11 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     xi_cooling = if T <= M_f then 1.0 else if T >= M_s then 0.0 else 0.5 * (cos(3.141592653589793 * (T - M_f) / (M_s - M_f)) + 1);
     dxi_heating = if T <= A_s or T >= A_f then 0.0 else -0.5 * 3.141592653589793 / (A_f - A_s) * sin(3.141592653589793 * (T - A_s) / (A_f - A_s));
     dxi_cooling = if T <= M_f or T >= M_s then 0.0 else -0.5 * 3.141592653589793 / (M_s - M_f) * sin(3.141592653589793 * (T - M_f) / (M_s - M_f));
-    der(xi) = (if T_rate > 0 and xi >= xi_heating then dxi_heating * T_rate else if T_rate < 0 and xi <= xi_cooling then dxi_cooling * T_rate else 0.0)
+    // On a branch, xi follows it (dxi/dT times dT/dt); inside the loop it keeps its value; off the
+    // loop it relaxes back onto it at k_xi.  "On a branch" has a band of xi_band, so that the
+    // round-off of an integrator cannot make xi chatter across the switch of this rate.
+    der(xi) = (if T_rate > 0 and xi >= xi_heating - xi_band then dxi_heating * T_rate
+      else if T_rate < 0 and xi <= xi_cooling + xi_band then dxi_cooling * T_rate else 0.0)
       + k_xi * ((if xi > xi_heating then xi_heating else if xi < xi_cooling then xi_cooling else xi) - xi);
     // Eq 15, integrated from the reference state
     sigma = sigma0 + D * (epsilon - epsilon_l) + Omega * (xi - xi0) + Theta * (T - T0);
@@ -93,11 +98,11 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   model SMAJointActuator "The paper's Fig 4: pulley, SMA wire, bias spring, with its drive electronics"
     extends JointActuator;
     extends SMADrive;
-    output Real T_out(unit = "K") = T;
-    output Real xi_out = xi;
-    output Real sigma_out(unit = "Pa") = sigma;
-    output Real V_out(unit = "V") = V;
-    output Real current_out(unit = "A") = current;
+    output Real T_out(unit = "K") = T "wire temperature";
+    output Real xi_out = xi "martensite fraction";
+    output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
+    output Real V_out(unit = "V") = V "drive voltage across each wire";
+    output Real current_out(unit = "A") = current "total current of the n wires";
   equation
     tau = tau_w - tau_s;
   end SMAJointActuator;
@@ -110,11 +115,11 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     input Real tau_load(unit = "N.m") "torque the joint must carry (tau_g of Eq 12)";
     output Real theta(unit = "rad", start = 0, fixed = true) "joint angle";
     Real omega(unit = "rad/s", start = 0, fixed = true) "joint angular velocity";
-    output Real tau_w_out(unit = "N.m") = tau_w;
-    output Real T_out(unit = "K") = T;
-    output Real xi_out = xi;
-    output Real sigma_out(unit = "Pa") = sigma;
-    output Real V_out(unit = "V") = V;
+    output Real tau_w_out(unit = "N.m") = tau_w "wire torque on the pulley (Eq 13)";
+    output Real T_out(unit = "K") = T "wire temperature";
+    output Real xi_out = xi "martensite fraction";
+    output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
+    output Real V_out(unit = "V") = V "drive voltage across each wire";
   equation
     der(theta) = omega;
     // Eq 12: I_e theta'' + c_r theta' + tau_g + tau_s = tau_w
@@ -124,9 +129,9 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   model FirstOrderLagJoint "The paper's simplification: the joint follows its reference with the lag of Eq 17"
     extends JointActuator;
     parameter Real d(unit = "m") = 100e-6 "wire diameter";
-    parameter Real rho(unit = "kg/m3") = 6500;
-    parameter Real c_p(unit = "J/(kg.K)") = 837.36;
-    parameter Real h_c(unit = "W/(m2.K)") = 150;
+    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
+    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat (paper appendix)";
+    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
     parameter Real K_p(unit = "N.m/rad") = 1.0 "stiffness of the position loop that holds the lagged angle";
     parameter Real K_d(unit = "N.m.s/rad") = 0.05 "damping of that loop";
     Real theta_lag(unit = "rad", start = 0, fixed = true) "reference after the actuator's lag";
@@ -141,7 +146,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real K_p(unit = "N.m/rad") = 5.0 "position gain";
     parameter Real K_d(unit = "N.m.s/rad") = 0.1 "damping gain";
     parameter Real tau_max(unit = "N.m") = 1.0 "stall torque after the gearbox";
-    Real tau_demand(unit = "N.m");
+    Real tau_demand(unit = "N.m") "PD torque before the limit";
   equation
     tau_demand = K_p * (theta_ref - theta) - K_d * omega;
     tau = if tau_demand > tau_max then tau_max else if tau_demand < -tau_max then -tau_max else tau_demand;

@@ -10,7 +10,7 @@ is not affine in its last unknown, or a set of equations where no equation has a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import casadi as ca
@@ -58,6 +58,28 @@ def _variable(var, value=None) -> Variable:
         start = 0.0
     return Variable(name=var.symbol.name(), start=start, description=str(getattr(var, "comment", "") or ""),
                     unit=str(getattr(var, "unit", "") or ""))
+
+
+def _comments(folder: Path, name: str) -> dict[str, str]:
+    """Description strings of the model's variables, from the Modelica text (the flattened model
+    drops them): the model's own declarations first, then those of the classes it extends."""
+    from pymoca import parser
+
+    package, _, model = name.partition(".")
+    text = "\n".join(f.read_text() for f in sorted(Path(folder).glob("*.mo")))
+    classes = parser.parse(text).classes[package].classes
+    found: dict[str, str] = {}
+
+    def visit(cls) -> None:
+        for symbol_name, symbol in cls.symbols.items():
+            if symbol.comment:
+                found.setdefault(symbol_name, str(symbol.comment))
+        for base in cls.extends:
+            if base.component.name in classes:
+                visit(classes[base.component.name])
+
+    visit(classes[model])
+    return found
 
 
 def load_model(folder: Path, name: str) -> ExplicitModel:
@@ -114,11 +136,13 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
     y = ca.vertcat(*output_symbols)
     ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
     out = ca.Function("out", [x, u, p], [y], ["x", "u", "p"], ["y"])
+    comments = _comments(folder, name)
+    describe = lambda v: replace(v, description=v.description or comments.get(v.name, ""))  # noqa: E731
     return ExplicitModel(
         name=name,
-        states=tuple(_variable(v) for v in m.states),
-        inputs=tuple(_variable(v) for v in m.inputs),
-        outputs=tuple(_variable(by_name[o]) for o in m.outputs),
-        parameters=tuple(_variable(v, v.value) for v in m.parameters),
+        states=tuple(describe(_variable(v)) for v in m.states),
+        inputs=tuple(describe(_variable(v)) for v in m.inputs),
+        outputs=tuple(describe(_variable(by_name[o])) for o in m.outputs),
+        parameters=tuple(describe(_variable(v, v.value)) for v in m.parameters),
         ode=ode, out=out,
     )

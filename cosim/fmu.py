@@ -1,0 +1,162 @@
+"""Opening an FMU: its interface, read once and checked, with errors that name the FMU.
+
+Any FMI 2.0 or 3.0 FMU is accepted, ours or a user's; FMPy parses the modelDescription (it is
+the reference Python implementation of the standard, so foreign FMUs are read as any tool
+would).  What the project needs on top: a check that the archive is whole, that a binary for
+this platform is inside, and a way to ask for a variable that fails with the FMU's and the
+variable's names.
+"""
+
+from __future__ import annotations
+
+import platform
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import UserError
+
+SUPPORTED_FMI = ("2.0", "3.0")
+
+
+class FmuError(UserError):
+    """An FMU that cannot be used as asked: unreadable, unsupported, or missing a variable."""
+
+
+@dataclass(frozen=True)
+class FmuVariable:
+    name: str
+    value_reference: int
+    type: str          # Real / Integer / Boolean (FMI 2) or Float64 / Int32 / ... (FMI 3)
+    causality: str
+    variability: str
+    start: object
+    unit: str
+    description: str
+
+    @property
+    def is_real(self) -> bool:
+        return self.type in ("Real", "Float64", "Float32")
+
+
+def binary_dir(fmi_version: str) -> str:
+    machine = platform.machine().lower()
+    bits64 = machine in ("x86_64", "amd64", "aarch64", "arm64")
+    if fmi_version == "2.0":
+        return f"binaries/{'linux64' if bits64 else 'linux32'}"
+    arch = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    return f"binaries/{arch}-linux"
+
+
+@dataclass(frozen=True)
+class FmuInterface:
+    """What a master needs to know about an FMU before it instantiates it."""
+
+    path: Path
+    fmi_version: str
+    model_name: str
+    token: str
+    co_simulation: str | None    # model identifier of the Co-Simulation interface, if any
+    model_exchange: str | None   # ... of the Model Exchange interface
+    variables: dict[str, FmuVariable]
+    number_of_states: int
+    model_description: object    # fmpy's ModelDescription, for FMPy's classes
+
+    def variable(self, name: str, causality: tuple[str, ...] | None = None, purpose: str = "") -> FmuVariable:
+        """The variable ``name``; an FmuError naming the FMU and the variable if it is not there."""
+        why = f" ({purpose})" if purpose else ""
+        var = self.variables.get(name)
+        if var is None:
+            raise FmuError(f"{self.path}: has no variable '{name}'{why}; its inputs are "
+                           f"{', '.join(self.names('input')) or 'none'}, its outputs "
+                           f"{', '.join(self.names('output')) or 'none'}")
+        if causality and var.causality not in causality:
+            raise FmuError(f"{self.path}: variable '{name}' is a {var.causality}, not a {' or '.join(causality)}{why}")
+        if not var.is_real:
+            raise FmuError(f"{self.path}: variable '{name}' is {var.type}, cosim exchanges only real values{why}")
+        return var
+
+    def names(self, causality: str) -> list[str]:
+        return [v.name for v in self.variables.values() if v.causality == causality]
+
+    def identifier(self, kind: str) -> str:
+        """The model identifier for ``kind`` ("cs" or "me"), checking that its binary is inside."""
+        ident = self.co_simulation if kind == "cs" else self.model_exchange
+        label = "Co-Simulation" if kind == "cs" else "Model Exchange"
+        if ident is None:
+            raise FmuError(f"{self.path}: offers no {label} interface")
+        return ident
+
+
+def open_fmu(path: str | Path) -> FmuInterface:
+    """Read and check the FMU at ``path`` (FMI 2.0 or 3.0, with a binary for this machine)."""
+    import fmpy
+
+    path = Path(path)
+    if not path.is_file():
+        raise FmuError(f"{path}: no such FMU")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise FmuError(f"{path}: not a readable FMU archive (corrupt zip: {exc})") from None
+    if bad is not None:
+        raise FmuError(f"{path}: corrupt archive, member {bad} fails its CRC check")
+    if "modelDescription.xml" not in names:
+        raise FmuError(f"{path}: no modelDescription.xml in the archive")
+    try:
+        with zipfile.ZipFile(path) as z:
+            head = z.read("modelDescription.xml")[:400].decode("utf-8", "replace")
+    except Exception as exc:  # noqa: BLE001
+        raise FmuError(f"{path}: cannot read modelDescription.xml: {exc}") from None
+    version = _fmi_version(head)
+    if version not in SUPPORTED_FMI:
+        raise FmuError(f"{path}: FMI version {version or 'unknown'} is not supported (cosim runs FMI 2.0 and 3.0)")
+    try:
+        md = fmpy.read_model_description(str(path), validate=True)
+    except Exception as exc:  # noqa: BLE001  (fmpy raises plain Exceptions for invalid files)
+        raise FmuError(f"{path}: invalid modelDescription.xml: {str(exc).splitlines()[0]}") from None
+    cs = md.coSimulation.modelIdentifier if md.coSimulation else None
+    me = md.modelExchange.modelIdentifier if md.modelExchange else None
+    folder = binary_dir(version)
+    for ident in {i for i in (cs, me) if i}:
+        if f"{folder}/{ident}.so" not in names:
+            raise FmuError(f"{path}: no binary for this platform ({folder}/{ident}.so is missing)")
+    variables = {
+        v.name: FmuVariable(name=v.name, value_reference=int(v.valueReference), type=v.type,
+                            causality=v.causality, variability=v.variability, start=v.start,
+                            unit=v.unit or getattr(v.declaredType, "unit", None) or "",
+                            description=v.description or "")
+        for v in md.modelVariables
+    }
+    token = getattr(md, "instantiationToken", None) or md.guid
+    return FmuInterface(path=path, fmi_version=version, model_name=md.modelName, token=token,
+                        co_simulation=cs, model_exchange=me, variables=variables,
+                        number_of_states=len(md.derivatives), model_description=md)
+
+
+def _fmi_version(head: str) -> str | None:
+    key = 'fmiVersion="'
+    at = head.find(key)
+    if at < 0:
+        return None
+    return head[at + len(key):head.find('"', at + len(key))]
+
+
+def describe(interface: FmuInterface) -> str:
+    """The text `cosim fmus info` prints: kinds, then variables grouped by causality."""
+    kinds = [k for k, i in (("Co-Simulation", interface.co_simulation), ("Model Exchange", interface.model_exchange)) if i]
+    lines = [f"{interface.path}", f"  model        {interface.model_name}", f"  FMI          {interface.fmi_version}",
+             f"  interfaces   {', '.join(kinds)}", f"  states       {interface.number_of_states}"]
+    for causality in ("input", "output", "parameter"):
+        group = [v for v in interface.variables.values() if v.causality == causality]
+        if not group:
+            continue
+        lines.append(f"  {causality}s:")
+        for v in group:
+            start = "" if v.start is None else f" = {v.start}"
+            unit = f" [{v.unit}]" if v.unit else ""
+            desc = f"  {v.description}" if v.description else ""
+            lines.append(f"    {v.name}{unit}{start}{desc}")
+    return "\n".join(lines)

@@ -1,0 +1,373 @@
+"""The project's FMU build: Modelica -> pymoca -> CasADi C code -> our FMI layer -> gcc -> .fmu.
+
+One model of ``modelica/`` becomes two FMUs, ``fmus/<Model>.fmu`` (FMI 2.0) and
+``fmus/fmi3/<Model>.fmu`` (FMI 3.0), each with Model Exchange and Co-Simulation in one binary.
+The C sources of the FMI layer (``c/``) are generic; the build generates only ``model.c``
+(sizes, names, start values) and CasADi generates the equations.  ``fmus/manifest.json``
+records the hash of everything an FMU is made from and the tools' versions, so that
+``cosim fmus check`` can tell when an FMU is stale.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import casadi as ca
+
+from ..errors import UserError
+from .frontend import ExplicitModel, Variable, load_model
+
+PACKAGE = "SMAActuators"
+MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "DCMotorJoint")
+FMI_VERSIONS = ("2.0", "3.0")
+C_DIR = Path(__file__).parent / "c"
+CFLAGS = ["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Werror=implicit-function-declaration", "-DCASADI_SYMBOL_EXPORT="]
+PLATFORM_DIR = {"2.0": "linux64", "3.0": "x86_64-linux"}
+MANIFEST = "manifest.json"
+DEFAULT_STEP = 1e-3  # s, the integrator's default longest substep
+
+
+class BuildError(UserError):
+    """The FMU build failed (compiler missing, model rejected, ...)."""
+
+
+def fmu_path(fmus: Path, model: str, fmi_version: str) -> Path:
+    return fmus / f"{model}.fmu" if fmi_version == "2.0" else fmus / "fmi3" / f"{model}.fmu"
+
+
+# ---------------------------------------------------------------- what an FMU is made from
+
+def source_files(modelica: Path) -> list[Path]:
+    """Every file whose content determines the FMUs: the Modelica, the C layer, this build."""
+    files = sorted(modelica.glob("*.mo"))
+    files += sorted(C_DIR.rglob("*.[ch]"))
+    files += [Path(__file__), Path(__file__).with_name("frontend.py")]
+    return files
+
+
+def source_hash(modelica: Path) -> str:
+    h = hashlib.sha256()
+    for f in source_files(modelica):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def tool_versions() -> dict[str, str]:
+    import pymoca
+
+    from .. import __version__
+
+    try:
+        gcc = subprocess.run(["gcc", "-dumpfullversion"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        gcc = "missing"
+    return {"cosim": __version__, "pymoca": pymoca.__version__, "casadi": ca.__version__, "gcc": gcc,
+            "python": platform.python_version()}
+
+
+def file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+# ---------------------------------------------------------------- value references
+
+@dataclass(frozen=True)
+class Layout:
+    """Value references as core.h lays them out (unique over all variable types)."""
+
+    nx: int
+    nu: int
+    ny: int
+    np: int
+
+    def state(self, i: int) -> int: return 1 + i
+    def derivative(self, i: int) -> int: return 1 + self.nx + i
+    def input(self, i: int) -> int: return 1 + 2 * self.nx + i
+    def output(self, i: int) -> int: return 1 + 2 * self.nx + self.nu + i
+    def parameter(self, i: int) -> int: return 1 + 2 * self.nx + self.nu + self.ny + i
+    @property
+    def max_step(self) -> int: return 1 + 2 * self.nx + self.nu + self.ny + self.np
+    @property
+    def substeps(self) -> int: return self.max_step + 1
+
+
+def layout_of(model: ExplicitModel) -> Layout:
+    return Layout(len(model.states), len(model.inputs), len(model.outputs), len(model.parameters))
+
+
+# ---------------------------------------------------------------- C generation
+
+def _c_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _c_array(ctype: str, name: str, items: list[str]) -> str:
+    body = ", ".join(items) if items else ("0" if "char" not in ctype else "NULL")
+    return f"static {ctype} {name}[] = {{{body}}};\n"
+
+
+def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) -> list[Path]:
+    """CasADi's C code of the equations plus the model.c that describes them to the core."""
+    nx, nu, np_ = len(model.states), len(model.inputs), len(model.parameters)
+    x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
+    # expand to SX: straight-line C without the MX virtual machine (faster doStep)
+    ode = ca.Function(f"{identifier}_ode", [x, u, p], [model.ode.expand()(x, u, p)])
+    out = ca.Function(f"{identifier}_out", [x, u, p], [model.out.expand()(x, u, p)])
+    gen = ca.CodeGenerator(f"{identifier}_equations.c", {"with_header": False, "casadi_int": "long long int",
+                                                           "casadi_real": "double"})
+    gen.add(ode)
+    gen.add(out)
+    gen.generate(str(folder) + os.sep)
+    sizes = {k: max(getattr(ode, k)(), getattr(out, k)()) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
+    number = lambda v: repr(float(v.start))  # noqa: E731  (repr keeps all 17 digits)
+    name = lambda v: _c_string(v.name)  # noqa: E731
+    text = (
+        "/* Generated by cosim.fmubuild.build from the Modelica model " + model.name + ". Do not edit. */\n"
+        '#include "model.h"\n\n'
+        f"int {identifier}_ode(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
+        f"int {identifier}_out(const double** arg, double** res, model_int* iw, double* w, int mem);\n\n"
+        + _c_array("const double", "x_start", [number(v) for v in model.states])
+        + _c_array("const double", "u_start", [number(v) for v in model.inputs])
+        + _c_array("const double", "p_start", [number(v) for v in model.parameters])
+        + _c_array("const char* const", "x_names", [name(v) for v in model.states])
+        + _c_array("const char* const", "u_names", [name(v) for v in model.inputs])
+        + _c_array("const char* const", "y_names", [name(v) for v in model.outputs])
+        + _c_array("const char* const", "p_names", [name(v) for v in model.parameters])
+        + "\nconst ModelDescription MODEL = {\n"
+        f"    {_c_string(identifier)}, {_c_string(token)},\n"
+        f"    {nx}, {nu}, {len(model.outputs)}, {np_},\n"
+        "    x_start, u_start, p_start, x_names, u_names, y_names, p_names,\n"
+        f"    {identifier}_ode, {identifier}_out,\n"
+        f"    {sizes['sz_arg']}, {sizes['sz_res']}, {sizes['sz_iw']}, {sizes['sz_w']},\n"
+        "};\n"
+    )
+    model_c = folder / "model.c"
+    model_c.write_text(text)
+    return [folder / f"{identifier}_equations.c", model_c]
+
+
+def compile_library(sources: list[Path], fmi_version: str, target: Path) -> None:
+    layer = C_DIR / ("fmi2.c" if fmi_version == "2.0" else "fmi3.c")
+    cmd = ["gcc", *CFLAGS, f"-I{C_DIR}", f"-I{C_DIR / 'include'}", *map(str, sources), str(C_DIR / "core.c"),
+           str(layer), "-o", str(target), "-lm"]
+    try:
+        run = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise BuildError(f"cannot run gcc: {exc}") from None
+    if run.returncode != 0:
+        raise BuildError(f"gcc failed on {target.name} (FMI {fmi_version}): {run.stderr.strip().splitlines()[-1]}")
+
+
+# ---------------------------------------------------------------- modelDescription.xml
+
+def _units(model: ExplicitModel) -> list[str]:
+    seen = []
+    for v in (*model.states, *model.inputs, *model.outputs, *model.parameters):
+        if v.unit and v.unit not in seen:
+            seen.append(v.unit)
+    if "s" not in seen:
+        seen.append("s")
+    return seen
+
+
+def _attrs(**kw) -> dict[str, str]:
+    return {k: str(v) for k, v in kw.items() if v not in (None, "")}
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+def model_description(model: ExplicitModel, identifier: str, token: str, fmi_version: str,
+                      generation_tool: str) -> bytes:
+    """The modelDescription.xml of one FMU, FMI 2.0 or 3.0, with the core's value references."""
+    lay = layout_of(model)
+    fmi3 = fmi_version == "3.0"
+    root = ET.Element("fmiModelDescription", _attrs(
+        fmiVersion=fmi_version, modelName=model.name,
+        **({"instantiationToken": token} if fmi3 else {"guid": token}),
+        description=f"{model.name} from the cosim Modelica package (modelica/)",
+        generationTool=generation_tool, variableNamingConvention="structured",
+        **({} if fmi3 else {"numberOfEventIndicators": "0"})))
+    state_flags = {"canGetAndSetFMUState" if fmi3 else "canGetAndSetFMUstate": "true",
+                   "canSerializeFMUState" if fmi3 else "canSerializeFMUstate": "true"}
+    if not fmi3:
+        state_flags["canNotUseMemoryManagementFunctions"] = "true"
+    ET.SubElement(root, "ModelExchange", {"modelIdentifier": identifier, **state_flags})
+    ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier,
+                                         "canHandleVariableCommunicationStepSize": "true", **state_flags})
+    units = ET.SubElement(root, "UnitDefinitions")
+    for unit in _units(model):
+        ET.SubElement(units, "Unit", {"name": unit})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0", "stopTime": "1", "stepSize": _number(DEFAULT_STEP)})
+    variables = ET.SubElement(root, "ModelVariables")
+    index: dict[int, int] = {}  # value reference -> 1-based position in ModelVariables (FMI 2)
+    output_names = {v.name for v in model.outputs}
+
+    def add(name, vr, causality, variability, description="", unit="", start=None, initial=None,
+            derivative_of=None, kind="Real"):
+        index[vr] = len(variables) + 1
+        if fmi3:
+            tag = "Float64" if kind == "Real" else "Int32"
+            derivative = None if derivative_of is None else derivative_of
+            ET.SubElement(variables, tag, _attrs(
+                name=name, valueReference=vr, description=description, causality=causality,
+                variability=variability, initial=initial, derivative=derivative, unit=unit,
+                start=None if start is None else (_number(start) if kind == "Real" else int(start))))
+        else:
+            sv = ET.SubElement(variables, "ScalarVariable", _attrs(
+                name=name, valueReference=vr, description=description, causality=causality,
+                variability=variability, initial=initial))
+            derivative = None if derivative_of is None else index[derivative_of]
+            ET.SubElement(sv, kind, _attrs(
+                unit=unit, derivative=derivative,
+                start=None if start is None else (_number(start) if kind == "Real" else int(start))))
+
+    if fmi3:  # FMI 3 requires the independent variable; FMI 2 makes it optional (and FMI Library rejects it)
+        add("time", 0, "independent", "continuous", "simulation time", unit="s")
+    # a state that is also an output (theta of the standalone joint) is one variable, an output
+    for i, v in enumerate(model.states):
+        add(v.name, lay.state(i), "output" if v.name in output_names else "local", "continuous",
+            v.description, v.unit, start=v.start, initial="exact")
+    for i, v in enumerate(model.states):
+        add(f"der({v.name})", lay.derivative(i), "local", "continuous", f"time derivative of {v.name}",
+            f"{v.unit}/s" if v.unit else "", derivative_of=lay.state(i), initial="calculated")
+    for i, v in enumerate(model.inputs):
+        add(v.name, lay.input(i), "input", "continuous", v.description, v.unit, start=v.start)
+    state_vr = {v.name: lay.state(i) for i, v in enumerate(model.states)}
+    output_vrs = []
+    for i, v in enumerate(model.outputs):
+        if v.name in state_vr:
+            output_vrs.append(state_vr[v.name])
+            continue
+        add(v.name, lay.output(i), "output", "continuous", v.description, v.unit, initial="calculated")
+        output_vrs.append(lay.output(i))
+    for i, v in enumerate(model.parameters):
+        add(v.name, lay.parameter(i), "parameter", "fixed", v.description, v.unit, start=v.start, initial="exact")
+    add("cs_max_step", lay.max_step, "parameter", "fixed",
+        "co-simulation: longest RK4 substep inside one doStep", "s", start=DEFAULT_STEP, initial="exact")
+    add("cs_substeps", lay.substeps, "parameter", "fixed",
+        "co-simulation: fewest RK4 substeps per doStep", start=1, initial="exact", kind="Integer")
+    # the unit strings of derivatives need definitions too
+    for unit in sorted({f"{v.unit}/s" for v in model.states if v.unit} - set(_units(model))):
+        ET.SubElement(units, "Unit", {"name": unit})
+
+    structure = ET.SubElement(root, "ModelStructure")
+    derivative_vrs = [lay.derivative(i) for i in range(len(model.states))]
+    initial = sorted(set(output_vrs) - set(state_vr.values())) + derivative_vrs
+    if fmi3:
+        for vr in output_vrs:
+            ET.SubElement(structure, "Output", {"valueReference": str(vr)})
+        for vr in derivative_vrs:
+            ET.SubElement(structure, "ContinuousStateDerivative", {"valueReference": str(vr)})
+        for vr in sorted(initial):
+            ET.SubElement(structure, "InitialUnknown", {"valueReference": str(vr)})
+    else:
+        for tag, vrs in (("Outputs", output_vrs), ("Derivatives", derivative_vrs),
+                         ("InitialUnknowns", sorted(initial, key=index.get))):
+            if vrs:
+                group = ET.SubElement(structure, tag)
+                for vr in sorted(vrs, key=index.get):
+                    ET.SubElement(group, "Unknown", {"index": str(index[vr])})
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+# ---------------------------------------------------------------- the build
+
+def _zip(target: Path, members: dict[str, bytes]) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))  # reproducible archives
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
+    os.replace(tmp, target)
+
+
+def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[str, str],
+                work: Path) -> list[dict]:
+    model = load_model(modelica, f"{PACKAGE}.{name}")
+    token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"cosim:{name}:{digest}")) + "}"
+    folder = work / name
+    folder.mkdir()
+    sources = generate_c(model, name, token, folder)
+    generation_tool = f"cosim {tools['cosim']} (pymoca {tools['pymoca']}, CasADi {tools['casadi']}, gcc {tools['gcc']})"
+    documentation = (modelica / f"{PACKAGE}.mo").read_bytes()
+    records = []
+
+    def one(fmi_version: str) -> dict:
+        library = folder / f"fmi{fmi_version[0]}" / f"{name}.so"
+        library.parent.mkdir()
+        compile_library(sources, fmi_version, library)
+        target = fmu_path(fmus, name, fmi_version)
+        _zip(target, {
+            "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool),
+            f"binaries/{PLATFORM_DIR[fmi_version]}/{name}.so": library.read_bytes(),
+            f"documentation/{PACKAGE}.mo": documentation,
+        })
+        return {"file": str(target.relative_to(fmus)), "model": model.name, "fmi_version": fmi_version,
+                "source_sha256": digest, "fmu_sha256": file_hash(target)}
+
+    with ThreadPoolExecutor(max_workers=len(FMI_VERSIONS)) as pool:
+        records = list(pool.map(one, FMI_VERSIONS))
+    return records
+
+
+def build(modelica: Path, fmus: Path) -> dict:
+    """Rebuild every FMU of ``fmus`` from ``modelica``; write and return the manifest."""
+    if not (modelica / f"{PACKAGE}.mo").is_file():
+        raise BuildError(f"{modelica}: no {PACKAGE}.mo here (run from the project root or pass --modelica)")
+    if shutil.which("gcc") is None:
+        raise BuildError("gcc is not on PATH; the FMU build compiles C with gcc")
+    digest = source_hash(modelica)
+    tools = tool_versions()
+    fmus.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="cosim-fmus-") as work:
+        records = []
+        for name in MODELS:
+            records += build_model(modelica, fmus, name, digest, tools, Path(work))
+    manifest = {"source_sha256": digest, "sources": [str(f.name) for f in source_files(modelica)],
+                "tools": tools, "fmus": records}
+    tmp = fmus / (MANIFEST + ".part")
+    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
+    os.replace(tmp, fmus / MANIFEST)
+    return manifest
+
+
+def check(modelica: Path, fmus: Path) -> list[str]:
+    """Problems that make the FMUs of ``fmus`` differ from what a build of ``modelica`` gives."""
+    manifest_path = fmus / MANIFEST
+    if not manifest_path.is_file():
+        return [f"{manifest_path}: missing; run `cosim fmus build`"]
+    manifest = json.loads(manifest_path.read_text())
+    digest = source_hash(modelica)
+    problems = []
+    recorded = {r["file"]: r for r in manifest.get("fmus", [])}
+    for name in MODELS:
+        for version in FMI_VERSIONS:
+            path = fmu_path(fmus, name, version)
+            rel = str(path.relative_to(fmus))
+            record = recorded.get(rel)
+            if record is None or not path.is_file():
+                problems.append(f"{path}: missing; run `cosim fmus build`")
+            elif record["source_sha256"] != digest:
+                problems.append(f"{path}: stale, built from sources {record['source_sha256'][:12]}, "
+                                f"the sources now hash {digest[:12]}; run `cosim fmus build`")
+            elif file_hash(path) != record["fmu_sha256"]:
+                problems.append(f"{path}: differs from the build recorded in {MANIFEST}; run `cosim fmus build`")
+    return problems

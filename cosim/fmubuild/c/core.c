@@ -1,0 +1,375 @@
+/* Instance data, value references and the co-simulation integrator of the cosim FMUs. */
+#include "core.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- value references (layout documented in core.h) ---- */
+
+static unsigned first_state(void) { return 1; }
+static unsigned first_derivative(void) { return 1 + (unsigned)MODEL.nx; }
+static unsigned first_input(void) { return 1 + 2 * (unsigned)MODEL.nx; }
+static unsigned first_output(void) { return first_input() + (unsigned)MODEL.nu; }
+static unsigned first_parameter(void) { return first_output() + (unsigned)MODEL.ny; }
+static unsigned vr_max_step(void) { return first_parameter() + (unsigned)MODEL.np; }
+static unsigned vr_substeps(void) { return vr_max_step() + 1; }
+
+VariableKind core_kind(unsigned vr, size_t* index) {
+    if (vr == 0) { *index = 0; return KIND_TIME; }
+    if (vr < first_derivative()) { *index = vr - first_state(); return KIND_STATE; }
+    if (vr < first_input()) { *index = vr - first_derivative(); return KIND_DERIVATIVE; }
+    if (vr < first_output()) { *index = vr - first_input(); return KIND_INPUT; }
+    if (vr < first_parameter()) { *index = vr - first_output(); return KIND_OUTPUT; }
+    if (vr < vr_max_step()) { *index = vr - first_parameter(); return KIND_PARAMETER; }
+    if (vr == vr_max_step()) { *index = 0; return KIND_MAX_STEP; }
+    if (vr == vr_substeps()) { *index = 0; return KIND_SUBSTEPS; }
+    *index = 0;
+    return KIND_UNKNOWN;
+}
+
+const char* core_variable_name(unsigned vr) {
+    size_t i;
+    switch (core_kind(vr, &i)) {
+        case KIND_TIME: return "time";
+        case KIND_STATE: return MODEL.x_names[i];
+        case KIND_DERIVATIVE: return "a state derivative";
+        case KIND_INPUT: return MODEL.u_names[i];
+        case KIND_OUTPUT: return MODEL.y_names[i];
+        case KIND_PARAMETER: return MODEL.p_names[i];
+        case KIND_MAX_STEP: return "cs_max_step";
+        case KIND_SUBSTEPS: return "cs_substeps";
+        default: return "an unknown variable";
+    }
+}
+
+/* ---- logging ---- */
+
+void core_log(Core* c, int status, const char* category, const char* fmt, ...) {
+    if (!c->logger) return;
+    if (status == CORE_OK && !c->logging_on) return;
+    char message[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(message, sizeof message, fmt, ap);
+    va_end(ap);
+    c->logger(c->logger_env, c->name, status, category, message);
+}
+
+/* ---- life cycle ---- */
+
+static void* zeros(size_t n, size_t size) { return calloc(n ? n : 1, size); }
+
+Core* core_new(const char* instance_name, const char* token, int co_simulation, core_logger logger,
+               void* logger_env, int logging_on) {
+    Core* c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->logger = logger;
+    c->logger_env = logger_env;
+    c->logging_on = logging_on;
+    const char* name = instance_name ? instance_name : MODEL.identifier;
+    c->name = malloc(strlen(name) + 1);
+    if (c->name) memcpy(c->name, name, strlen(name) + 1);
+    c->co_simulation = co_simulation;
+    if (token && strcmp(token, MODEL.token) != 0) {
+        core_log(c, CORE_ERROR, "logStatusError",
+                 "%s: instantiation token %s does not match this binary's %s (modelDescription and binary from different builds)",
+                 MODEL.identifier, token, MODEL.token);
+        free(c->name);
+        free(c);
+        return NULL;
+    }
+    c->x = zeros(MODEL.nx, sizeof(double));
+    c->u = zeros(MODEL.nu, sizeof(double));
+    c->p = zeros(MODEL.np, sizeof(double));
+    c->y = zeros(MODEL.ny, sizeof(double));
+    c->dx = zeros(MODEL.nx, sizeof(double));
+    c->arg = zeros(MODEL.sz_arg, sizeof(double*));
+    c->res = zeros(MODEL.sz_res, sizeof(double*));
+    c->iw = zeros(MODEL.sz_iw, sizeof(model_int));
+    c->w = zeros(MODEL.sz_w, sizeof(double));
+    c->k1 = zeros(MODEL.nx, sizeof(double));
+    c->k2 = zeros(MODEL.nx, sizeof(double));
+    c->k3 = zeros(MODEL.nx, sizeof(double));
+    c->k4 = zeros(MODEL.nx, sizeof(double));
+    c->xtmp = zeros(MODEL.nx, sizeof(double));
+    core_reset(c);
+    return c;
+}
+
+void core_reset(Core* c) {
+    c->mode = MODE_INSTANTIATED;
+    c->time = 0;
+    memcpy(c->x, MODEL.x_start, MODEL.nx * sizeof(double));
+    memcpy(c->u, MODEL.u_start, MODEL.nu * sizeof(double));
+    memcpy(c->p, MODEL.p_start, MODEL.np * sizeof(double));
+    c->max_step = 1e-3;
+    c->substeps = 1;
+    c->y_valid = c->dx_valid = 0;
+}
+
+void core_free(Core* c) {
+    if (!c) return;
+    free(c->x); free(c->u); free(c->p); free(c->y); free(c->dx);
+    free(c->arg); free(c->res); free(c->iw); free(c->w);
+    free(c->k1); free(c->k2); free(c->k3); free(c->k4); free(c->xtmp);
+    free(c->name);
+    free(c);
+}
+
+/* ---- evaluation of the generated functions ---- */
+
+static int eval(Core* c, model_function f, const double* x, double* out) {
+    c->arg[0] = x;
+    c->arg[1] = c->u;
+    c->arg[2] = c->p;
+    c->res[0] = out;
+    return f(c->arg, c->res, c->iw, c->w, 0);
+}
+
+static int update_outputs(Core* c) {
+    if (c->y_valid) return CORE_OK;
+    if (eval(c, MODEL.out, c->x, c->y)) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the outputs failed", MODEL.identifier);
+        return CORE_ERROR;
+    }
+    c->y_valid = 1;
+    return CORE_OK;
+}
+
+static int update_derivatives(Core* c) {
+    if (c->dx_valid) return CORE_OK;
+    if (eval(c, MODEL.ode, c->x, c->dx)) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed", MODEL.identifier);
+        return CORE_ERROR;
+    }
+    c->dx_valid = 1;
+    return CORE_OK;
+}
+
+static void invalidate(Core* c) { c->y_valid = c->dx_valid = 0; }
+
+static int settable_now(Core* c, VariableKind kind) {
+    int before_run = c->mode == MODE_INSTANTIATED || c->mode == MODE_INITIALIZATION;
+    switch (kind) {
+        case KIND_INPUT: return c->mode != MODE_TERMINATED && c->mode != MODE_ERROR;
+        case KIND_STATE: case KIND_PARAMETER: case KIND_MAX_STEP: case KIND_SUBSTEPS: return before_run;
+        default: return 0;
+    }
+}
+
+int core_get_real(Core* c, const unsigned vr[], size_t n, double values[]) {
+    for (size_t k = 0; k < n; k++) {
+        size_t i;
+        switch (core_kind(vr[k], &i)) {
+            case KIND_TIME: values[k] = c->time; break;
+            case KIND_STATE: values[k] = c->x[i]; break;
+            case KIND_DERIVATIVE:
+                if (update_derivatives(c)) return CORE_ERROR;
+                values[k] = c->dx[i];
+                break;
+            case KIND_INPUT: values[k] = c->u[i]; break;
+            case KIND_OUTPUT:
+                if (update_outputs(c)) return CORE_ERROR;
+                values[k] = c->y[i];
+                break;
+            case KIND_PARAMETER: values[k] = c->p[i]; break;
+            case KIND_MAX_STEP: values[k] = c->max_step; break;
+            default:
+                core_log(c, CORE_ERROR, "logStatusError", "%s: no Real variable has value reference %u",
+                         MODEL.identifier, vr[k]);
+                return CORE_ERROR;
+        }
+    }
+    return CORE_OK;
+}
+
+int core_set_real(Core* c, const unsigned vr[], size_t n, const double values[]) {
+    for (size_t k = 0; k < n; k++) {
+        size_t i;
+        VariableKind kind = core_kind(vr[k], &i);
+        if (kind == KIND_UNKNOWN || kind == KIND_SUBSTEPS) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: no Real variable has value reference %u",
+                     MODEL.identifier, vr[k]);
+            return CORE_ERROR;
+        }
+        if (!settable_now(c, kind)) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: variable %s cannot be set in this state",
+                     MODEL.identifier, core_variable_name(vr[k]));
+            return CORE_ERROR;
+        }
+        switch (kind) {
+            case KIND_STATE: c->x[i] = values[k]; break;
+            case KIND_INPUT: c->u[i] = values[k]; break;
+            case KIND_PARAMETER: c->p[i] = values[k]; break;
+            case KIND_MAX_STEP:
+                if (!(values[k] > 0)) {
+                    core_log(c, CORE_ERROR, "logStatusError", "%s: cs_max_step must be > 0, not %g",
+                             MODEL.identifier, values[k]);
+                    return CORE_ERROR;
+                }
+                c->max_step = values[k];
+                break;
+            default: break;
+        }
+    }
+    invalidate(c);
+    return CORE_OK;
+}
+
+int core_get_integer(Core* c, const unsigned vr[], size_t n, int values[]) {
+    for (size_t k = 0; k < n; k++) {
+        size_t i;
+        if (core_kind(vr[k], &i) != KIND_SUBSTEPS) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: no Integer variable has value reference %u",
+                     MODEL.identifier, vr[k]);
+            return CORE_ERROR;
+        }
+        values[k] = c->substeps;
+    }
+    return CORE_OK;
+}
+
+int core_set_integer(Core* c, const unsigned vr[], size_t n, const int values[]) {
+    for (size_t k = 0; k < n; k++) {
+        size_t i;
+        if (core_kind(vr[k], &i) != KIND_SUBSTEPS) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: no Integer variable has value reference %u",
+                     MODEL.identifier, vr[k]);
+            return CORE_ERROR;
+        }
+        if (!settable_now(c, KIND_SUBSTEPS) || values[k] < 1) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: cs_substeps must be >= 1 and set before initialization",
+                     MODEL.identifier);
+            return CORE_ERROR;
+        }
+        c->substeps = values[k];
+    }
+    return CORE_OK;
+}
+
+int core_derivatives(Core* c, double dx[], size_t n) {
+    if (n != MODEL.nx) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: %zu derivatives asked for, the model has %zu states",
+                 MODEL.identifier, n, MODEL.nx);
+        return CORE_ERROR;
+    }
+    if (update_derivatives(c)) return CORE_ERROR;
+    memcpy(dx, c->dx, n * sizeof(double));
+    return CORE_OK;
+}
+
+int core_set_states(Core* c, const double x[], size_t n) {
+    if (n != MODEL.nx) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: %zu states given, the model has %zu",
+                 MODEL.identifier, n, MODEL.nx);
+        return CORE_ERROR;
+    }
+    memcpy(c->x, x, n * sizeof(double));
+    invalidate(c);
+    return CORE_OK;
+}
+
+int core_get_states(Core* c, double x[], size_t n) {
+    if (n != MODEL.nx) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: %zu states asked for, the model has %zu",
+                 MODEL.identifier, n, MODEL.nx);
+        return CORE_ERROR;
+    }
+    memcpy(x, c->x, n * sizeof(double));
+    return CORE_OK;
+}
+
+/* Co-simulation: the inputs are held over the step (zero-order hold) and the states advanced
+ * by classical RK4 in max(cs_substeps, ceil(h / cs_max_step)) equal substeps. */
+int core_do_step(Core* c, double t, double h) {
+    const size_t nx = MODEL.nx;
+    if (h < 0) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: negative communication step %g", MODEL.identifier, h);
+        return CORE_ERROR;
+    }
+    if (fabs(t - c->time) > 1e-9 * (1 + fabs(t))) {
+        core_log(c, CORE_WARNING, "logStatusWarning", "%s: doStep from t = %.17g but the instance is at %.17g",
+                 MODEL.identifier, t, c->time);
+    }
+    long steps = (long)ceil(h / c->max_step - 1e-9);
+    if (steps < c->substeps) steps = c->substeps;
+    const double dt = steps ? h / (double)steps : 0.0;
+    for (long s = 0; s < steps; s++) {
+        if (eval(c, MODEL.ode, c->x, c->k1)) goto failed;
+        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k1[i];
+        if (eval(c, MODEL.ode, c->xtmp, c->k2)) goto failed;
+        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k2[i];
+        if (eval(c, MODEL.ode, c->xtmp, c->k3)) goto failed;
+        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + dt * c->k3[i];
+        if (eval(c, MODEL.ode, c->xtmp, c->k4)) goto failed;
+        for (size_t i = 0; i < nx; i++)
+            c->x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
+    }
+    c->time = t + h;
+    invalidate(c);
+    for (size_t i = 0; i < nx; i++) {
+        if (!isfinite(c->x[i])) {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: state %s is not finite (%g) at t = %g s",
+                     MODEL.identifier, MODEL.x_names[i], c->x[i], c->time);
+            return CORE_ERROR;
+        }
+    }
+    return CORE_OK;
+failed:
+    core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed at t = %g s",
+             MODEL.identifier, c->time);
+    return CORE_ERROR;
+}
+
+/* ---- FMU state ---- */
+
+typedef struct {
+    CoreMode mode;
+    double time, max_step;
+    int substeps;
+    double values[];  /* x, u, p */
+} Snapshot;
+
+size_t core_snapshot_size(void) {
+    return sizeof(Snapshot) + (MODEL.nx + MODEL.nu + MODEL.np) * sizeof(double);
+}
+
+void* core_snapshot(Core* c, void* reuse) {
+    Snapshot* s = reuse ? reuse : malloc(core_snapshot_size());
+    if (!s) return NULL;
+    s->mode = c->mode;
+    s->time = c->time;
+    s->max_step = c->max_step;
+    s->substeps = c->substeps;
+    memcpy(s->values, c->x, MODEL.nx * sizeof(double));
+    memcpy(s->values + MODEL.nx, c->u, MODEL.nu * sizeof(double));
+    memcpy(s->values + MODEL.nx + MODEL.nu, c->p, MODEL.np * sizeof(double));
+    return s;
+}
+
+int core_restore(Core* c, const void* snapshot) {
+    const Snapshot* s = snapshot;
+    c->mode = s->mode;
+    c->time = s->time;
+    c->max_step = s->max_step;
+    c->substeps = s->substeps;
+    memcpy(c->x, s->values, MODEL.nx * sizeof(double));
+    memcpy(c->u, s->values + MODEL.nx, MODEL.nu * sizeof(double));
+    memcpy(c->p, s->values + MODEL.nx + MODEL.nu, MODEL.np * sizeof(double));
+    invalidate(c);
+    return CORE_OK;
+}
+
+void core_serialize(const void* snapshot, unsigned char* bytes) {
+    memcpy(bytes, snapshot, core_snapshot_size());
+}
+
+void* core_deserialize(const unsigned char* bytes, size_t size) {
+    if (size != core_snapshot_size()) return NULL;
+    void* s = malloc(size);
+    if (s) memcpy(s, bytes, size);
+    return s;
+}

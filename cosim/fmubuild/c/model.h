@@ -1,0 +1,37 @@
+/* The per-model callbacks of the cosim FMI layer.
+ *
+ * The build generates one model.c per Modelica model; it defines the single object `MODEL`
+ * below.  Everything FMI-specific (fmi2.c, fmi3.c) and the integrator (core.c) is generic and
+ * only sees this description: sizes, start values, names and two functions,
+ *     der(x) = ode(x, u, p)      and      y = out(x, u, p),
+ * both produced by CasADi's C code generation.
+ */
+#ifndef COSIM_MODEL_H
+#define COSIM_MODEL_H
+
+#include <stddef.h>
+
+typedef long long int model_int;  /* CasADi's casadi_int */
+
+/* the signature of a CasADi-generated function: arg = {x, u, p}, res = {xdot} or {y} */
+typedef int (*model_function)(const double** arg, double** res, model_int* iw, double* w, int mem);
+
+typedef struct {
+    const char* identifier;
+    const char* token;          /* FMI 2 guid / FMI 3 instantiationToken */
+    size_t nx, nu, ny, np;
+    const double* x_start;
+    const double* u_start;
+    const double* p_start;
+    const char* const* x_names;
+    const char* const* u_names;
+    const char* const* y_names;
+    const char* const* p_names;
+    model_function ode;
+    model_function out;
+    size_t sz_arg, sz_res, sz_iw, sz_w;  /* the larger of the two functions' work sizes */
+} ModelDescription;
+
+extern const ModelDescription MODEL;
+
+#endif

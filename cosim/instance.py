@@ -1,0 +1,230 @@
+"""One FMU instance on FMPy's low-level API, as thin as the master needs: reset, step, outputs.
+
+Co-Simulation FMUs are stepped with their own ``doStep``.  Model Exchange FMUs are integrated
+here, by classical RK4 over the communication step with the inputs held (the same scheme and
+the same substep rule as the Co-Simulation layer of our own FMUs, so that the two kinds give the
+same trace).  Inputs and outputs go through preallocated ctypes arrays: one ``SetReal``, one
+``DoStep`` and one ``GetReal`` per communication step, no per-step allocation.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import math
+import shutil
+import tempfile
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from .fmu import FmuError, FmuInterface
+
+_EXTRACTED: dict[Path, str] = {}
+
+
+def _extracted(path: Path) -> str:
+    """Unzip an FMU once per process; instances share the folder (and so the loaded binary)."""
+    import fmpy
+
+    key = path.resolve()
+    if key not in _EXTRACTED:
+        folder = tempfile.mkdtemp(prefix="cosim-fmu-")
+        atexit.register(shutil.rmtree, folder, True)
+        _EXTRACTED[key] = str(fmpy.extract(str(path), unzipdir=folder))
+    return _EXTRACTED[key]
+
+
+class FmuRunError(RuntimeError):
+    """An FMU returned an error or discarded a step; the message carries the FMU's own log."""
+
+
+class FmuInstance:
+    """An instance of ``interface`` with named inputs/outputs and start parameters."""
+
+    def __init__(self, interface: FmuInterface, name: str, inputs: list[str], outputs: list[str],
+                 parameters: dict[str, float] | None = None, kind: str = "cs", max_step: float = 1e-3):
+        self.interface = interface
+        self.name = name
+        self.kind = kind
+        self.fmi3 = interface.fmi_version == "3.0"
+        self.max_step = max_step
+        self.identifier = interface.identifier(kind)
+        self.input_vars = [interface.variable(n, ("input",), f"input of instance {name}") for n in inputs]
+        self.output_vars = [interface.variable(n, ("output", "local"), f"output of instance {name}") for n in outputs]
+        self.parameters = {}
+        for key, value in (parameters or {}).items():
+            var = interface.variables.get(key)
+            if var is None or var.causality not in ("parameter", "input"):
+                raise FmuError(f"{interface.path}: has no parameter '{key}' (start value of instance {name}); "
+                               f"its parameters are {', '.join(interface.names('parameter')) or 'none'}")
+            try:
+                self.parameters[key] = (var, float(value))
+            except (TypeError, ValueError):
+                raise FmuError(f"{interface.path}: parameter '{key}' of instance {name} needs a number, "
+                               f"not {value!r}") from None
+        self._in_vr = (ctypes.c_uint32 * len(inputs))(*[v.value_reference for v in self.input_vars])
+        self._out_vr = (ctypes.c_uint32 * len(outputs))(*[v.value_reference for v in self.output_vars])
+        self.input_values = np.zeros(len(inputs))
+        self.output_values = np.zeros(len(outputs))
+        self._in_ptr = self.input_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._out_ptr = self.output_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.log: deque[str] = deque(maxlen=20)
+        self.time = 0.0
+        self._fmu = None
+
+    # ---------------------------------------------------------------- life cycle
+
+    def _logger2(self, env, instance, status, category, message):
+        self.log.append((message or b"").decode("utf-8", "replace"))
+
+    def _logger3(self, env, status, category, message):
+        self.log.append((message or b"").decode("utf-8", "replace"))
+
+    def _fail(self, what: str, exc: Exception | None = None) -> FmuRunError:
+        detail = self.log[-1] if self.log else (str(exc) if exc else "no message")
+        return FmuRunError(f"{self.interface.path} (instance {self.name}): {what} failed at t = {self.time:.6g} s: {detail}")
+
+    def _instantiate(self) -> None:
+        from fmpy import fmi2, fmi3
+
+        folder = _extracted(self.interface.path)
+        common = dict(guid=self.interface.token, unzipDirectory=folder, modelIdentifier=self.identifier,
+                      instanceName=self.name)
+        try:
+            if self.fmi3:
+                cls = fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model
+                self._fmu = cls(**common)
+                self._fmu.instantiate(logMessage=self._logger3)
+            else:
+                cls = fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model
+                self._fmu = cls(**common)
+                self._callbacks = fmi2.fmi2CallbackFunctions()
+                self._callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(self._logger2)
+                self._callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+                self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+                self._fmu.instantiate(callbacks=self._callbacks)
+        except Exception as exc:  # noqa: BLE001  (fmpy raises plain Exceptions)
+            raise self._fail("instantiation", exc) from None
+        f = self._fmu
+        if self.fmi3:
+            self._set = lambda vr, n, v: f.fmi3SetFloat64(f.component, vr, n, v, n)
+            self._get = lambda vr, n, v: f.fmi3GetFloat64(f.component, vr, n, v, n)
+        else:
+            self._set = lambda vr, n, v: f.fmi2SetReal(f.component, vr, n, v)
+            self._get = lambda vr, n, v: f.fmi2GetReal(f.component, vr, n, v)
+        if self.kind == "cs":
+            if self.fmi3:
+                flags = [ctypes.c_bool() for _ in range(3)]
+                last = ctypes.c_double()
+                refs = [ctypes.byref(x) for x in flags] + [ctypes.byref(last)]
+                self._do_step = lambda t, h: f.fmi3DoStep(f.component, t, h, True, *refs)
+            else:
+                self._do_step = lambda t, h: f.fmi2DoStep(f.component, t, h, True)
+
+    def reset(self, start_time: float = 0.0) -> None:
+        """Instantiate (first call) or reset, set the start parameters, initialise at ``start_time``."""
+        try:
+            if self._fmu is None:
+                self._instantiate()
+            else:
+                self._fmu.reset()
+            f = self._fmu
+            for name, (var, value) in self.parameters.items():
+                if var.is_real:
+                    (f.setFloat64 if self.fmi3 else f.setReal)([var.value_reference], [value])
+                else:
+                    (f.setInt32 if self.fmi3 else f.setInteger)([var.value_reference], [int(value)])
+            if self.fmi3:
+                f.enterInitializationMode(startTime=start_time)
+            else:
+                f.setupExperiment(startTime=start_time)
+                f.enterInitializationMode()
+            self._set(self._in_vr, len(self.input_vars), self._in_ptr)
+            f.exitInitializationMode()
+            if self.kind == "me":
+                if self.fmi3:
+                    f.updateDiscreteStates()
+                else:
+                    f.newDiscreteStates()
+                f.enterContinuousTimeMode()
+                self._nx = self.interface.number_of_states
+                self._x = np.zeros(self._nx)
+                self._dx = np.zeros(self._nx)
+                self._x_ptr = self._x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+                self._dx_ptr = self._dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+                getter = f.fmi3GetContinuousStates if self.fmi3 else f.fmi2GetContinuousStates
+                getter(f.component, self._x_ptr, self._nx)
+        except FmuRunError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("initialisation", exc) from None
+        self.time = start_time
+
+    # ---------------------------------------------------------------- stepping
+
+    def step(self, h: float) -> None:
+        """Advance by ``h`` with the current ``input_values`` held over the step."""
+        try:
+            self._set(self._in_vr, len(self.input_vars), self._in_ptr)
+            if self.kind == "cs":
+                self._do_step(self.time, h)
+            else:
+                self._integrate(h)
+        except Exception as exc:  # noqa: BLE001  (FMICallException, or a ctypes error)
+            raise self._fail("the step", exc) from None
+        self.time += h
+
+    def _derivatives(self, t: float, x: np.ndarray) -> np.ndarray:
+        f = self._fmu
+        if self.fmi3:
+            f.fmi3SetTime(f.component, t)
+            f.fmi3SetContinuousStates(f.component, x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), self._nx)
+            f.fmi3GetContinuousStateDerivatives(f.component, self._dx_ptr, self._nx)
+        else:
+            f.fmi2SetTime(f.component, t)
+            f.fmi2SetContinuousStates(f.component, x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), self._nx)
+            f.fmi2GetDerivatives(f.component, self._dx_ptr, self._nx)
+        return self._dx.copy()
+
+    def _integrate(self, h: float) -> None:
+        if self._nx == 0:
+            return
+        n = max(1, math.ceil(h / self.max_step - 1e-9))
+        dt = h / n
+        t, x = self.time, self._x
+        for _ in range(n):
+            k1 = self._derivatives(t, x)
+            k2 = self._derivatives(t + dt / 2, x + dt / 2 * k1)
+            k3 = self._derivatives(t + dt / 2, x + dt / 2 * k2)
+            k4 = self._derivatives(t + dt, x + dt * k3)
+            x += dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += dt
+        if not np.all(np.isfinite(x)):
+            raise FmuRunError(f"{self.interface.path} (instance {self.name}): states not finite at t = {t:.6g} s")
+        f = self._fmu
+        (f.fmi3SetTime if self.fmi3 else f.fmi2SetTime)(f.component, t)
+        setter = f.fmi3SetContinuousStates if self.fmi3 else f.fmi2SetContinuousStates
+        setter(f.component, self._x_ptr, self._nx)
+        completed = f.completedIntegratorStep()
+        if completed and (completed[0] if isinstance(completed, tuple) else False):
+            raise FmuRunError(f"{self.interface.path} (instance {self.name}): asks for an event at t = {t:.6g} s, "
+                              "which the cosim master does not handle")
+
+    def outputs(self) -> np.ndarray:
+        """The outputs now, in the order given at construction (a buffer overwritten by the next call)."""
+        try:
+            self._get(self._out_vr, len(self.output_vars), self._out_ptr)
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("reading the outputs", exc) from None
+        return self.output_values
+
+    def close(self) -> None:
+        if self._fmu is not None:
+            try:
+                self._fmu.terminate()
+            except Exception:  # noqa: BLE001  (terminating after an error may fail too)
+                pass
+            self._fmu.freeInstance()
+            self._fmu = None
