@@ -1,0 +1,318 @@
+"""The actuator FMUs: standard (fmpy validate, libcosim), current, and right (solve_ivp, Eq 17)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from cosim.fmu import FmuError, open_fmu
+from cosim.fmubuild import build as fmubuild
+from cosim.instance import FmuInstance, FmuRunError
+from sma_reference import eq17_time_constant, standalone_rhs, stress
+
+ROOT = Path(__file__).resolve().parents[1]
+FMUS = ROOT / "fmus"
+ALL_FMUS = [fmubuild.fmu_path(FMUS, m, v) for m in fmubuild.MODELS for v in fmubuild.FMI_VERSIONS]
+STANDALONE = {"2.0": FMUS / "SMAJointStandalone.fmu", "3.0": FMUS / "fmi3" / "SMAJointStandalone.fmu"}
+
+
+def parameters_of(interface, **overrides) -> dict[str, float]:
+    p = {n: float(v.start) for n, v in interface.variables.items() if v.causality == "parameter"}
+    p.update(overrides)
+    return p
+
+
+# ---------------------------------------------------------------- build and staleness
+
+def test_committed_fmus_are_current_with_their_sources():
+    # this is the check CI relies on: an edit of modelica/ or of the build without a rebuild fails here
+    assert fmubuild.check(ROOT / "modelica", FMUS) == []
+    run = subprocess.run([sys.executable, "-m", "cosim", "fmus", "check"], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
+def test_build_then_edit_makes_every_fmu_stale(tmp_path):
+    modelica = tmp_path / "modelica"
+    shutil.copytree(ROOT / "modelica", modelica)
+    manifest = fmubuild.build(modelica, tmp_path / "fmus")
+    assert len(manifest["fmus"]) == len(fmubuild.MODELS) * len(fmubuild.FMI_VERSIONS)
+    assert set(manifest["tools"]) >= {"pymoca", "casadi", "gcc", "python"}
+    assert fmubuild.check(modelica, tmp_path / "fmus") == []
+    # a rebuild of the same sources gives the same archives (fixed timestamps, same compiler)
+    again = fmubuild.build(modelica, tmp_path / "fmus2")
+    assert [r["fmu_sha256"] for r in again["fmus"]] == [r["fmu_sha256"] for r in manifest["fmus"]]
+    source = modelica / "SMAActuators.mo"
+    source.write_text(source.read_text().replace("= 150 \"convection coefficient (paper appendix)\"",
+                                                 "= 160 \"convection coefficient (paper appendix)\"", 1))
+    problems = fmubuild.check(modelica, tmp_path / "fmus")
+    assert len(problems) == len(fmubuild.MODELS) * len(fmubuild.FMI_VERSIONS)
+    assert all("stale" in p for p in problems)
+    run = subprocess.run([sys.executable, "-m", "cosim", "fmus", "check", "--modelica", str(modelica),
+                          "--fmus", str(tmp_path / "fmus")], capture_output=True, text=True)
+    assert run.returncode == 1 and "stale" in run.stderr
+
+
+def test_a_tampered_fmu_is_reported(tmp_path):
+    shutil.copytree(FMUS, tmp_path / "fmus")
+    target = tmp_path / "fmus" / "DCMotorJoint.fmu"
+    target.write_bytes(target.read_bytes() + b"\0")
+    problems = fmubuild.check(ROOT / "modelica", tmp_path / "fmus")
+    assert len(problems) == 1 and "DCMotorJoint.fmu" in problems[0] and "differs" in problems[0]
+
+
+# ---------------------------------------------------------------- standard conformance
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=lambda p: str(p.relative_to(FMUS)))
+def test_fmpy_validate_finds_no_problem(path):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(path)) == []
+
+
+def test_libcosim_loads_and_steps_every_fmi2_build():
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_step_size(step_size=int(1e6))  # 1 ms, in ns
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(manipulator=override)
+    slaves = {}
+    for model in fmubuild.MODELS:
+        index = execution.add_local_slave(local_slave=CosimLocalSlave(
+            fmu_path=str(FMUS / f"{model}.fmu"), instance_name=model))
+        refs = {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=index)}
+        slaves[model] = (index, refs)
+    index, refs = slaves["SMAJointStandalone"]
+    override.slave_real_values(index, [refs["theta_ref"]], [0.2])
+    for model in ("SMAJointActuator", "FirstOrderLagJoint", "DCMotorJoint"):
+        i, r = slaves[model]
+        override.slave_real_values(i, [r["theta_ref"]], [0.2])
+    assert execution.simulate_until(target_time=int(0.5e9))
+    libcosim = observer.last_real_values(slave_index=index, variable_references=[refs["theta"], refs["T_out"]])
+    # the DC motor's PD: theta = theta_ref = 0.2, theta = omega = 0 held -> tau = K_p * 0.2 = 1.0 (its limit)
+    i, r = slaves["DCMotorJoint"]
+    assert observer.last_real_values(slave_index=i, variable_references=[r["tau"]]) == pytest.approx([1.0])
+
+    # FMPy on the same binary, same steps: the two importers give the same numbers
+    inst = FmuInstance(open_fmu(STANDALONE["2.0"]), "fmpy", ["theta_ref"], ["theta", "T_out"])
+    inst.reset()
+    inst.input_values[:] = [0.2]
+    for _ in range(500):
+        inst.step(1e-3)
+    assert libcosim == pytest.approx(list(inst.outputs()), rel=1e-12)
+    assert libcosim[1] > 330  # the wire did heat
+
+
+# ---------------------------------------------------------------- against an independent solution
+
+HEAT_COOL = [(10.0, 5.0), (-10.0, 7.0)]  # (theta_ref, duration): the drive saturates at V_max, then at 0
+HEAT_COOL_SETTINGS = dict(K_p=1000.0, K_i=0.0, V_max=2.6, cs_max_step=2e-5)
+OUTPUT_STEP = 0.01
+
+
+@pytest.fixture(scope="module")
+def heat_cool_reference():
+    p = parameters_of(open_fmu(STANDALONE["2.0"]), **HEAT_COOL_SETTINGS)
+    x = [p["T_inf"], 1.0, 0.0, 0.0, 0.0]
+    rows = []
+    for theta_ref, duration in HEAT_COOL:
+        times = np.arange(1, int(round(duration / OUTPUT_STEP)) + 1) * OUTPUT_STEP
+        sol = solve_ivp(standalone_rhs(theta_ref, 0.0, p), (0, duration), x, method="DOP853", rtol=1e-12,
+                        atol=1e-12, t_eval=times, max_step=1e-3)
+        assert sol.success
+        for T, xi, _, theta, _ in sol.y.T:
+            rows.append([T, xi, stress(T, xi, theta, p), theta])
+        x = sol.y[:, -1]
+    return np.array(rows)
+
+
+def run_heat_cool(path: Path, kind: str) -> np.ndarray:
+    inst = FmuInstance(open_fmu(path), "cycle", ["theta_ref", "tau_load"], ["T_out", "xi_out", "sigma_out", "theta"],
+                       HEAT_COOL_SETTINGS, kind=kind, max_step=HEAT_COOL_SETTINGS["cs_max_step"])
+    inst.reset()
+    rows = []
+    for theta_ref, duration in HEAT_COOL:
+        inst.input_values[:] = [theta_ref, 0.0]
+        for _ in range(int(round(duration / OUTPUT_STEP))):
+            inst.step(OUTPUT_STEP)
+            rows.append(inst.outputs().copy())
+    inst.close()
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_heating_cooling_cycle_matches_solve_ivp(heat_cool_reference, version):
+    fmu = run_heat_cool(STANDALONE[version], "cs")
+    ref = heat_cool_reference
+    # error relative to each variable's range over the cycle (T, xi, sigma, theta)
+    error = np.max(np.abs(fmu - ref), axis=0) / np.ptp(ref, axis=0)
+    assert np.all(error <= 1e-6), error
+    assert ref[:, 0].max() > 351.15 + 20 and ref[-1, 0] < 315.15  # past A_f, back below M_f
+    assert ref[:, 3].max() > 0.2  # the recovered strain turned the joint
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_model_exchange_integrated_by_the_master_equals_co_simulation(version):
+    # same RK4 and substep rule on both sides: the master's ME integration reproduces the FMU's CS
+    traces = []
+    for kind in ("cs", "me"):
+        inst = FmuInstance(open_fmu(STANDALONE[version]), kind, ["theta_ref", "tau_load"], ["theta", "T_out", "xi_out"],
+                           kind=kind)
+        inst.reset()
+        traces.append(drive(inst, steps=600))
+        inst.close()
+    np.testing.assert_allclose(traces[1], traces[0], rtol=1e-12, atol=1e-12)
+    assert np.ptp(traces[0][:, 0]) > 0.05  # the joint moved
+
+
+def test_hysteresis_loop_shows_the_four_transformation_temperatures(heat_cool_reference):
+    T, xi = heat_cool_reference[:, 0], heat_cool_reference[:, 1]
+    heating = slice(0, int(round(HEAT_COOL[0][1] / OUTPUT_STEP)))
+    cooling = slice(heating.stop, None)
+    A_s, A_f, M_s, M_f = 341.15, 351.15, 325.15, 315.15
+
+    def crossing(T, xi, level):
+        k = np.flatnonzero(np.diff(np.sign(xi - level)))[0]
+        return np.interp(level, sorted([xi[k], xi[k + 1]]), [T[k], T[k + 1]] if xi[k] < xi[k + 1] else [T[k + 1], T[k]])
+
+    # cosine kinetics: xi = (cos(pi s) + 1)/2, so xi = 0.99 at s = 0.0638 and 0.01 at s = 0.9362
+    s99 = np.arccos(0.98) / np.pi
+    for level, s in ((0.99, s99), (0.5, 0.5), (0.01, 1 - s99)):
+        assert crossing(T[heating], xi[heating], level) == pytest.approx(A_s + s * (A_f - A_s), abs=0.3)
+        assert crossing(T[cooling], xi[cooling], level) == pytest.approx(M_f + s * (M_s - M_f), abs=0.3)
+    # no transformation outside the branches: martensite below A_s on heating, austenite above M_s on cooling
+    assert np.all(xi[heating][T[heating] < A_s - 0.1] == pytest.approx(1.0, abs=1e-9))
+    assert np.all(xi[cooling][T[cooling] > M_s + 0.1] == pytest.approx(0.0, abs=1e-6))
+
+
+# ---------------------------------------------------------------- Eq 17 and several instances
+
+@pytest.mark.parametrize("diameter,expected", [(99e-6, 0.898), (126e-6, 1.143), (63e-6, 0.5715)],
+                         ids=["ankle-99um", "knee-126um", "hip-63um"])
+def test_step_response_time_constant_is_eq17(diameter, expected):
+    # The paper's response times 0.9, 1.14, 0.57 s (ankle, knee, hip) are Eq 17 for these wires:
+    # this model gives 0.898, 1.143 and 0.5715 s.
+    assert eq17_time_constant(diameter) == pytest.approx(expected, abs=5e-4)
+    interface = open_fmu(STANDALONE["2.0"])
+    p = parameters_of(interface)
+    rise = 40.0  # K: stays below A_s, so xi = 1 and R is constant: a pure first-order response
+    area = np.pi * diameter ** 2 / 4
+    resistance = p["resistivity_M"] * p["l0"] / area
+    volts = np.sqrt(p["h_c"] * np.pi * diameter * p["l0"] * rise * resistance)
+    inst = FmuInstance(interface, "step", ["theta_ref"], ["T_out"],
+                       dict(d=diameter, K_p=0.0, K_i=0.0, V_hold=volts))
+    inst.reset()
+    h, times, temps = 1e-3, [0.0], [p["T_inf"]]
+    for k in range(int(5 * expected / h)):
+        inst.step(h)
+        times.append((k + 1) * h)
+        temps.append(inst.outputs()[0])
+    target = p["T_inf"] + (1 - np.exp(-1)) * rise
+    measured = np.interp(target, temps, times)
+    assert measured == pytest.approx(eq17_time_constant(diameter), rel=0.02)
+    assert temps[-1] == pytest.approx(p["T_inf"] + rise * (1 - np.exp(-5)), rel=1e-3)
+
+
+JOINTS = {"ankle": dict(d=99e-6, n=2.0, r_p=0.004), "knee": dict(d=126e-6, n=3.0, r_p=0.006),
+          "hip": dict(d=63e-6, n=1.0, r_p=0.003)}
+
+
+def drive(inst, steps=400):
+    out = []
+    for k in range(steps):
+        inst.input_values[:] = [0.3 * np.sin(2 * np.pi * k * 1e-3), 0.0]
+        inst.step(1e-3)
+        out.append(inst.outputs().copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_instances_with_different_parameters_are_independent(version):
+    interface = open_fmu(STANDALONE[version])
+    alone = {}
+    for joint, params in JOINTS.items():
+        inst = FmuInstance(interface, joint, ["theta_ref", "tau_load"], ["theta", "T_out", "V_out"], params)
+        inst.reset()
+        alone[joint] = drive(inst)
+        inst.close()
+    together = {j: FmuInstance(interface, j, ["theta_ref", "tau_load"], ["theta", "T_out", "V_out"], p)
+                for j, p in JOINTS.items()}
+    for inst in together.values():
+        inst.reset()
+    traces = {j: [] for j in JOINTS}
+    for k in range(400):  # interleaved, one step of each in turn
+        for joint, inst in together.items():
+            inst.input_values[:] = [0.3 * np.sin(2 * np.pi * k * 1e-3), 0.0]
+            inst.step(1e-3)
+            traces[joint].append(inst.outputs().copy())
+    for joint in JOINTS:
+        np.testing.assert_array_equal(np.array(traces[joint]), alone[joint])
+    # and the parameters did matter
+    assert not np.allclose(alone["ankle"], alone["knee"])
+
+
+# ---------------------------------------------------------------- bad FMUs
+
+def _rezip(source: Path, target: Path, drop: str = "", edit=None) -> Path:
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
+        for item in zin.infolist():
+            if drop and item.filename.startswith(drop):
+                continue
+            data = zin.read(item.filename)
+            if edit and item.filename == "modelDescription.xml":
+                data = edit(data)
+            zout.writestr(item, data)
+    return target
+
+
+def test_corrupt_zip_names_the_fmu(tmp_path):
+    bad = tmp_path / "Broken.fmu"
+    bad.write_bytes(STANDALONE["2.0"].read_bytes()[:3000])
+    with pytest.raises(FmuError, match=r"Broken\.fmu.*corrupt"):
+        open_fmu(bad)
+    run = subprocess.run([sys.executable, "-m", "cosim", "fmus", "info", str(bad)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stdout == ""
+    assert len(run.stderr.strip().splitlines()) == 1 and "Broken.fmu" in run.stderr
+
+
+def test_missing_binary_names_the_fmu_and_the_file(tmp_path):
+    bad = _rezip(STANDALONE["2.0"], tmp_path / "NoBinary.fmu", drop="binaries/")
+    with pytest.raises(FmuError, match=r"NoBinary\.fmu.*binaries/linux64/SMAJointStandalone\.so"):
+        open_fmu(bad)
+
+
+def test_unsupported_fmi_version_is_refused(tmp_path):
+    bad = _rezip(STANDALONE["2.0"], tmp_path / "Old.fmu",
+                 edit=lambda xml: xml.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"'))
+    with pytest.raises(FmuError, match=r"Old\.fmu: FMI version 1\.0 is not supported"):
+        open_fmu(bad)
+
+
+def test_missing_variable_names_the_fmu_and_the_variable():
+    interface = open_fmu(FMUS / "DCMotorJoint.fmu")
+    with pytest.raises(FmuError, match=r"DCMotorJoint\.fmu: has no variable 'theta_demand'.*inputs are theta_ref, theta, omega"):
+        FmuInstance(interface, "knee_r", ["theta_demand"], ["tau"])
+    with pytest.raises(FmuError, match=r"DCMotorJoint\.fmu: has no parameter 'K_q'"):
+        FmuInstance(interface, "knee_r", ["theta_ref"], ["tau"], {"K_q": 1.0})
+    with pytest.raises(FmuError, match=r"'tau' is a output, not a input"):
+        FmuInstance(interface, "knee_r", ["tau"], ["tau"])
+
+
+def test_an_fmu_error_mid_run_carries_the_fmus_message():
+    inst = FmuInstance(open_fmu(STANDALONE["3.0"]), "ankle", ["theta_ref"], ["T_out"], {"d": 0.0})
+    inst.reset()
+    with pytest.raises(FmuRunError, match=r"instance ankle.*state T is not finite"):
+        inst.step(1e-3)
