@@ -24,6 +24,12 @@ def parser() -> argparse.ArgumentParser:
     pat.add_argument("--xed", type=float, help="hip ahead of the rear ankle as double support starts, m (default: the scenario's)")
     pat.add_argument("--xsd", type=float, help="hip behind the front ankle as double support ends, m (default: the scenario's)")
     pat.add_argument("--out", required=True, type=Path, help="output folder")
+    sim = sub.add_parser("simulate", help="simulate one pattern on the PyBullet biped with the actuator FMUs")
+    _scenario_args(sim)
+    sim.add_argument("--xed", type=float, help="as for pattern")
+    sim.add_argument("--xsd", type=float, help="as for pattern")
+    sim.add_argument("--mode", choices=("fmu", "ideal"), help="override plant.mode")
+    sim.add_argument("--out", required=True, type=Path, help="output folder")
     fmus = sub.add_parser("fmus", help="build, check or inspect the actuator FMUs")
     fsub = fmus.add_subparsers(dest="fmus_command", required=True)
     for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),
@@ -82,6 +88,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{verdict}: min ZMP margin {summary['min_margin_m'] * 1000:.2f} mm at "
                   f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
             return 0
+        if args.command == "simulate":
+            from .simulate import simulate
+
+            overrides = list(args.overrides) + ([f"plant.mode={args.mode}"] if args.mode else [])
+            from .scenario import load
+
+            summary = simulate(load(args.scenario, overrides), args.out, args.xed, args.xsd)["simulation"]
+            margin = summary["min_margin_m"]
+            margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
+            print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "
+                  f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
+                  f"min ZMP margin {margin_text}; outputs in {args.out}")
+            return 0 if summary["status"] == "ok" else 4
         if args.command == "fmus":
             return _fmus(args)
         if args.command == "schema":

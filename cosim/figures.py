@@ -46,3 +46,39 @@ def zmp_figure(columns: dict, title: str, extra: dict | None = None):
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+JOINT_LABELS = {"hip": "hip flexion", "knee": "knee flexion", "ankle": "ankle dorsiflexion"}
+
+
+def torques_figure(table: dict, joints, title: str):
+    """Joint torques against time (the paper's Fig 6)."""
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    t = table["time"]
+    for ax, part in zip(axes, ("ankle", "knee", "hip")):
+        for leg, style in (("r", "-"), ("l", "--")):
+            ax.plot(t, table[f"tau_{part}_{leg}"], style, label=f"{part}_{leg}")
+        ax.set_ylabel(f"{part} torque (N.m)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def angles_figure(table: dict, names, title: str, reference_suffix: str = "_ref", ylabel: str = "angle (rad)"):
+    """Reference against real angles, one panel per name (the paper's Fig 8-12)."""
+    fig, axes = plt.subplots(len(names), 1, figsize=(10, 1.9 * len(names)), sharex=True)
+    t = table["time"]
+    for ax, name in zip(axes, names):
+        ax.plot(t, table[f"{name}{reference_suffix}"], "--", color="0.3", label="reference")
+        ax.plot(t, table[name], color="C0", label="real")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.supylabel(ylabel)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

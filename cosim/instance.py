@@ -164,10 +164,18 @@ class FmuInstance:
 
     # ---------------------------------------------------------------- stepping
 
-    def step(self, h: float) -> None:
-        """Advance by ``h`` with the current ``input_values`` held over the step."""
+    def set_inputs(self) -> None:
+        """Hand ``input_values`` to the FMU (outputs read next see them: direct feed-through)."""
         try:
             self._set(self._in_vr, len(self.input_vars), self._in_ptr)
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("setting the inputs", exc) from None
+
+    def step(self, h: float, push_inputs: bool = True) -> None:
+        """Advance by ``h`` with the current ``input_values`` held over the step."""
+        try:
+            if push_inputs:
+                self._set(self._in_vr, len(self.input_vars), self._in_ptr)
             if self.kind == "cs":
                 self._do_step(self.time, h)
             else:

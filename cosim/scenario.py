@@ -97,6 +97,11 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         value = yaml.safe_load(raw)
     except yaml.YAMLError:
         raise ScenarioError(f"--set {key}: cannot read the value {raw!r}") from None
+    if isinstance(value, str):
+        try:  # YAML 1.1 reads 1e5 as a string; on a command line it means a number
+            value = float(value)
+        except ValueError:
+            pass
     return parts, value
 
 

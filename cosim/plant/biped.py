@@ -1,0 +1,259 @@
+"""The PyBullet biped: the plant of the co-simulation, with two verbs, ``reset`` and ``step``.
+
+The plant owns all physical state (PyBullet's bodies, the bristle states of the paper's
+friction model) and nothing else: it knows no FMU, no pattern and no recording.  Each ``step``
+applies joint commands — position targets (the ideal-tracking mode) or torques (from the
+actuators) — advances one fixed physics step, and returns what the master and its observers
+may read: joint angles and rates, segment CoMs, contact forces per foot and the centre of
+pressure, and whether the robot has fallen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..body import LEGS, SEGMENT_NAMES, BodyModel
+from ..kinematics import heel_local, toe_local
+from . import contact as paper_contact
+from .urdf import BASE_JOINTS, biped_urdf
+
+JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
+CONTACT_MODELS = ("pybullet", "paper")
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    time_step: float = 1e-3          # s
+    contact: str = "pybullet"        # or "paper" (Eq 7-11)
+    friction: float = 0.8            # PyBullet's lateral friction coefficient
+    position_gain: float = 0.3       # ideal tracking: PyBullet's position-control gains
+    velocity_gain: float = 1.0
+    max_joint_torque: float = 50.0   # N.m, the ideal tracker's force limit (effectively unlimited)
+    fall_pitch: float = 1.0          # rad: trunk pitch beyond this is a fall
+    fall_hip_fraction: float = 0.5   # hip below this fraction of the standing hip height is a fall
+    solver_iterations: int = 100
+    paper_contact: paper_contact.ContactParameters = field(default_factory=paper_contact.ContactParameters)
+
+
+@dataclass
+class PlantState:
+    """What the plant shows after every step, cheaply (segment CoMs and contact forces are
+    read on demand by observers: :meth:`BipedPlant.segment_coms`, :meth:`BipedPlant.contact`)."""
+
+    time: float
+    q: np.ndarray               # joint angles in JOINTS order, our conventions (rad)
+    qd: np.ndarray              # joint rates (rad/s)
+    applied_torque: np.ndarray  # torque the joints received over the last step (N.m)
+    base: np.ndarray            # hip x, hip y (up), trunk pitch
+    status: str                 # "ok" or "fallen: <reason>"
+
+
+class BipedPlant:
+    """A planar biped of ``body`` in a PyBullet DIRECT (headless) world."""
+
+    def __init__(self, body: BodyModel, settings: PlantSettings, urdf_path: Path):
+        import pybullet as pb
+
+        if settings.contact not in CONTACT_MODELS:
+            raise ValueError(f"contact model must be one of {CONTACT_MODELS}, not {settings.contact!r}")
+        self.pb = pb
+        self.body = body
+        self.settings = settings
+        self.urdf_path = Path(urdf_path)
+        self.urdf_path.parent.mkdir(parents=True, exist_ok=True)
+        self.urdf_path.write_text(biped_urdf(body))
+        self.client = pb.connect(pb.DIRECT)
+        self._contact_params = settings.paper_contact.scaled_to(body.mass)
+        self._build()
+
+    # ---------------------------------------------------------------- construction
+
+    def _build(self) -> None:
+        pb, c = self.pb, self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setTimeStep(self.settings.time_step, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=self.settings.solver_iterations, physicsClientId=c)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.floor = pb.createMultiBody(0, plane, physicsClientId=c)
+        pb.changeDynamics(self.floor, -1, lateralFriction=self.settings.friction, physicsClientId=c)
+        self.robot = pb.loadURDF(str(self.urdf_path), useFixedBase=True,
+                                 flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        names = {pb.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j
+                 for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
+        self.base_index = [names[n] for n in BASE_JOINTS]
+        self.joint_index = [names[n] for n in JOINTS]
+        # link index of a segment = index of the joint that carries it
+        self.link_index = {"trunk": names["base_pitch"]}
+        for leg in LEGS:
+            self.link_index[f"thigh_{leg}"] = names[f"hip_{leg}"]
+            self.link_index[f"shank_{leg}"] = names[f"knee_{leg}"]
+            self.link_index[f"foot_{leg}"] = names[f"ankle_{leg}"]
+        self.segment_links = [self.link_index[n] for n in SEGMENT_NAMES]
+        self.foot_links = [self.link_index[f"foot_{leg}"] for leg in LEGS]
+        for j in range(pb.getNumJoints(self.robot, physicsClientId=c)):
+            pb.changeDynamics(self.robot, j, linearDamping=0, angularDamping=0, jointDamping=0,
+                              lateralFriction=self.settings.friction, physicsClientId=c)
+        # no motors unless a mode asks for them: PyBullet starts every joint with a velocity motor
+        all_joints = self.base_index + self.joint_index
+        pb.setJointMotorControlArray(self.robot, all_joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(all_joints),
+                                     physicsClientId=c)
+        if self.settings.contact == "paper":
+            for link in self.foot_links:  # the paper's forces replace PyBullet's contact
+                pb.setCollisionFilterPair(self.robot, self.floor, link, -1, 0, physicsClientId=c)
+            n = self._contact_params.segments
+            s = np.linspace(0.0, 1.0, n)
+            heel, toe = np.array(heel_local(self.body)), np.array(toe_local(self.body))
+            self._sole = heel[None, :] + s[:, None] * (toe - heel)[None, :]  # (n, 2) forward, up
+            self._bristles = np.zeros((2, n))
+        self._torque = np.zeros(len(JOINTS))
+        self.time = 0.0
+
+    # ---------------------------------------------------------------- the two verbs
+
+    def reset(self, q: np.ndarray, qd: np.ndarray, base: np.ndarray, base_rate: np.ndarray) -> PlantState:
+        """Put the robot in a pose: joint angles and rates, hip (x, up, trunk pitch) and its rates."""
+        pb, c = self.pb, self.client
+        self._build()
+        for j, value, rate in zip(self.base_index, base, base_rate):
+            pb.resetJointState(self.robot, j, float(value), float(rate), physicsClientId=c)
+        for j, value, rate in zip(self.joint_index, q, qd):
+            pb.resetJointState(self.robot, j, float(value), float(rate), physicsClientId=c)
+        self.time = 0.0
+        return self.observe()
+
+    def step(self, torque: np.ndarray | None = None, position: np.ndarray | None = None,
+             velocity: np.ndarray | None = None) -> PlantState:
+        """One physics step under joint torques, or (ideal tracking) position and velocity targets."""
+        pb, c = self.pb, self.client
+        self._torque_mode = position is None
+        if position is not None:
+            n = len(JOINTS)
+            pb.setJointMotorControlArray(
+                self.robot, self.joint_index, pb.POSITION_CONTROL, targetPositions=list(position),
+                targetVelocities=list(velocity if velocity is not None else np.zeros(n)),
+                positionGains=[self.settings.position_gain] * n, velocityGains=[self.settings.velocity_gain] * n,
+                forces=[self.settings.max_joint_torque] * n, physicsClientId=c)
+        else:
+            self._torque[:] = torque
+            pb.setJointMotorControlArray(self.robot, self.joint_index, pb.TORQUE_CONTROL,
+                                         forces=list(self._torque), physicsClientId=c)
+        if self.settings.contact == "paper":
+            self._apply_paper_contact()
+        pb.stepSimulation(physicsClientId=c)
+        self.time += self.settings.time_step
+        return self.observe()
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.pb.disconnect(physicsClientId=self.client)
+            self.client = None
+
+    # ---------------------------------------------------------------- contact
+
+    def _foot_points(self, leg_index: int):
+        """World positions (n, 2: x, up) and velocities of the sole points of one foot."""
+        pb, c = self.pb, self.client
+        link = self.foot_links[leg_index]
+        state = pb.getLinkState(self.robot, link, computeLinkVelocity=1, computeForwardKinematics=1,
+                                physicsClientId=c)
+        frame_pos, frame_orn = np.array(state[4]), state[5]
+        v_com, omega = np.array(state[6]), np.array(state[7])
+        com = np.array(state[0])
+        rot = np.array(pb.getMatrixFromQuaternion(frame_orn)).reshape(3, 3)
+        local = np.zeros((len(self._sole), 3))
+        local[:, 0], local[:, 2] = self._sole[:, 0], self._sole[:, 1]
+        world = frame_pos[None, :] + local @ rot.T
+        vel = v_com[None, :] + np.cross(omega[None, :], world - com[None, :])
+        return world, vel
+
+    def _apply_paper_contact(self) -> None:
+        pb, c, p = self.pb, self.client, self._contact_params
+        n = p.segments
+        self._paper_forces = np.zeros((2, 2))
+        self._paper_moment = 0.0
+        self._paper_normal = 0.0
+        for i, link in enumerate(self.foot_links):
+            world, vel = self._foot_points(i)
+            depth, depth_rate = -world[:, 2], -vel[:, 2]
+            N = paper_contact.normal_force(depth, depth_rate, p.stiffness / n, p.damping / n)
+            v = vel[:, 0]
+            z, zdot = paper_contact.advance_bristles(self._bristles[i], v, self.settings.time_step, p)
+            z = np.where(N > 0, z, 0.0)  # a point off the floor lets its bristle go
+            self._bristles[i] = z
+            F = np.where(N > 0, paper_contact.friction_force(N, z, zdot, v, p), 0.0)
+            for k in np.flatnonzero(N > 0):
+                pb.applyExternalForce(self.robot, link, [float(F[k]), 0.0, float(N[k])],
+                                      [float(world[k, 0]), float(world[k, 1]), float(world[k, 2])],
+                                      pb.WORLD_FRAME, physicsClientId=c)
+            self._paper_forces[i] = F.sum(), N.sum()
+            self._paper_moment += float(np.sum(N * world[:, 0]))
+            self._paper_normal += float(N.sum())
+
+    def _contact_forces(self):
+        if self.settings.contact == "paper":
+            forces = getattr(self, "_paper_forces", np.zeros((2, 2)))
+            normal = getattr(self, "_paper_normal", 0.0)
+            cop = self._paper_moment / normal if normal > 1e-9 else float("nan")
+            return forces.copy(), cop
+        pb, c = self.pb, self.client
+        forces = np.zeros((2, 2))
+        moment = normal = 0.0
+        for point in pb.getContactPoints(self.robot, self.floor, physicsClientId=c):
+            link, position, fn = point[3], point[6], point[9]
+            if link not in self.foot_links:
+                continue
+            leg = self.foot_links.index(link)
+            # friction directions are unit vectors in the world frame; keep their x parts
+            fx = point[10] * point[11][0] + point[12] * point[13][0]
+            forces[leg] += (fx, fn)
+            moment += fn * position[0]
+            normal += fn
+        cop = moment / normal if normal > 1e-9 else float("nan")
+        return forces, cop
+
+    # ---------------------------------------------------------------- observation
+
+    def observe(self) -> PlantState:
+        pb, c = self.pb, self.client
+        js = pb.getJointStates(self.robot, self.base_index + self.joint_index, physicsClientId=c)
+        base = np.array([s[0] for s in js[:3]])
+        q = np.array([s[0] for s in js[3:]])
+        qd = np.array([s[1] for s in js[3:]])
+        if getattr(self, "_torque_mode", False):
+            applied = self._torque.copy()
+        else:
+            applied = np.array([s[3] for s in js[3:]])
+        status = "ok"
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(base))):
+            status = "fallen: the state is not finite"
+        elif abs(base[2]) > self.settings.fall_pitch:
+            status = f"fallen: trunk pitch {np.degrees(base[2]):.0f} deg"
+        elif base[1] < self.settings.fall_hip_fraction * self.body.standing_hip_height:
+            status = f"fallen: hip height {base[1] * 1000:.0f} mm"
+        return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, status=status)
+
+    def segment_coms(self) -> np.ndarray:
+        """(7, 2) segment CoMs in SEGMENT_NAMES order: x and up (m)."""
+        links = self.pb.getLinkStates(self.robot, self.segment_links, physicsClientId=self.client)
+        return np.array([[s[0][0], s[0][2]] for s in links])
+
+    def contact(self) -> tuple[np.ndarray, float]:
+        """Ground force on each foot ((2, 2): legs r, l; x and up, N) and the centre of pressure x."""
+        return self._contact_forces()
+
+    def render(self, width: int = 480, height: int = 320, target_x: float = 0.0) -> np.ndarray:
+        """An RGB image of the robot from the side (PyBullet's TinyRenderer, no display needed)."""
+        pb, c = self.pb, self.client
+        h = self.body.height
+        view = pb.computeViewMatrix(cameraEyePosition=[target_x, -2.2 * h, 0.45 * h],
+                                    cameraTargetPosition=[target_x, 0, 0.4 * h], cameraUpVector=[0, 0, 1],
+                                    physicsClientId=c)
+        projection = pb.computeProjectionMatrixFOV(fov=40, aspect=width / height, nearVal=0.01, farVal=10 * h,
+                                                   physicsClientId=c)
+        _, _, rgb, _, _ = pb.getCameraImage(width, height, view, projection, renderer=pb.ER_TINY_RENDERER,
+                                            physicsClientId=c)
+        return np.reshape(np.asarray(rgb, dtype=np.uint8), (height, width, 4))[:, :, :3]

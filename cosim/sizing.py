@@ -1,0 +1,142 @@
+"""Sizing the SMA actuator of each joint from the torques a pattern needs (Eq 17, 18, 19, 14).
+
+Pure functions; the numbers go into the SMA FMUs as start parameters.  Per joint, from the
+ideal-tracking torques tau(t) and the reference angle theta(t):
+
+* bias spring: the wire can only pull (positive torque), so a preloaded spring supplies the
+  negative side: preload tau_s0 = max(0, -min tau) (plus 10 % of the span), a soft stiffness
+  k_s (10 % of the torque span over the joint's range), neutral at the lowest angle theta0;
+* Eq 18: the wire must deliver the largest tau + spring torque, M_wire, at the rated stress:
+  n d^2 = 4 M_wire / (pi sigma_max r_p).  Among the commercial diameters the thinnest one that
+  needs at most ``max_wires`` wires is chosen, because Eq 17 makes a thin wire fast;
+* Eq 14: the wire's length makes the joint's stroke (theta_max - theta_min) a strain change the
+  wire can recover while still carrying sigma_max: l0 = 2 r_p (range) / stroke_strain, with
+  stroke_strain = min(max_strain - eps_l, eps_L - sigma_max / D) (eps_L = -Omega/D, the
+  transformation strain of Eq 15);
+* Eq 19: the voltage that holds the wire at A_f + 5 K against convection (Eq 16 at steady
+  state), V^2 = 4 rho_A h_c l0^2 (A_f + 5 - T_inf) / d; the drive may apply ``overdrive`` times
+  that, within the scenario's max_voltage;
+* Eq 17: the response time tau = rho c_p d / (4 h_c).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import UserError
+
+
+class SizingError(UserError):
+    """No commercial wire, count and voltage satisfy the joint's needs."""
+
+
+@dataclass(frozen=True)
+class Material:
+    """The FMU's material parameters (defaults: the paper's appendix and Flexinol)."""
+
+    rho: float = 6500.0
+    c_p: float = 837.36
+    h_c: float = 150.0
+    T_inf: float = 293.15
+    resistivity_M: float = 80e-8
+    resistivity_A: float = 100e-8
+    A_s: float = 341.15
+    A_f: float = 351.15
+    D: float = 28e9
+    Omega: float = -1.12e9
+    epsilon_l: float = 0.04
+
+    @classmethod
+    def from_parameters(cls, start: dict[str, float]) -> "Material":
+        """The material an FMU declares (its parameters' start values), defaults for the rest."""
+        return cls(**{k: float(start[k]) for k in cls.__dataclass_fields__ if k in start})
+
+
+@dataclass(frozen=True)
+class JointSizing:
+    joint: str
+    max_torque: float        # N.m, max |tau| of the pattern (the paper's M_max per joint)
+    wire_torque: float       # N.m, M_wire of Eq 18 (largest tau plus the spring's torque)
+    diameter: float          # m
+    wires: int
+    length: float            # m
+    voltage: float           # V, Eq 19 holding voltage
+    max_voltage: float       # V, the drive's limit
+    response_time: float     # s, Eq 17
+    spring_preload: float    # N.m
+    spring_stiffness: float  # N.m/rad
+    theta0: float            # rad
+    angle_range: float       # rad
+    inertia: float           # kg m^2, the joint's own load inertia (Eq 12's I_e)
+
+    def fmu_parameters(self, material: Material) -> dict[str, float]:
+        """Start values of the SMA FMUs that realise this sizing (and a drive tuned to it)."""
+        hold = holding_voltage(self.diameter, self.length, material, material.A_s - 3.0 - material.T_inf)
+        k_p = self.max_voltage / 0.05  # saturates at 3 degrees of error
+        return {"d": self.diameter, "n": float(self.wires), "l0": self.length, "theta0": self.theta0,
+                "k_s": self.spring_stiffness, "tau_s0": self.spring_preload, "V_max": self.max_voltage,
+                "V_hold": min(hold, self.max_voltage), "K_p": k_p, "K_i": 2.0 * k_p, "I_e": self.inertia}
+
+    def as_row(self) -> dict:
+        return asdict(self)
+
+
+def eq18_wire_section(torque: float, max_stress: float, pulley_radius: float) -> float:
+    """Eq 18: n d^2 = 4 M / (pi sigma_max r_p), in m^2."""
+    return 4.0 * torque / (math.pi * max_stress * pulley_radius)
+
+
+def eq17_response_time(diameter: float, material: Material = Material()) -> float:
+    return material.rho * material.c_p * diameter / (4.0 * material.h_c)
+
+
+def holding_voltage(diameter: float, length: float, material: Material, rise: float) -> float:
+    """Eq 16 at steady state, austenite resistance: V^2 = 4 rho_A h_c l0^2 rise / d."""
+    return 2.0 * length * math.sqrt(material.resistivity_A * material.h_c * max(rise, 0.0) / diameter)
+
+
+def eq19_voltage(diameter: float, length: float, material: Material = Material()) -> float:
+    """Eq 19: the voltage that holds the wire at A_f + 5 K."""
+    return holding_voltage(diameter, length, material, material.A_f + 5.0 - material.T_inf)
+
+
+def choose_wires(torque: float, diameters, max_stress: float, pulley_radius: float, max_wires: int) -> tuple[float, int]:
+    """The thinnest commercial diameter, and its wire count, that carries ``torque`` (Eq 18)."""
+    section = eq18_wire_section(torque, max_stress, pulley_radius)
+    for d in sorted(diameters):
+        n = max(1, math.ceil(section / d ** 2 - 1e-12))
+        if n <= max_wires:
+            return d, n
+    d = max(diameters)
+    raise SizingError(f"Eq 18 needs n d^2 = {section:.3g} m^2 for {torque:.3g} N.m: more than {max_wires} wires "
+                      f"of the thickest diameter {d * 1e6:.0f} um (raise actuation.max_wires or the pulley radius)")
+
+
+def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float, *, max_stress: float,
+               pulley_radius: float, max_strain: float, diameters, max_wires: int, max_voltage: float,
+               overdrive: float, material: Material = Material()) -> JointSizing:
+    """Sizing of one joint from its torque and angle over the pattern (arrays over time)."""
+    tau_min, tau_max = float(np.min(torque)), float(np.max(torque))
+    span = max(tau_max - tau_min, 1e-6)
+    theta_min, theta_max = float(np.min(angle)), float(np.max(angle))
+    angle_range = max(theta_max - theta_min, 0.05)  # a nearly still joint still needs a little stroke
+    preload = max(0.0, -tau_min) + 0.1 * span
+    stiffness = 0.1 * span / angle_range
+    wire_torque = tau_max + preload + stiffness * angle_range
+    d, n = choose_wires(wire_torque, diameters, max_stress, pulley_radius, max_wires)
+    stroke = min(max_strain - material.epsilon_l, -material.Omega / material.D - max_stress / material.D)
+    if stroke <= 0:
+        raise SizingError(f"{joint}: the wire has no usable stroke (max_strain {max_strain} <= prestrain)")
+    length = 2.0 * pulley_radius * angle_range / stroke
+    volts = eq19_voltage(d, length, material)
+    if volts > max_voltage:
+        raise SizingError(f"{joint}: Eq 19 needs {volts:.1f} V to heat a {length * 100:.1f} cm wire, "
+                          f"above actuation.max_voltage = {max_voltage:g} V")
+    return JointSizing(joint=joint, max_torque=float(np.max(np.abs(torque))), wire_torque=wire_torque,
+                       diameter=d, wires=n, length=length, voltage=volts,
+                       max_voltage=min(max_voltage, overdrive * volts), response_time=eq17_response_time(d, material),
+                       spring_preload=preload, spring_stiffness=stiffness, theta0=theta_min,
+                       angle_range=angle_range, inertia=inertia)
