@@ -30,6 +30,9 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument("--xsd", type=float, help="as for pattern")
     sim.add_argument("--mode", choices=("fmu", "ideal"), help="override plant.mode")
     sim.add_argument("--out", required=True, type=Path, help="output folder")
+    bench = sub.add_parser("bench", help="print the co-simulation's speed ratios (lockstep overhead, FMU stepping, real-time factor)")
+    bench.add_argument("scenario", nargs="?", default=Path("scenarios/paper.yaml"), type=Path)
+    bench.add_argument("--steps", type=int, default=5000, help="physics steps per measurement (default 5000)")
     fmus = sub.add_parser("fmus", help="build, check or inspect the actuator FMUs")
     fsub = fmus.add_subparsers(dest="fmus_command", required=True)
     for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),
@@ -101,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
                   f"min ZMP margin {margin_text}; outputs in {args.out}")
             return 0 if summary["status"] == "ok" else 4
+        if args.command == "bench":
+            from .bench import main as bench_main
+
+            bench_main(args.scenario, args.steps)
+            return 0
         if args.command == "fmus":
             return _fmus(args)
         if args.command == "schema":

@@ -17,7 +17,7 @@ A fall ends the run cleanly (status and time); an FMU error ends it with the FMU
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -169,7 +169,6 @@ class RunResult:
     status: str        # "ok", "fallen: ...", "fmu error: ..."
     time: float        # simulated time reached, s
     steps: int
-    torque_peak: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINTS)))
 
     @property
     def completed(self) -> bool:
@@ -188,6 +187,13 @@ class Master:
         self.observers = observers or []
         self.warmup = warmup
         self.torque = np.zeros(len(JOINTS))
+        # per actuator: where each FMU input comes from in the (role, joint) signal table, and
+        # which outputs are whose torque -- fancy-index arrays, so a communication point is a few
+        # numpy operations per instance
+        self._signals = np.zeros((len(ROLES), len(JOINTS)))
+        self._wiring = [(a.instance,
+                         np.array([ROLES.index(r) * len(JOINTS) + j for j, r in a.input_roles], dtype=np.intp),
+                         list(zip(a.joints, a.tau_slots))) for a in self.actuators]
 
     @property
     def ideal(self) -> bool:
@@ -195,23 +201,23 @@ class Master:
 
     def _exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float) -> None:
         """One communication point: inputs in, outputs out (held), step the instances by h."""
-        measured = {"theta_ref": q_ref, "theta": q, "omega": qd}
-        for a in self.actuators:
-            values = a.instance.input_values
-            for k, (joint, role) in enumerate(a.input_roles):
-                values[k] = measured[role][joint]
-            a.instance.set_inputs()
-            out = a.instance.outputs()
-            for joint, slot in zip(a.joints, a.tau_slots):
-                self.torque[joint] = out[slot]
-            a.instance.step(h, push_inputs=False)
+        signals = self._signals
+        signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in ROLES order
+        flat = signals.ravel()
+        torque = self.torque
+        for instance, sources, pairs in self._wiring:
+            flat.take(sources, out=instance.input_values)
+            instance.set_inputs()
+            out = instance.outputs()
+            for joint, slot in pairs:
+                torque[joint] = out[slot]
+            instance.step(h, push_inputs=False)
 
     def run(self, steps: int | None = None) -> RunResult:
         ref, plant = self.reference, self.plant
         steps = len(ref.time) - 1 if steps is None else steps
         h = plant.settings.time_step
         state = plant.reset(ref.q[0], ref.qd[0], ref.base[0], ref.base_rate[0])
-        peak = np.zeros(len(JOINTS))
         try:
             for a in self.actuators:
                 a.instance.reset(0.0)
@@ -230,14 +236,13 @@ class Master:
                     if k % self.ratio == 0:
                         self._exchange(ref.q[k], state.q, state.qd, h * self.ratio)
                     state = plant.step(torque=self.torque)
-                np.maximum(peak, np.abs(state.applied_torque), out=peak)
                 for o in self.observers:
                     o.observe(k + 1, state, self)
                 if state.status != "ok":
-                    return self._finish(RunResult(state.status, state.time, k + 1, peak))
+                    return self._finish(RunResult(state.status, state.time, k + 1))
         except FmuRunError as exc:
-            return self._finish(RunResult(f"fmu error: {exc}", plant.time, int(round(plant.time / h)), peak))
-        return self._finish(RunResult("ok", state.time, steps, peak))
+            return self._finish(RunResult(f"fmu error: {exc}", plant.time, int(round(plant.time / h))))
+        return self._finish(RunResult("ok", state.time, steps))
 
     def _finish(self, result: RunResult) -> RunResult:
         for o in self.observers:

@@ -1,0 +1,160 @@
+"""``cosim bench``: speed ratios of the co-simulation, measured in one run (printed, never asserted).
+
+1. Lockstep overhead: wall time of the co-simulation over the sum of the wall times of PyBullet
+   stepping the same steps alone (replaying the torques) and of the FMUs stepping the same steps
+   alone (replaying their inputs).  Goal <= 1.15.
+2. Our master stepping one actuator FMU against ``fmpy.simulate_fmu`` and libcosimpy on the same
+   FMU and the same number of steps.  Goal: not slower than simulate_fmu, several times faster
+   than libcosimpy.
+3. Simulated seconds per wall second of the paper scenario's co-simulation.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .fmu import open_fmu
+from .instance import FmuInstance
+from .master import Master, Observer, Reference, build_actuators
+from .plant.biped import BipedPlant
+from .scenario import load
+from .simulate import plant_settings
+from .study import pattern_of, setup
+
+
+REPEATS = 3
+
+
+class _Capture(Observer):
+    """Records what each part saw, to replay the parts alone."""
+
+    def __init__(self):
+        self.torques, self.inputs = [], []
+
+    def observe(self, step, state, master):
+        if step:
+            self.torques.append(master.torque.copy())
+            self.inputs.append([a.instance.input_values.copy() for a in master.actuators])
+
+
+def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
+    settings = replace(plant_settings(s.scenario), fall_pitch=np.inf, fall_hip_fraction=-np.inf)  # run every step
+    reference = Reference.from_pattern(pattern, settings.time_step)
+    plant = BipedPlant(s.body, settings, work / "biped.urdf")
+    actuators = build_actuators(s.scenario["actuators"])
+    master = Master(plant, reference, actuators, 1, [capture] if capture else [])
+    start = time.perf_counter()
+    result = master.run(steps)
+    wall = time.perf_counter() - start
+    return master, plant, reference, result, wall
+
+
+def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
+    s = setup(load(scenario_path))
+    pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+    steps = min(steps, len(pattern.time) - 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        capture = _Capture()
+        master, plant, reference, _, _ = _cosim(s, pattern, work, steps, capture)
+        master.close()
+        cosim_walls, plant_walls, fmu_walls = [], [], []
+        for _ in range(REPEATS):  # interleaved repeats, best of each: the machine is shared
+            master, plant, reference, _, wall = _cosim(s, pattern, work, steps, None)
+            cosim_walls.append(wall)
+            # PyBullet alone, replaying the torques
+            plant.reset(reference.q[0], reference.qd[0], reference.base[0], reference.base_rate[0])
+            start = time.perf_counter()
+            for tau in capture.torques:
+                plant.step(torque=tau)
+            plant_walls.append(time.perf_counter() - start)
+            # the FMUs alone, replaying their inputs
+            h = plant.settings.time_step
+            for a in master.actuators:
+                a.instance.reset(0.0)
+            start = time.perf_counter()
+            for inputs in capture.inputs:
+                for a, values in zip(master.actuators, inputs):
+                    a.instance.input_values[:] = values
+                    a.instance.set_inputs()
+                    a.instance.outputs()
+                    a.instance.step(h, push_inputs=False)
+            fmu_walls.append(time.perf_counter() - start)
+            master.close()
+        cosim_wall, plant_wall, fmu_wall = min(cosim_walls), min(plant_walls), min(fmu_walls)
+    return {"steps": steps, "cosim_s": cosim_wall, "pybullet_alone_s": plant_wall, "fmus_alone_s": fmu_wall,
+            "ratio": cosim_wall / (plant_wall + fmu_wall)}
+
+
+def one_fmu(path: Path, steps: int) -> dict:
+    """Our FmuInstance, fmpy.simulate_fmu and libcosimpy stepping one FMU ``steps`` times at 1 ms."""
+    import fmpy
+
+    h = 1e-3
+    inst = FmuInstance(open_fmu(path), "bench", ["theta_ref"], ["tau"])
+    inst.reset()
+    start = time.perf_counter()
+    for _ in range(steps):
+        inst.input_values[0] = 0.1
+        inst.set_inputs()
+        inst.outputs()
+        inst.step(h, push_inputs=False)
+    ours = time.perf_counter() - start
+    inst.close()
+    start = time.perf_counter()
+    fmpy.simulate_fmu(str(path), stop_time=steps * h, step_size=h, output_interval=h, output=["tau"],
+                      start_values={"theta_ref": 0.1})
+    fmpy_wall = time.perf_counter() - start
+    result = {"steps": steps, "ours_s": ours, "simulate_fmu_s": fmpy_wall}
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy.CosimSlave import CosimLocalSlave
+
+        log_output_level(CosimLogLevel.ERROR)
+        execution = CosimExecution.from_step_size(step_size=int(h * 1e9))
+        index = execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(path), instance_name="bench"))
+        observer = CosimObserver.create_last_value()
+        execution.add_observer(observer=observer)
+        start = time.perf_counter()
+        execution.simulate_until(target_time=int(round(steps * h * 1e9)))
+        result["libcosim_s"] = time.perf_counter() - start
+        del index
+    except ImportError:
+        result["libcosim_s"] = None
+    return result
+
+
+def realtime_factor(scenario_path: Path) -> dict:
+    """Simulated seconds per wall second of the paper scenario's co-simulation (as configured)."""
+    s = setup(load(scenario_path))
+    pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+    with tempfile.TemporaryDirectory() as tmp:
+        master, plant, reference, result, wall = _cosim(s, pattern, Path(tmp), len(pattern.time) - 1, None)
+        master.close()
+    return {"simulated_s": result.time, "wall_s": wall, "factor": result.time / wall}
+
+
+def main(scenario_path: Path, steps: int) -> None:
+    lock = lockstep_overhead(scenario_path, steps)
+    print(f"lockstep overhead over {lock['steps']} steps: co-simulation {lock['cosim_s']:.3f} s / (PyBullet alone "
+          f"{lock['pybullet_alone_s']:.3f} s + 6 FMUs alone {lock['fmus_alone_s']:.3f} s) = ratio {lock['ratio']:.3f} "
+          f"(goal <= 1.15)")
+    fmu = Path("fmus") / "SMAJointActuator.fmu"
+    one = one_fmu(fmu, steps)
+    line = (f"one FMU ({fmu}), {one['steps']} steps: our master {one['ours_s']:.3f} s, fmpy.simulate_fmu "
+            f"{one['simulate_fmu_s']:.3f} s (ratio {one['simulate_fmu_s'] / one['ours_s']:.2f}x ours)")
+    if one["libcosim_s"] is not None:
+        line += f", libcosimpy {one['libcosim_s']:.3f} s (ratio {one['libcosim_s'] / one['ours_s']:.2f}x ours)"
+    else:
+        line += ", libcosimpy not installed (pip install -e '.[test]')"
+    print(line)
+    rt = realtime_factor(scenario_path)
+    print(f"{scenario_path}: {rt['simulated_s']:.2f} simulated s in {rt['wall_s']:.2f} wall s = "
+          f"{rt['factor']:.2f} simulated s per wall s")
