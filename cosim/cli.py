@@ -30,6 +30,19 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument("--xsd", type=float, help="as for pattern")
     sim.add_argument("--mode", choices=("fmu", "ideal"), help="override plant.mode")
     sim.add_argument("--out", required=True, type=Path, help="output folder")
+    run = sub.add_parser("run", help="the walking-pattern filter: sweep (xed, xsd), size the actuators, keep the most stable")
+    _scenario_args(run)
+    run.add_argument("--out", required=True, type=Path, help="output folder")
+    run.add_argument("--plant", action="store_true", help="real trajectories from the full co-simulation (slow)")
+    run.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
+    run.add_argument("--executor", choices=("process", "dask"), default="process")
+    run.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    run.add_argument("--scheduler", help="Dask scheduler address for --executor dask")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    limit = sub.add_parser("speed-limit", help="the shortest cycle time that still has a stable pattern")
+    _scenario_args(limit)
+    limit.add_argument("--out", required=True, type=Path, help="output folder (the filter's outputs at the limit)")
+    limit.add_argument("--workers", type=int, help="local processes (default: all cores)")
     bench = sub.add_parser("bench", help="print the co-simulation's speed ratios (lockstep overhead, FMU stepping, real-time factor)")
     bench.add_argument("scenario", nargs="?", default=Path("scenarios/paper.yaml"), type=Path)
     bench.add_argument("--steps", type=int, default=5000, help="physics steps per measurement (default 5000)")
@@ -52,6 +65,38 @@ def _load(args):
     from .scenario import load
 
     return load(args.scenario, args.overrides)
+
+
+def _filter(args) -> int:
+    from .filter import TOO_FAST_EXIT, run_filter, speed_limit
+
+    overrides = list(args.overrides)
+    if getattr(args, "plant", False):
+        overrides.append("filter.real_trajectory=plant")
+    scenario = _load_with(args, overrides)
+    if args.command == "speed-limit":
+        summary = speed_limit(scenario, args.out, workers=args.workers)
+        best = summary["best"]
+        print(f"speed limit: Tc = {summary['speed_limit']['cycle_time_s']:.3f} s (best xed = {best['xed_m'] * 100:.1f} cm, "
+              f"xsd = {best['xsd_m'] * 100:.1f} cm, real margin {best['margin_real_m'] * 1000:.2f} mm); outputs in {args.out}")
+        return 0
+    summary = run_filter(scenario, args.out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, progress=not args.quiet)
+    counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
+    if summary["best"] is None:
+        print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}")
+        return TOO_FAST_EXIT
+    b = summary["best"]
+    print(f"best: xed = {b['xed_m'] * 100:.1f} cm, xsd = {b['xsd_m'] * 100:.1f} cm, min ZMP margin "
+          f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real ({counts}); "
+          f"outputs in {args.out}")
+    return 0
+
+
+def _load_with(args, overrides):
+    from .scenario import load
+
+    return load(args.scenario, overrides)
 
 
 def _fmus(args) -> int:
@@ -104,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
                   f"min ZMP margin {margin_text}; outputs in {args.out}")
             return 0 if summary["status"] == "ok" else 4
+        if args.command in ("run", "speed-limit"):
+            return _filter(args)
         if args.command == "bench":
             from .bench import main as bench_main
 

@@ -56,7 +56,9 @@ class FmuInstance:
         self.parameters = {}
         for key, value in (parameters or {}).items():
             var = interface.variables.get(key)
-            if var is None or var.causality not in ("parameter", "input"):
+            # parameters, inputs, and continuous states with a start value (e.g. a joint's start angle)
+            if var is None or not (var.causality in ("parameter", "input") or
+                                   (var.variability == "continuous" and var.start is not None)):
                 raise FmuError(f"{interface.path}: has no parameter '{key}' (start value of instance {name}); "
                                f"its parameters are {', '.join(interface.names('parameter')) or 'none'}")
             try:

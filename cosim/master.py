@@ -98,8 +98,11 @@ def build_actuators(entries: dict[str, dict], parameters: dict[str, dict[str, fl
         for joint in joints:
             taus.append(outputs.index(entries[joint]["variables"]["tau"]))
         start = {}
+        settable = set(interface.names("parameter"))
         for joint in joints:
-            start.update(parameters.get(joint, {}))
+            # computed parameters (the sizing) go to the FMUs that have them; the scenario's own
+            # parameters must all exist (FmuInstance reports any that does not)
+            start.update({k: v for k, v in parameters.get(joint, {}).items() if k in settable})
             start.update(entries[joint].get("parameters") or {})
         instance = FmuInstance(interface, name, inputs, outputs, start, kind=entries[joints[0]]["kind"],
                                max_step=max_step)
@@ -148,6 +151,19 @@ class TraceRecorder(Observer):
     def table(self) -> dict[str, np.ndarray]:
         data = np.array(self.rows) if self.rows else np.zeros((0, len(self.names)))
         return {name: data[:, i] for i, name in enumerate(self.names)}
+
+
+class TorqueRecorder(Observer):
+    """The joint torques of every physics step (all the filter needs of an ideal-tracking run)."""
+
+    def __init__(self):
+        self.rows: list[np.ndarray] = []
+
+    def observe(self, step, state, master):
+        self.rows.append(state.applied_torque)
+
+    def torques(self) -> np.ndarray:
+        return np.array(self.rows)
 
 
 class FrameRecorder(Observer):

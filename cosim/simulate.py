@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,17 +17,16 @@ from .body import LEGS, SEGMENT_NAMES, BodyModel
 from .errors import UserError
 from .fmu import open_fmu
 from .kinematics import UnreachableError, foot_com_local, foot_point, heel_local, segment_orientations, toe_local
-from .master import (FrameRecorder, Master, Reference, RunResult, TraceRecorder, build_actuators,
+from .master import (FrameRecorder, Master, Reference, RunResult, TorqueRecorder, TraceRecorder, build_actuators,
                      communication_ratio)
 from .pattern import Pattern
 from .plant.biped import JOINTS, BipedPlant, PlantSettings
 from .plant.contact import ContactParameters
-from .sizing import JointSizing, Material, size_joint
+from .sizing import JointSizing, Material, size_joint, sustained_torque
 from .trajectory import PatternError
 from .study import Setup, pattern_of, setup, write_pattern_outputs
 from .zmp import GRAVITY, second_derivative, stability_margin, zmp_x
 
-SMA_PARAMETERS = ("d", "n", "l0", "theta0", "k_s", "tau_s0", "V_max")
 SETTLE = 0.05  # s
 CONTACT_THRESHOLD = 0.02  # of the weight: a foot carrying less is not in contact
 
@@ -89,19 +88,39 @@ def simulate_pattern(s: Setup, pattern: Pattern, *, mode: str, time_step: float,
     return Run(result, recorder.table(), frames.frames if frames else [])
 
 
-def ideal_torques(s: Setup, pattern: Pattern, time_step: float, work: Path) -> Run:
-    """The torques the pattern needs: ideal tracking, recorded at every physics step."""
-    return simulate_pattern(s, pattern, mode="ideal", time_step=time_step, output_every=1, work=work)
+TORQUE_SOLVER_ITERATIONS = 50  # ideal-tracking runs for the torques (the co-simulation uses 100)
+
+
+def pattern_torques(s: Setup, pattern: Pattern) -> tuple[RunResult, dict[str, np.ndarray]]:
+    """The torques the pattern needs: the plant's ideal-tracking mode at ``filter.torque_time_step``.
+    Returns the run's result and a table: time, ``tau_<joint>`` and ``<joint>_ref``."""
+    h = s.scenario["filter"]["torque_time_step"]
+    settings = replace(plant_settings(s.scenario, h), solver_iterations=TORQUE_SOLVER_ITERATIONS)
+    reference = Reference.from_pattern(pattern, h)
+    recorder = TorqueRecorder()
+    with tempfile.TemporaryDirectory(prefix="cosim-torques-") as tmp:
+        master = Master(BipedPlant(s.body, settings, Path(tmp) / "biped.urdf"), reference, None, 1, [recorder])
+        try:
+            result = master.run()
+        finally:
+            master.close()
+    torques = recorder.torques()
+    table = {"time": reference.time[:len(torques)]}  # recorded from step 0, the start pose
+    for i, j in enumerate(JOINTS):
+        table[f"tau_{j}"] = torques[:, i]
+        table[f"{j}_ref"] = reference.q[:len(torques), i]
+    return result, table
 
 
 def sma_joints(entries: dict) -> dict[str, dict[str, float]]:
-    """Joints whose FMU is an SMA actuator (has the sizing's parameters), with its parameter starts."""
+    """Joints whose FMU models an SMA wire (it has a wire diameter ``d``: the SMA joint, or the
+    paper's lag model, whose time constant Eq 17 takes from d), with its parameter starts."""
     found = {}
     for joint in JOINTS:
         interface = open_fmu(entries[joint]["fmu"])
         params = {n: float(v.start) for n, v in interface.variables.items()
                   if v.causality == "parameter" and v.start is not None and v.is_real}
-        if all(p in params for p in SMA_PARAMETERS):
+        if "d" in params:
             found[joint] = params
     return found
 
@@ -111,8 +130,10 @@ def size_actuators(s: Setup, table: dict[str, np.ndarray], joints: dict[str, dic
     inertia = joint_load_inertia(s.body)
     sizing = {}
     for joint, params in joints.items():
+        dt = float(table["time"][1] - table["time"][0])
         sizing[joint] = size_joint(
-            joint, table[f"tau_{joint}"], table[f"{joint}_ref"], inertia[joint], max_stress=a["max_stress"],
+            joint, sustained_torque(table[f"tau_{joint}"], dt), table[f"{joint}_ref"], inertia[joint],
+            max_stress=a["max_stress"],
             pulley_radius=a["pulley_radius"], max_strain=a["max_strain"], diameters=a["wire_diameters"],
             max_wires=a["max_wires"], max_voltage=a["max_voltage"], overdrive=a["overdrive"],
             material=Material.from_parameters(params))
@@ -125,7 +146,7 @@ def sized_parameters(sizing: dict[str, JointSizing], joints: dict[str, dict[str,
     for joint, js in sizing.items():
         params = js.fmu_parameters(Material.from_parameters(joints[joint]))
         params["r_p"] = pulley_radius
-        out[joint] = {k: v for k, v in params.items() if k in joints[joint]}
+        out[joint] = params  # each FMU takes the ones it has
     return out
 
 
@@ -216,11 +237,11 @@ def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = 
             build_actuators(scenario["actuators"])  # check every mapping before anything runs
             joints = sma_joints(scenario["actuators"]) if scenario["actuation"]["sizing"] == "auto" else {}
             if joints:
-                ideal = ideal_torques(s, pattern, h, work)
-                if not ideal.result.completed:
+                result, torques = pattern_torques(s, pattern)
+                if not result.completed:
                     raise UserError(f"{scenario.source}: the pattern cannot be tracked to size the actuators: "
-                                    f"{ideal.result.status} at t = {ideal.result.time:.3f} s")
-                sizing = size_actuators(s, ideal.table, joints)
+                                    f"{result.status} at t = {result.time:.3f} s")
+                sizing = size_actuators(s, torques, joints)
                 parameters = sized_parameters(sizing, joints, scenario["actuation"]["pulley_radius"])
         run = simulate_pattern(s, pattern, mode=p["mode"], time_step=h, output_every=every, work=work,
                                parameters=parameters, frames_every=frames_every)

@@ -5,7 +5,7 @@ ideal-tracking torques tau(t) and the reference angle theta(t):
 
 * bias spring: the wire can only pull (positive torque), so a preloaded spring supplies the
   negative side: preload tau_s0 = max(0, -min tau) (plus 10 % of the span), a soft stiffness
-  k_s (10 % of the torque span over the joint's range), neutral at the lowest angle theta0;
+  k_s (half the torque span over the joint's range), neutral at the lowest angle theta0;
 * Eq 18: the wire must deliver the largest tau + spring torque, M_wire, at the rated stress:
   n d^2 = 4 M_wire / (pi sigma_max r_p).  Among the commercial diameters the thinnest one that
   needs at most ``max_wires`` wires is chosen, because Eq 17 makes a thin wire fast;
@@ -71,17 +71,41 @@ class JointSizing:
     theta0: float            # rad
     angle_range: float       # rad
     inertia: float           # kg m^2, the joint's own load inertia (Eq 12's I_e)
+    pulley_radius: float     # m
 
     def fmu_parameters(self, material: Material) -> dict[str, float]:
         """Start values of the SMA FMUs that realise this sizing (and a drive tuned to it)."""
         hold = holding_voltage(self.diameter, self.length, material, material.A_s - 3.0 - material.T_inf)
-        k_p = self.max_voltage / 0.05  # saturates at 3 degrees of error
+        # PI on the angle error: the transformation band is narrow (theta moves ~1 rad over 10 K),
+        # so a high gain makes the drive bang-bang; this gain reaches V_max at 1 rad of error
+        k_p = self.max_voltage / 1.0
         return {"d": self.diameter, "n": float(self.wires), "l0": self.length, "theta0": self.theta0,
                 "k_s": self.spring_stiffness, "tau_s0": self.spring_preload, "V_max": self.max_voltage,
-                "V_hold": min(hold, self.max_voltage), "K_p": k_p, "K_i": 2.0 * k_p, "I_e": self.inertia}
+                "V_hold": min(hold, self.max_voltage), "K_p": k_p, "K_i": k_p, "I_e": self.inertia,
+                "c_r": self.joint_damping(material)}
+
+    def wire_stiffness(self, material: Material, pulley_radius: float) -> float:
+        """d tau_w / d theta of the loaded wire (Eq 13-15 linearised), N.m/rad."""
+        area = math.pi / 4 * self.wires * self.diameter ** 2
+        return area * material.D * 2 * pulley_radius ** 2 / self.length
+
+    def joint_damping(self, material: Material, pulley_radius: float | None = None, zeta: float = 0.7) -> float:
+        """c_r of Eq 12 that damps the wire-loaded joint's mechanical mode at ``zeta``: the paper
+        gives no value, and a joint with only its bearing friction rings for seconds."""
+        r_p = pulley_radius if pulley_radius is not None else self.pulley_radius
+        return 2 * zeta * math.sqrt(self.wire_stiffness(material, r_p) * self.inertia)
 
     def as_row(self) -> dict:
         return asdict(self)
+
+
+def sustained_torque(torque: np.ndarray, time_step: float, window: float = 0.05, settle: float = 0.05) -> np.ndarray:
+    """The torque a wire must sustain: a moving average over ``window`` (an SMA wire, with a
+    response time near a second, cannot follow the millisecond spikes of contact impacts),
+    without the first ``settle`` seconds (the robot settling onto its feet)."""
+    k = max(1, int(round(window / time_step)))
+    smooth = np.convolve(torque, np.ones(k) / k, mode="same")
+    return smooth[int(round(settle / time_step)):]
 
 
 def eq18_wire_section(torque: float, max_stress: float, pulley_radius: float) -> float:
@@ -124,7 +148,7 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
     theta_min, theta_max = float(np.min(angle)), float(np.max(angle))
     angle_range = max(theta_max - theta_min, 0.05)  # a nearly still joint still needs a little stroke
     preload = max(0.0, -tau_min) + 0.1 * span
-    stiffness = 0.1 * span / angle_range
+    stiffness = 0.5 * span / angle_range
     wire_torque = tau_max + preload + stiffness * angle_range
     d, n = choose_wires(wire_torque, diameters, max_stress, pulley_radius, max_wires)
     stroke = min(max_strain - material.epsilon_l, -material.Omega / material.D - max_stress / material.D)
@@ -139,4 +163,4 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
                        diameter=d, wires=n, length=length, voltage=volts,
                        max_voltage=min(max_voltage, overdrive * volts), response_time=eq17_response_time(d, material),
                        spring_preload=preload, spring_stiffness=stiffness, theta0=theta_min,
-                       angle_range=angle_range, inertia=inertia)
+                       angle_range=angle_range, inertia=inertia, pulley_radius=pulley_radius)

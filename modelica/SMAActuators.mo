@@ -141,6 +141,19 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     tau = K_p * (theta_lag - theta) - K_d * omega;
   end FirstOrderLagJoint;
 
+  model FirstOrderLagStandalone "The paper's simplification on its own: the joint angle lags its reference (Eq 17)"
+    parameter Real d(unit = "m") = 100e-6 "wire diameter";
+    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
+    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat (paper appendix)";
+    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
+    input Real theta_ref(unit = "rad") "reference joint angle";
+    input Real tau_load(unit = "N.m") "load torque (the lag model does not depend on it)";
+    output Real theta(unit = "rad", start = 0, fixed = true) "joint angle";
+    output Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
+  equation
+    der(theta) = (theta_ref - theta) / time_constant;
+  end FirstOrderLagStandalone;
+
   model DCMotorJoint "A DC-motor joint: torque source with a PD position loop and a torque limit"
     extends JointActuator;
     parameter Real K_p(unit = "N.m/rad") = 5.0 "position gain";

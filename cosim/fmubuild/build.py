@@ -27,10 +27,10 @@ from xml.etree import ElementTree as ET
 import casadi as ca
 
 from ..errors import UserError
-from .frontend import ExplicitModel, Variable, load_model
+from .frontend import ExplicitModel, load_model
 
 PACKAGE = "SMAActuators"
-MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "DCMotorJoint")
+MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone", "DCMotorJoint")
 FMI_VERSIONS = ("2.0", "3.0")
 C_DIR = Path(__file__).parent / "c"
 CFLAGS = ["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Werror=implicit-function-declaration", "-DCASADI_SYMBOL_EXPORT="]
