@@ -1,0 +1,210 @@
+"""The walking-pattern filter: choice, consistency with single runs, sizing, verdicts, resume,
+executors."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.filter import (TooFast, _absolute_fmus, best_row, evaluate_candidate, grid_values, run_filter, speed_limit,
+                          sweep, with_cycle_time)
+from cosim.plant.biped import JOINTS
+from cosim.scenario import load
+from cosim.simulate import simulate
+from cosim.sizing import Material, SizingError, choose_wires, eq17_response_time, eq18_wire_section, size_joint
+from cosim.study import run_pattern
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+COARSE = ["filter.resolution=0.02"]  # 4 x 4 candidates
+LAG = [f"actuators.{j}.fmu=fmus/FirstOrderLagJoint.fmu" for j in JOINTS]
+
+
+@pytest.fixture(autouse=True)
+def at_root(monkeypatch):
+    monkeypatch.chdir(ROOT)  # scenarios name FMUs relative to the project root
+
+
+@pytest.fixture(scope="module")
+def coarse_rows():
+    os.chdir(ROOT)
+    scenario = load(PAPER, COARSE)
+    grid = grid_values(0.12, 0.02)
+    return scenario, sweep(scenario, [(float(a), float(b)) for a in grid for b in grid], workers=2, progress=False)
+
+
+# ---------------------------------------------------------------- sizing (Eq 17-19)
+
+def test_grid_runs_from_zero_to_half_the_step():
+    assert list(grid_values(0.12, 0.005)) == pytest.approx([i * 0.005 for i in range(13)])
+    assert list(grid_values(0.12, 0.025)) == pytest.approx([0, 0.025, 0.05])
+
+
+@pytest.mark.parametrize("torque", [0.05, 0.3, 0.5, 0.8])
+def test_chosen_wires_satisfy_eq18_with_the_thinnest_commercial_diameter(torque):
+    diameters = [25e-6, 50e-6, 100e-6, 150e-6, 250e-6]
+    d, n = choose_wires(torque, diameters, 172e6, 0.005, max_wires=20)
+    need = 4 * torque / (math.pi * 172e6 * 0.005)
+    assert n * d ** 2 >= need * (1 - 1e-12)          # Eq 18 holds
+    assert (n - 1) * d ** 2 < need                   # and no wire is spare
+    thinner = [x for x in diameters if x < d]
+    assert all(math.ceil(need / x ** 2) > 20 for x in thinner)  # a thinner wire would need too many
+
+
+def test_sizing_meets_the_voltage_limit_and_eq17():
+    t = np.linspace(0, 6, 601)
+    torque = 0.4 * np.sin(t) + 0.1
+    angle = 0.5 + 0.4 * np.sin(t + 1)
+    js = size_joint("knee_r", torque, angle, 3e-4, max_stress=172e6, pulley_radius=0.005, max_strain=0.08,
+                    diameters=[50e-6, 100e-6, 150e-6], max_wires=100, max_voltage=18.0, overdrive=3.0)
+    assert js.wires * js.diameter ** 2 >= eq18_wire_section(js.wire_torque, 172e6, 0.005) * (1 - 1e-12)
+    assert js.wire_torque >= torque.max() + js.spring_preload  # the wire beats load and spring
+    assert js.spring_preload >= -torque.min()                  # the spring covers the negative side
+    assert js.voltage <= js.max_voltage <= 18.0
+    assert js.response_time == pytest.approx(6500 * 837.36 * js.diameter / 600)
+    assert js.response_time == pytest.approx(eq17_response_time(js.diameter))
+    # Eq 14: the stroke is a strain change the wire recovers while still at sigma_max
+    m = Material()
+    assert 2 * 0.005 * js.angle_range / js.length == pytest.approx(-m.Omega / m.D - 172e6 / m.D)
+    # Eq 19 (Eq 16 at steady state): at that voltage, an austenite wire settles at A_f + 5 K
+    R = m.resistivity_A * js.length / (math.pi * js.diameter ** 2 / 4)
+    settles = m.T_inf + js.voltage ** 2 / R / (m.h_c * math.pi * js.diameter * js.length)
+    assert settles == pytest.approx(m.A_f + 5.0)
+
+
+def test_impossible_sizing_names_the_joint():
+    t = np.linspace(0, 1, 11)
+    with pytest.raises(SizingError, match="more than 2 wires"):
+        size_joint("hip_l", np.full_like(t, 50.0), t, 1e-3, max_stress=172e6, pulley_radius=0.005, max_strain=0.08,
+                   diameters=[100e-6], max_wires=2, max_voltage=18.0, overdrive=3.0)
+    with pytest.raises(SizingError, match="hip_l: Eq 19 needs"):
+        size_joint("hip_l", np.full_like(t, 0.1), 5 * t, 1e-3, max_stress=172e6, pulley_radius=0.005,
+                   max_strain=0.08, diameters=[100e-6], max_wires=100, max_voltage=1.0, overdrive=3.0)
+
+
+# ---------------------------------------------------------------- the filter's choice and consistency
+
+def test_the_choice_is_the_largest_recorded_margin(coarse_rows):
+    _, rows = coarse_rows
+    fake = [dict(r) for r in rows]
+    planned = [r for r in fake if r["status"] != "unreachable"]
+    for k, r in enumerate(planned):  # mark some candidates stable with known margins
+        r["status"], r["margin_real_m"] = "stable", 0.001 * (k % 5)
+    chosen = best_row(fake)
+    assert chosen["margin_real_m"] == max(r["margin_real_m"] for r in fake if r["status"] == "stable")
+    assert best_row([dict(r, status="unstable_real") for r in rows]) is None
+
+
+def test_recorded_planned_margin_equals_a_cosim_pattern_run(coarse_rows, tmp_path):
+    scenario, rows = coarse_rows
+    checked = 0
+    for r in rows:
+        if r["status"] == "unreachable":
+            continue
+        summary = run_pattern(scenario, tmp_path / f"p{checked}", r["xed_m"], r["xsd_m"])
+        assert r["margin_planned_m"] == summary["min_margin_m"]
+        checked += 1
+        if checked == 3:
+            break
+    assert checked == 3
+
+
+def test_plant_mode_candidate_equals_a_cosim_simulate_run(tmp_path):
+    overrides = COARSE + ["filter.real_trajectory=plant", "plant.gif=false"]
+    scenario = load(PAPER, overrides)
+    row = evaluate_candidate(_absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
+    sim = simulate(scenario, tmp_path / "sim", 0.025, 0.01)["simulation"]
+    assert row["status"] in ("fallen", "stable", "unstable_real")
+    if row["status"] == "fallen":
+        assert sim["fallen"] and f"at t = {sim['end_time_s']:.3f} s" in row["reason"]
+    else:
+        assert row["margin_real_m"] == pytest.approx(sim["min_margin_m"], abs=1e-12)
+
+
+# ---------------------------------------------------------------- verdicts
+
+def test_a_far_too_short_cycle_time_ends_with_the_too_fast_verdict(tmp_path):
+    out = tmp_path / "fast"
+    run = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
+                          "--set", "gait.cycle_time=0.4", "--set", "filter.resolution=0.02"],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 3, run.stderr
+    assert "TOO FAST" in run.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["verdict"] == "too_fast" and summary["best"] is None
+    assert (out / "surface.csv").is_file() and (out / "surface.png").is_file()
+
+
+def test_speed_limit_is_stable_at_the_limit_and_not_just_below(tmp_path):
+    overrides = LAG + ["filter.resolution=0.03", "filter.speed_limit.min_cycle_time=3.0",
+                       "filter.speed_limit.max_cycle_time=7.0", "filter.speed_limit.tolerance=0.5"]
+    scenario = load(PAPER, overrides)
+    summary = speed_limit(scenario, tmp_path / "limit", workers=2)
+    limit = summary["speed_limit"]["cycle_time_s"]
+    below = summary["speed_limit"]["unstable_below_s"]
+    assert summary["best"] is not None and 3.0 < limit <= 7.0
+    assert limit - below <= 0.5
+    grid = grid_values(0.12, 0.03)
+    candidates = [(float(a), float(b)) for a in grid for b in grid]
+    at = sweep(with_cycle_time(scenario, limit), candidates, workers=2, progress=False)
+    under = sweep(with_cycle_time(scenario, below), candidates, workers=2, progress=False)
+    assert best_row(at) is not None and best_row(under) is None
+
+
+# ---------------------------------------------------------------- resume and executors
+
+def _surface(folder: Path) -> pd.DataFrame:
+    return pd.read_csv(folder / "surface.csv")
+
+
+def test_resume_after_a_kill_gives_the_uninterrupted_result(tmp_path):
+    whole = tmp_path / "whole"
+    assert subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(whole), "--quiet",
+                           "--set", "filter.resolution=0.02", "--workers", "2"], cwd=ROOT).returncode in (0, 3)
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(cut), "--quiet",
+                             "--set", "filter.resolution=0.02", "--workers", "1"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    journal = cut / "candidates.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and (not journal.exists() or len(journal.read_text().splitlines()) < 6):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(journal.read_text().splitlines())
+    assert 6 <= done < 16 and not (cut / "surface.csv").exists()
+    # without --resume the sweep refuses to overwrite what was computed
+    again = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(cut), "--quiet",
+                            "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    resumed = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(cut), "--quiet",
+                              "--resume", "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True)
+    assert resumed.returncode in (0, 3), resumed.stderr
+    assert len(journal.read_text().splitlines()) == 16  # only the missing candidates were computed
+    pd.testing.assert_frame_equal(_surface(cut), _surface(whole))
+
+
+def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
+    from dask.distributed import LocalCluster
+
+    scenario, pool_rows = coarse_rows
+    grid = grid_values(0.12, 0.02)
+    candidates = [(float(a), float(b)) for a in grid for b in grid]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        dask_rows = sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address, progress=False)
+    key = lambda r: (r["xed_m"], r["xsd_m"])  # noqa: E731
+    columns = [c for c in pool_rows[0] if c != "timing"]
+    a = [[r[c] for c in columns] for r in sorted(pool_rows, key=key)]
+    b = [[r[c] for c in columns] for r in sorted(dask_rows, key=key)]
+    assert json.dumps(a) == json.dumps(b)
