@@ -84,7 +84,8 @@ def _filter(args) -> int:
                          resume=args.resume, progress=not args.quiet)
     counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
     if summary["best"] is None:
-        print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}")
+        print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}; "
+              "`cosim speed-limit` finds the shortest cycle time that works")
         return TOO_FAST_EXIT
     b = summary["best"]
     print(f"best: xed = {b['xed_m'] * 100:.1f} cm, xsd = {b['xsd_m'] * 100:.1f} cm, min ZMP margin "
@@ -179,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head`
         return 0
     except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
+        hint = " (finished candidates are saved: run again with --resume)" if args.command == "run" else ""
+        print(f"cosim: interrupted{hint}", file=sys.stderr)
         return 130
     return 1
 

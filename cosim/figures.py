@@ -85,40 +85,41 @@ def angles_figure(table: dict, names, title: str, reference_suffix: str = "_ref"
 
 
 def surface_figure(surface, name: str):
-    """The stability surface over (xed, xsd) (the paper's Fig 7): the real motion's minimum ZMP
-    margin, with the planned pattern's margin as contours and each candidate's fate marked."""
+    """The stability surface over (xed, xsd) (the paper's Fig 7): the planned pattern's minimum ZMP
+    margin beside the real motion's, each candidate's fate marked on the second."""
     import numpy as np
 
     xed = np.unique(surface["xed_m"].to_numpy())
     xsd = np.unique(surface["xsd_m"].to_numpy())
-    real = np.full((len(xed), len(xsd)), np.nan)
-    planned = np.full_like(real, np.nan)
-    for _, r in surface.iterrows():
-        i, j = np.searchsorted(xed, r["xed_m"]), np.searchsorted(xsd, r["xsd_m"])
-        real[i, j] = r["margin_real_m"] * 1000
-        planned[i, j] = r["margin_planned_m"] * 1000
-    fig, ax = plt.subplots(figsize=(7.5, 6))
-    limit = np.nanmax(np.abs(real)) if np.isfinite(real).any() else 1.0
-    mesh = ax.pcolormesh(xsd * 100, xed * 100, real, cmap="RdYlGn", vmin=-limit, vmax=limit, shading="nearest")
-    fig.colorbar(mesh, ax=ax, label="min ZMP margin of the real motion (mm)")
-    if np.isfinite(planned).sum() > 3:
-        levels = ax.contour(xsd * 100, xed * 100, planned, levels=[-10, 0, 5, 10], colors="0.2", linewidths=0.8)
-        ax.clabel(levels, fmt="planned %d mm", fontsize=7)
+    grids = {}
+    for column in ("margin_planned_m", "margin_real_m"):
+        g = np.full((len(xed), len(xsd)), np.nan)
+        for _, r in surface.iterrows():
+            g[np.searchsorted(xed, r["xed_m"]), np.searchsorted(xsd, r["xsd_m"])] = r[column] * 1000
+        grids[column] = g
+    planned = grids["margin_planned_m"]
+    limit = np.nanmax(np.abs(planned)) if np.isfinite(planned).any() else 1.0
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2), sharey=True)
+    for ax, (column, title) in zip(axes, (("margin_planned_m", "planned pattern"), ("margin_real_m", "real motion"))):
+        # the colour scale is the planned margins'; a real margin beyond it saturates
+        mesh = ax.pcolormesh(xsd * 100, xed * 100, np.clip(grids[column], -limit, limit), cmap="RdYlGn",
+                             vmin=-limit, vmax=limit, shading="nearest")
+        ax.set_xlabel("xsd (cm)")
+        ax.set_title(f"{title}: min ZMP margin (mm)")
+    axes[0].set_ylabel("xed (cm)")
+    fig.colorbar(mesh, ax=axes, label="min ZMP margin (mm), clipped to the planned range")
+    ax = axes[1]
     markers = {"unreachable": "x", "unstable_pattern": ".", "tracking_failed": "v", "sizing_failed": "s",
                "fallen": "v", "fmu_error": "*", "unstable_real": "o", "stable": "^"}
     for status, marker in markers.items():
         rows = surface[surface["status"] == status]
         if len(rows):
-            ax.scatter(rows["xsd_m"] * 100, rows["xed_m"] * 100, marker=marker, s=18, color="k",
-                       facecolors="none" if marker in "os^v" else None, label=status)
-    finite = surface[surface["status"] == "stable"]
-    if len(finite):
-        best = finite.loc[finite["margin_real_m"].idxmax()]
-        ax.scatter([best["xsd_m"] * 100], [best["xed_m"] * 100], marker="*", s=220, color="gold", edgecolor="k",
+            ax.scatter(rows["xsd_m"] * 100, rows["xed_m"] * 100, marker=marker, s=18, color="k", label=status)
+    stable = surface[surface["status"] == "stable"]
+    if len(stable):
+        best = stable.loc[stable["margin_real_m"].idxmax()]
+        ax.scatter([best["xsd_m"] * 100], [best["xed_m"] * 100], marker="*", s=240, color="gold", edgecolor="k",
                    label="best", zorder=5)
-    ax.set_xlabel("xsd (cm)")
-    ax.set_ylabel("xed (cm)")
-    ax.set_title(f"{name}: stability of the real motion over (xed, xsd)")
     ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
+    fig.suptitle(f"{name}: stability over (xed, xsd)")
     return fig
