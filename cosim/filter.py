@@ -35,11 +35,12 @@ from .kinematics import UnreachableError
 from .plant.biped import JOINTS
 from .real import joint_trajectory, real_motion_from_joints
 from .scenario import Scenario, validate
-from .simulate import (SETTLE, joint_load_inertia, pattern_torques, real_motion, simulate_pattern, size_actuators,
+from .simulate import (SETTLE, joint_load_inertia, run_up, pattern_torques, real_motion, simulate_pattern, size_actuators,
                        sized_parameters, sma_joints)
 from .sizing import SizingError, eq17_response_time, sustained_torque
 from .study import pattern_of, setup, write_pattern_outputs
 from .trajectory import PatternError
+from .zmp import second_derivative
 
 TOO_FAST_EXIT = 3
 WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
@@ -70,8 +71,8 @@ def _setup_for(data: dict, source: str):
     return _SETUPS[key]
 
 
-def margin_after_settling(time: np.ndarray, margin: np.ndarray) -> float:
-    keep = (time >= SETTLE) & np.isfinite(margin)
+def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float) -> float:
+    keep = (time >= start) & np.isfinite(margin)
     return float(np.min(margin[keep])) if keep.any() else float("nan")
 
 
@@ -148,19 +149,22 @@ def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, details:
                 status = "fmu_error" if run.result.status.startswith("fmu error") else "fallen"
                 return done(status, f"{run.result.status} at t = {run.result.time:.3f} s")
             motion = real_motion(s.body, run.table)
-            row["margin_real_m"] = margin_after_settling(run.table["time"], motion["margin"])
+            row["margin_real_m"] = margin_after_settling(run.table["time"], motion["margin"], run_up(s.gait))
         else:
             inertia = joint_load_inertia(s.body)
             real = {}
             t_tau = table["time"]
             for i, j in enumerate(JOINTS):
-                # the load the sizing assumed: the sustained torque (spikes of contact impacts averaged out)
-                load = np.interp(pattern.time, t_tau, sustained_torque(table[f"tau_{j}"], h, settle=0.0))
+                # Eq 12 against the load the sizing assumed (the sustained torque, contact spikes
+                # averaged out), less the part I_e·θ̈_ref of it that Eq 12's own inertia term
+                # carries: an actuator that delivers the pattern's torque then follows the pattern
+                load = (np.interp(pattern.time, t_tau, sustained_torque(table[f"tau_{j}"], h, settle=0.0))
+                        - inertia[j] * second_derivative(pattern.columns[j], float(pattern.time[1] - pattern.time[0])))
                 real[j] = joint_trajectory(s.scenario["actuators"][j], parameters.get(j, {}), inertia[j], pattern.time,
                                            pattern.columns[j], load, f["standalone_step"], WARMUP)
             motion = real_motion_from_joints(s.body, s.gait, pattern, real, s.scenario["evaluation"]["support_polygon"])
             extra["real_joints"], extra["real_motion"] = real, motion
-            row["margin_real_m"] = margin_after_settling(pattern.time, motion["margin"])
+            row["margin_real_m"] = margin_after_settling(pattern.time, motion["margin"], run_up(s.gait))
     except FmuRunError as exc:
         timing["actuators_s"] = time.perf_counter() - start
         return done("fmu_error", str(exc))

@@ -16,18 +16,25 @@ from . import figures, outputs
 from .body import LEGS, SEGMENT_NAMES, BodyModel
 from .errors import UserError
 from .fmu import open_fmu
-from .kinematics import UnreachableError, foot_com_local, foot_point, heel_local, segment_orientations, toe_local
+from .kinematics import (foot_com_local, foot_point, heel_local, segment_orientations,
+                         segment_positions, toe_local)
 from .master import (FrameRecorder, Master, Reference, RunResult, TorqueRecorder, TraceRecorder, build_actuators,
                      communication_ratio)
 from .pattern import Pattern
 from .plant.biped import JOINTS, BipedPlant, PlantSettings
 from .plant.contact import ContactParameters
 from .sizing import JointSizing, Material, size_joint, sustained_torque
-from .trajectory import PatternError
-from .study import Setup, pattern_of, setup, write_pattern_outputs
+from .study import Setup, requested_pattern, write_pattern_outputs
 from .zmp import GRAVITY, second_derivative, stability_margin, zmp_x
 
-SETTLE = 0.05  # s
+SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
+
+
+def run_up(gait) -> float:
+    """Start of the window in which a real motion's margin counts: the actuators start at rest in
+    the pattern's first pose while the pattern starts mid-stride, so its first double support is
+    their run-up (and the first SETTLE seconds the robot's settling)."""
+    return max(SETTLE, gait.double_support_time)
 CONTACT_THRESHOLD = 0.02  # of the weight: a foot carrying less is not in contact
 
 
@@ -38,19 +45,27 @@ def plant_settings(scenario, time_step: float | None = None) -> PlantSettings:
 
 
 def joint_load_inertia(body: BodyModel) -> dict[str, float]:
-    """Inertia about each joint of the segments it moves, legs straight (Eq 12's I_e)."""
-    seg = body.segments
+    """Eq 12's I_e per joint: the inertia about the joint of the segments it turns, standing
+    straight -- the larger of the two sides, because a leg joint turns its distal segments in
+    swing and the rest of the body in stance (with only the foot's inertia, a stance ankle would
+    shake the whole body at the foot's own, much higher, frequency)."""
+    zero = np.zeros(1)
+    legs = {leg: {"thigh": zero, "shank": zero, "foot": zero} for leg in LEGS}
+    pos = segment_positions(body, np.array([[0.0], [body.standing_hip_height]]), zero, legs)
+    com = {n: pos[n][:, 0] for n in SEGMENT_NAMES}
     out = {}
     for leg in LEGS:
-        foot, shank, thigh = seg[f"foot_{leg}"], seg[f"shank_{leg}"], seg[f"thigh_{leg}"]
-        fx, fy = foot_com_local(body)
-        i_ankle = foot.inertia + foot.mass * (fx ** 2 + fy ** 2)
-        i_knee = (shank.inertia + shank.mass * (shank.com_from_proximal * shank.length) ** 2
-                  + foot.inertia + foot.mass * (shank.length - fy) ** 2)
-        i_hip = (thigh.inertia + thigh.mass * (thigh.com_from_proximal * thigh.length) ** 2
-                 + shank.inertia + shank.mass * (body.thigh_length + shank.com_from_proximal * shank.length) ** 2
-                 + foot.inertia + foot.mass * (body.leg_length - fy) ** 2)
-        out.update({f"ankle_{leg}": i_ankle, f"knee_{leg}": i_knee, f"hip_{leg}": i_hip})
+        distal_of = {"hip": ("thigh", "shank", "foot"), "knee": ("shank", "foot"), "ankle": ("foot",)}
+        where = {"hip": np.array([0.0, body.standing_hip_height]), "knee": pos[f"knee_{leg}"][:, 0],
+                 "ankle": pos[f"ankle_{leg}"][:, 0]}
+        for joint, parts in distal_of.items():
+            distal = {f"{p}_{leg}" for p in parts}
+            sides = [0.0, 0.0]
+            for name in SEGMENT_NAMES:
+                seg = body.segments[name]
+                inertia = seg.inertia + seg.mass * float(np.sum((com[name] - where[joint]) ** 2))
+                sides[name in distal] += inertia
+            out[f"{joint}_{leg}"] = max(sides)
     return out
 
 
@@ -214,17 +229,7 @@ def cop_zmp_rms(table: dict, motion: dict, trim: int = 2) -> float:
 
 def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
     """Everything ``cosim pattern`` writes, plus the simulation's trace, figures, URDF and GIF."""
-    s = setup(scenario)
-    xed = scenario.xed if xed is None else xed
-    xsd = scenario.xsd if xsd is None else xsd
-    half = scenario["gait"]["step_length"] / 2
-    for name, value in (("--xed", xed), ("--xsd", xsd)):
-        if not 0 <= value <= half:
-            raise UserError(f"{name} {value} m: must lie within [0, Ds/2 = {half:g} m]")
-    try:
-        pattern = pattern_of(s, xed, xsd)
-    except (UnreachableError, PatternError) as exc:
-        raise UserError(f"{scenario.source}: pattern (xed={xed}, xsd={xsd}): {exc}") from None
+    s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
     p = scenario["plant"]
     h = p["time_step"]
     every = max(1, int(round(1.0 / (p["output_rate"] * h))))
@@ -256,8 +261,8 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
     planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
     walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
     margin = motion.get("margin", np.array([np.nan]))
-    # the first SETTLE seconds are the robot settling onto its feet from the pattern's start pose
-    finite = np.isfinite(margin) & (t["time"][:len(margin)] >= SETTLE) if len(t["time"]) else np.isfinite(margin)
+    start = run_up(s.gait)
+    finite = np.isfinite(margin) & (t["time"][:len(margin)] >= start) if len(t["time"]) else np.isfinite(margin)
     i = int(np.argmin(np.where(finite, margin, np.inf))) if finite.any() else 0
     return {"simulation": {
         "mode": s.scenario["plant"]["mode"], "contact": s.scenario["plant"]["contact"],
@@ -265,7 +270,7 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
         "end_time_s": run.result.time, "planned_distance_m": planned, "walked_distance_m": walked,
         "max_abs_torque_Nm": {j: float(np.max(np.abs(t[f"tau_{j}"]))) if len(t["time"]) else None for j in JOINTS},
         "min_margin_m": float(margin[i]) if finite.any() else None,
-        "margin_ignores_first_s": SETTLE,
+        "margin_ignores_first_s": start,
         "min_margin_time_s": float(t["time"][i]) if finite.any() else None,
         "stable": bool(finite.any() and margin[finite].min() > 0 and run.result.completed),
         "cop_zmp_rms_single_support_m": cop_zmp_rms(t, motion) if motion else None,

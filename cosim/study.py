@@ -88,7 +88,9 @@ def write_pattern_outputs(out: Path, s: Setup, pattern: Pattern, xed: float, xsd
     return summary
 
 
-def run_pattern(scenario: Scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
+def requested_pattern(scenario: Scenario, xed: float | None = None, xsd: float | None = None):
+    """Setup, pattern, xed and xsd of a command's candidate (the scenario's unless given);
+    out-of-range or unreachable candidates are a UserError naming them."""
     s = setup(scenario)
     xed = scenario.xed if xed is None else xed
     xsd = scenario.xsd if xsd is None else xsd
@@ -100,4 +102,9 @@ def run_pattern(scenario: Scenario, out: Path, xed: float | None = None, xsd: fl
         pattern = pattern_of(s, xed, xsd)
     except (UnreachableError, PatternError) as exc:
         raise UserError(f"{scenario.source}: pattern (xed={xed}, xsd={xsd}): {exc}") from None
+    return s, pattern, xed, xsd
+
+
+def run_pattern(scenario: Scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
+    s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
     return write_pattern_outputs(out, s, pattern, xed, xsd)

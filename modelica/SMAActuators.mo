@@ -164,6 +164,27 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     tau_demand = K_p * (theta_ref - theta) - K_d * omega;
     tau = if tau_demand > tau_max then tau_max else if tau_demand < -tau_max then -tau_max else tau_demand;
   end DCMotorJoint;
+  model DCMotorLeg "One FMU serving three joints (hip, knee, ankle of a leg) with names of its own: the mapping example"
+    parameter Real K_p(unit = "N.m/rad") = 5.0 "position gain of each joint";
+    parameter Real K_d(unit = "N.m.s/rad") = 0.1 "damping gain of each joint";
+    parameter Real tau_max(unit = "N.m") = 1.0 "torque limit of each joint";
+    input Real q_set_hip(unit = "rad") "hip reference";
+    input Real q_hip(unit = "rad") "hip angle";
+    input Real w_hip(unit = "rad/s") "hip rate";
+    input Real q_set_knee(unit = "rad") "knee reference";
+    input Real q_knee(unit = "rad") "knee angle";
+    input Real w_knee(unit = "rad/s") "knee rate";
+    input Real q_set_ankle(unit = "rad") "ankle reference";
+    input Real q_ankle(unit = "rad") "ankle angle";
+    input Real w_ankle(unit = "rad/s") "ankle rate";
+    output Real torque_hip(unit = "N.m") "hip torque";
+    output Real torque_knee(unit = "N.m") "knee torque";
+    output Real torque_ankle(unit = "N.m") "ankle torque";
+  equation
+    torque_hip = min(max(K_p * (q_set_hip - q_hip) - K_d * w_hip, -tau_max), tau_max);
+    torque_knee = min(max(K_p * (q_set_knee - q_knee) - K_d * w_knee, -tau_max), tau_max);
+    torque_ankle = min(max(K_p * (q_set_ankle - q_ankle) - K_d * w_ankle, -tau_max), tau_max);
+  end DCMotorLeg;
   annotation(Documentation(info = "<html><p>Actuator physics for the cosim walking-pattern filter.
   Every model is written as explicit ODEs (der(x) = ...) and explicit algebraic equations, with
   if-expressions and no when, noEvent, smooth or pre, so that pymoca can flatten it and CasADi can

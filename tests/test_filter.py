@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.filter import (TooFast, _absolute_fmus, best_row, evaluate_candidate, grid_values, run_filter, speed_limit,
+from cosim.filter import (_absolute_fmus, best_row, evaluate_candidate, grid_values, speed_limit,
                           sweep, with_cycle_time)
 from cosim.plant.biped import JOINTS
 from cosim.scenario import load
@@ -208,3 +208,15 @@ def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
     a = [[r[c] for c in columns] for r in sorted(pool_rows, key=key)]
     b = [[r[c] for c in columns] for r in sorted(dask_rows, key=key)]
     assert json.dumps(a) == json.dumps(b)
+
+
+def test_any_actuator_fmu_takes_part_in_the_filter():
+    rows = {}
+    for name, fmu in (("dc", "fmus/DCMotorJoint.fmu"), ("lag", "fmus/FirstOrderLagJoint.fmu")):
+        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS])
+        rows[name] = evaluate_candidate(_absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
+    for row in rows.values():
+        assert row["status"] in ("stable", "unstable_real") and np.isfinite(row["margin_real_m"])
+    assert math.isnan(rows["dc"]["response_time_knee_r_s"])       # a motor has no wire to size
+    assert rows["lag"]["response_time_knee_r_s"] > 0.5              # the lag is Eq 17 of the sized wire
+    assert rows["dc"]["margin_real_m"] != rows["lag"]["margin_real_m"]

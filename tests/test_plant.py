@@ -221,3 +221,57 @@ def test_an_fmu_error_mid_run_stops_with_its_message(paper, tmp_path):
     s, pattern = paper
     run = short_run(s, pattern, tmp_path, entries_with(s, ankle_l={"parameters": {"d": 0.0}}), seconds=0.1)
     assert run.result.status.startswith("fmu error") and "state T is not finite" in run.result.status
+
+
+def test_one_fmu_serving_several_joints_through_the_mapping(paper, tmp_path):
+    s, pattern = paper
+    per_joint = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in JOINTS}),
+                          seconds=0.2)
+    leg = {f"{part}_l": {"fmu": "fmus/DCMotorLeg.fmu", "instance": "leg_l",
+                         "variables": {"theta_ref": f"q_set_{part}", "theta": f"q_{part}", "omega": f"w_{part}",
+                                       "tau": f"torque_{part}"}} for part in ("hip", "knee", "ankle")}
+    right = {j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in ("hip_r", "knee_r", "ankle_r")}
+    shared = short_run(s, pattern, tmp_path, entries_with(s, **leg, **right), seconds=0.2)
+    assert "leg_l.torque_knee" in shared.table and "knee_l.tau" not in shared.table
+    for j in JOINTS:
+        np.testing.assert_allclose(shared.table[f"tau_{j}"], per_joint.table[f"tau_{j}"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(shared.table["leg_l.torque_knee"], per_joint.table["knee_l.tau"], rtol=1e-12)
+
+
+def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path):
+    s, pattern = paper
+    steps = int(3.0 / 1e-3)
+    one_step = type(pattern)(time=pattern.time[:steps + 1], columns={k: v[:steps + 1] for k, v in pattern.columns.items()},
+                             contact={k: v[:steps + 1] for k, v in pattern.contact.items()})
+    data = dict(s.scenario.data)
+    data["plant"] = dict(data["plant"], contact="paper")
+    paper_s = type(s)(type(s.scenario)(data=data, source=s.scenario.source), s.body, s.human, s.gait)
+    run = simulate_pattern(paper_s, one_step, mode="ideal", time_step=1e-3, output_every=5, work=tmp_path)
+    assert run.result.status == "ok"
+    motion = real_motion(s.body, run.table)
+    assert cop_zmp_rms(run.table, motion) < 0.1 * s.body.foot_length
+    # the stance foot holds: no slip beyond the bristles' pre-sliding
+    stance = (motion["contact_l"] == 1) & (motion["contact_r"] == 0)
+    assert np.ptp(run.table["foot_l_x"][stance]) < 2e-3
+
+
+def test_cosim_simulate_writes_every_output(tmp_path):
+    out = tmp_path / "sim"
+    run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", "--mode", "ideal",
+                          "--set", "gait.cycles=1", "--set", "plant.gif_fps=5", "--out", str(out)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    for name in ("trace.csv", "segments.csv", "summary.json", "trajectories.png", "zmp.png", "simulation.csv",
+                 "torques.png", "joints.png", "segments.png", "zmp_simulated.png", "walk.gif", "biped.urdf"):
+        assert (out / name).is_file(), name
+    import json
+
+    import pandas as pd
+
+    sim = pd.read_csv(out / "simulation.csv")
+    for column in ["zmp_cop_x", "fallen", "contact_r_fx", "contact_l_fy", "zmp_x", "margin"] + \
+            [f"{j}_ref" for j in JOINTS] + list(JOINTS) + [f"tau_{j}" for j in JOINTS]:
+        assert column in sim.columns, column
+    summary = json.loads((out / "summary.json").read_text())["simulation"]
+    assert summary["status"] == "ok" and set(summary["max_abs_torque_Nm"]) == set(JOINTS)
+    assert summary["max_abs_torque_Nm"]["knee_r"] == pytest.approx(sim["tau_knee_r"].abs().max())

@@ -30,7 +30,8 @@ from ..errors import UserError
 from .frontend import ExplicitModel, load_model
 
 PACKAGE = "SMAActuators"
-MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone", "DCMotorJoint")
+MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone", "DCMotorJoint",
+          "DCMotorLeg")
 FMI_VERSIONS = ("2.0", "3.0")
 C_DIR = Path(__file__).parent / "c"
 CFLAGS = ["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Werror=implicit-function-declaration", "-DCASADI_SYMBOL_EXPORT="]
