@@ -110,7 +110,7 @@ def surface_figure(surface, name: str):
     fig.colorbar(mesh, ax=axes, label="min ZMP margin (mm), clipped to the planned range")
     ax = axes[1]
     markers = {"unreachable": "x", "unstable_pattern": ".", "tracking_failed": "v", "sizing_failed": "s",
-               "fallen": "v", "fmu_error": "*", "unstable_real": "o", "stable": "^"}
+               "fallen": "v", "fmu_error": "*", "error": "*", "unstable_real": "o", "stable": "^"}
     for status, marker in markers.items():
         rows = surface[surface["status"] == status]
         if len(rows):

@@ -33,7 +33,9 @@ from .errors import UserError
 from .instance import FmuRunError
 from .kinematics import UnreachableError
 from .plant.biped import JOINTS
-from .real import joint_trajectory, real_motion_from_joints
+from .fmu import open_fmu
+from .master import build_actuators
+from .real import joint_trajectory, real_motion_from_joints, standalone_fmu_for
 from .scenario import Scenario, validate
 from .simulate import (SETTLE, joint_load_inertia, run_up, pattern_torques, real_motion, simulate_pattern, size_actuators,
                        sized_parameters, sma_joints)
@@ -45,7 +47,7 @@ from .zmp import second_derivative
 TOO_FAST_EXIT = 3
 WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
 STATUSES = ("stable", "unstable_real", "unstable_pattern", "unreachable", "tracking_failed", "sizing_failed",
-            "fallen", "fmu_error")
+            "fallen", "fmu_error", "error")
 
 
 class TooFast(UserError):
@@ -77,7 +79,22 @@ def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float) ->
 
 
 def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, details: bool = False) -> dict:
-    """One row of the surface (and, with ``details``, what the best candidate's folder needs)."""
+    """One row of the surface (and, with ``details``, what the best candidate's folder needs).
+    Whatever goes wrong in one candidate is recorded in its row; the sweep goes on."""
+    try:
+        return _evaluate(data, source, xed, xsd, details)
+    except UserError:  # the scenario's own mistakes stop the sweep with their one-line message
+        raise
+    except Exception as exc:  # noqa: BLE001  (an FMU or a library failing in a way not foreseen)
+        row = {"xed_m": float(xed), "xsd_m": float(xsd), "status": "error",
+               "reason": f"{type(exc).__name__}: {exc}".splitlines()[0],
+               "margin_planned_m": float("nan"), "margin_real_m": float("nan"), "timing": {}}
+        for j in JOINTS:
+            row[f"max_torque_{j}_Nm"] = row[f"response_time_{j}_s"] = float("nan")
+        return row
+
+
+def _evaluate(data: dict, source: str, xed: float, xsd: float, details: bool) -> dict:
     s = _setup_for(data, source)
     row: dict = {"xed_m": float(xed), "xsd_m": float(xsd), "status": "", "reason": "",
                  "margin_planned_m": float("nan"), "margin_real_m": float("nan")}
@@ -277,6 +294,19 @@ def sweep(scenario: Scenario, candidates: list[tuple[float, float]], *, executor
     return rows
 
 
+def check_actuators(scenario: Scenario) -> None:
+    """Every actuator mapping and its standalone FMU, checked before any candidate runs."""
+    for actuator in build_actuators(scenario["actuators"]):
+        actuator.instance.close()
+    for joint, entry in scenario["actuators"].items():
+        path, standalone = standalone_fmu_for(entry)
+        if standalone:
+            interface = open_fmu(path)
+            interface.variable("theta_ref", ("input",), f"standalone FMU of joint {joint}")
+            interface.variable("tau_load", ("input",), f"standalone FMU of joint {joint}")
+            interface.variable("theta", ("output",), f"standalone FMU of joint {joint}")
+
+
 def _scenario_digest(scenario: Scenario) -> str:
     return hashlib.sha256(json.dumps(scenario.data, sort_keys=True).encode()).hexdigest()
 
@@ -302,6 +332,7 @@ def run_filter(scenario: Scenario, out: Path, *, executor: str = "process", work
                scheduler: str | None = None, resume: bool = False, progress: bool = True) -> dict:
     """The whole filter, with its outputs in ``out``; raises TooFast when nothing is stable."""
     out = Path(out)
+    check_actuators(scenario)
     grid = grid_values(scenario["gait"]["step_length"], scenario["filter"]["resolution"])
     candidates = [(float(a), float(b)) for a in grid for b in grid]
     journal = Journal(out / "candidates.jsonl")
@@ -332,7 +363,7 @@ def write_filter_outputs(scenario: Scenario, out: Path, rows: list[dict]) -> dic
     outputs.write_figure(out / "surface.png", figures.surface_figure(surface, scenario["name"]))
     best = best_row(rows)
     counts = {status: int((surface["status"] == status).sum()) for status in STATUSES}
-    timing = {k: float(sum(r.get("timing", {}).get(k, 0.0) for r in rows)) for k in
+    timing = {k: float(sum((r.get("timing") or {}).get(k, 0.0) for r in rows)) for k in
               ("pattern_s", "torques_s", "sizing_s", "actuators_s")}
     summary = {"scenario": scenario.data, "candidates": len(rows), "counts": counts, "cpu_time_s": timing,
                "verdict": "ok" if best else "too_fast", "best": None}
@@ -394,6 +425,7 @@ def any_stable(scenario: Scenario, **kw) -> tuple[bool, list[dict]]:
 
 def speed_limit(scenario: Scenario, out: Path, **kw) -> dict:
     """Bisect the cycle time for the shortest one at which the filter still finds a stable pattern."""
+    check_actuators(scenario)
     sl = scenario["filter"]["speed_limit"]
     lo, hi = sl["min_cycle_time"], sl["max_cycle_time"] or scenario["gait"]["cycle_time"]
     log = []

@@ -220,3 +220,26 @@ def test_any_actuator_fmu_takes_part_in_the_filter():
     assert math.isnan(rows["dc"]["response_time_knee_r_s"])       # a motor has no wire to size
     assert rows["lag"]["response_time_knee_r_s"] > 0.5              # the lag is Eq 17 of the sized wire
     assert rows["dc"]["margin_real_m"] != rows["lag"]["margin_real_m"]
+
+
+def test_a_bad_actuator_mapping_stops_the_sweep_before_it_starts(tmp_path):
+    out = tmp_path / "bad"
+    run = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
+                          "--set", "actuators.hip_l.fmu=fmus/Nowhere.fmu"], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 2 and "fmus/Nowhere.fmu: no such FMU" in run.stderr
+    assert not out.exists()
+
+
+def test_an_unforeseen_failure_is_recorded_and_the_sweep_goes_on(monkeypatch):
+    import cosim.filter as filt
+
+    scenario = load(PAPER, COARSE)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the physics engine went away")
+
+    monkeypatch.setattr(filt, "pattern_torques", broken)
+    rows = sweep(scenario, [(0.0, 0.0), (0.02, 0.0), (0.04, 0.0)], workers=1, progress=False)
+    assert len(rows) == 3
+    failed = [r for r in rows if r["status"] == "error"]
+    assert failed and all("the physics engine went away" in r["reason"] for r in failed)
