@@ -86,6 +86,8 @@ def test_shipped_scenarios_validate_and_schema_is_valid():
     for path in (ROOT / "scenarios").glob("*.yaml"):
         s = load(path)
         assert s["gait"]["sample_rate"] > 0
+        for entry in s["actuators"].values():
+            assert (ROOT / entry["fmu"]).is_file(), (path.name, entry["fmu"])
     assert load(PAPER)["gait"]["cycle_time"] == 3.0
 
 

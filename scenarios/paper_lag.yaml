@@ -1,0 +1,30 @@
+# yaml-language-server: $schema=../cosim/data/scenario.schema.json
+# The paper's case with the paper's own actuator simplification: every joint follows its
+# reference through a first-order lag whose time constant is Eq 17 of its sized wire
+# (FirstOrderLagJoint; the filter's fast path uses FirstOrderLagStandalone beside it).
+# `cosim speed-limit scenarios/paper_lag.yaml --out out/limit --set filter.speed_limit.min_cycle_time=3`
+# finds the shortest cycle time that keeps a pattern stable with these actuators.
+name: paper_lag
+robot:
+  height: 0.40        # m
+  mass: 1.0           # kg
+gait:
+  cycle_time: 3.0     # s, Tc
+  step_length: 0.12   # m, Ds
+  double_support_fraction: 0.2
+  cycles: 2.5         # steps of Tc
+  human:
+    hip_height_min: 0.170   # m (see paper.yaml)
+    hip_height_max: 0.180   # m
+control:
+  xed: 0.025          # m, the paper's best pattern
+  xsd: 0.015          # m
+actuation:
+  max_voltage: 18.0   # V
+actuators:
+  hip_r: {fmu: fmus/FirstOrderLagJoint.fmu}
+  knee_r: {fmu: fmus/FirstOrderLagJoint.fmu}
+  ankle_r: {fmu: fmus/FirstOrderLagJoint.fmu}
+  hip_l: {fmu: fmus/FirstOrderLagJoint.fmu}
+  knee_l: {fmu: fmus/FirstOrderLagJoint.fmu}
+  ankle_l: {fmu: fmus/FirstOrderLagJoint.fmu}
