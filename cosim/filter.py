@@ -158,7 +158,8 @@ def _evaluate(data: dict, source: str, xed: float, xsd: float, details: bool) ->
         if f["real_trajectory"] == "plant":
             with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
                 run = simulate_pattern(s, pattern, mode="fmu", time_step=s.scenario["plant"]["time_step"],
-                                       output_every=max(1, int(round(1 / (200 * s.scenario["plant"]["time_step"])))),
+                                       output_every=max(1, int(round(1 / (s.scenario["plant"]["output_rate"]
+                                                                          * s.scenario["plant"]["time_step"])))),
                                        work=Path(tmp), parameters=parameters, warmup=WARMUP)
             timing["actuators_s"] = time.perf_counter() - start
             extra["run"] = run

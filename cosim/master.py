@@ -18,7 +18,6 @@ A fall ends the run cleanly (status and time); an FMU error ends it with the FMU
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -278,6 +277,3 @@ def communication_ratio(time_step: float, communication_step: float) -> int:
                        f"plant.time_step {time_step} s")
     return int(round(ratio))
 
-
-def urdf_path(out: Path) -> Path:
-    return out / "biped.urdf"
