@@ -275,3 +275,18 @@ def test_cosim_simulate_writes_every_output(tmp_path):
     summary = json.loads((out / "summary.json").read_text())["simulation"]
     assert summary["status"] == "ok" and set(summary["max_abs_torque_Nm"]) == set(JOINTS)
     assert summary["max_abs_torque_Nm"]["knee_r"] == pytest.approx(sim["tau_knee_r"].abs().max())
+
+
+def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
+    from cosim.study import requested_pattern
+
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml")
+    s, pattern, _, _ = requested_pattern(scenario)
+    run = simulate_pattern(s, pattern, mode="fmu", time_step=scenario["plant"]["time_step"], output_every=40,
+                           work=tmp_path, warmup=0.0)
+    assert run.result.status == "ok"
+    planned = pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0]
+    walked = run.table["base_x"][-1] - run.table["base_x"][0]
+    assert walked == pytest.approx(planned, rel=0.05)
+    # the FMUs' PD did the tracking: their torque output is what the joints received
+    np.testing.assert_allclose(run.table["tau_knee_l"], run.table["knee_l.tau"], atol=1e-12)

@@ -1,0 +1,30 @@
+# yaml-language-server: $schema=../cosim/data/scenario.schema.json
+# The paper's robot with fast actuators: a DC-motor joint (PD position loop, torque limit) on
+# every joint, in lockstep with the PyBullet biped.  `cosim simulate scenarios/paper_dc.yaml`
+# walks the whole pattern.  The coupling is explicit (torque held over a communication step), so
+# the step is 0.25 ms: the PD's damping must stay below 2 I/h for the foot's small inertia.
+name: paper_dc
+robot:
+  height: 0.40        # m
+  mass: 1.0           # kg
+gait:
+  cycle_time: 3.0     # s, Tc
+  step_length: 0.12   # m, Ds
+  double_support_fraction: 0.2
+  cycles: 2.5         # steps of Tc
+  human:
+    hip_height_min: 0.170   # m (see paper.yaml)
+    hip_height_max: 0.180   # m
+control:
+  xed: 0.025          # m
+  xsd: 0.015          # m
+plant:
+  time_step: 0.00025          # s
+  communication_step: 0.00025 # s
+actuators:
+  hip_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  knee_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  ankle_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  hip_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  knee_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  ankle_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
