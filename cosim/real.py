@@ -28,7 +28,8 @@ from .trajectory import GaitParameters
 STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
                       "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu"}
 COUPLED_STEP = 2e-4  # s: communication step of a joint-interface FMU coupled to the Eq 12 load
-LOAD_DAMPING = 1e-3  # c_r of Eq 12 for the coupled one-joint load, N.m.s/rad
+LOAD_DAMPING = 1e-3  # c_r of Eq 12 for the coupled one-joint load, N.m.s/rad, at least
+ZETA = 0.7  # damping ratio given to the actuator-loaded joint (as the SMA sizing does, see sizing.py)
 
 
 def standalone_fmu_for(entry: dict) -> tuple[Path, bool]:
@@ -86,6 +87,7 @@ def joint_trajectory(entry: dict, parameters: dict[str, float], inertia: float, 
                            kind=entry.get("kind", "cs"), max_step=min(step, 1e-3))
         inst.reset()
         q, w = float(ref[0]), 0.0
+        damping = max(LOAD_DAMPING, 2 * ZETA * np.sqrt(max(joint_stiffness(inst, ref[0], q), 0.0) * inertia))
         substeps = max(1, int(np.ceil(step / 2e-4)))
         dt = step / substeps
         for k in range(len(t_comm)):
@@ -95,10 +97,21 @@ def joint_trajectory(entry: dict, parameters: dict[str, float], inertia: float, 
             tau = float(inst.outputs()[0])
             inst.step(step, push_inputs=False)
             for _ in range(substeps):  # Eq 12, semi-implicit Euler, the torque held over the step
-                w += dt * (tau - LOAD_DAMPING * w - load[k]) / inertia
+                w += dt * (tau - damping * w - load[k]) / inertia
                 q += dt * w
         inst.close()
     return CubicSpline(t_comm, theta)(time)
+
+
+def joint_stiffness(inst: FmuInstance, theta_ref: float, theta: float, delta: float = 1e-3) -> float:
+    """-d tau / d theta of a joint-interface FMU at a pose, by a central difference of its outputs
+    (read with the inputs set: no step is taken)."""
+    taus = []
+    for q in (theta + delta, theta - delta):
+        inst.input_values[:] = [theta_ref, q, 0.0]
+        inst.set_inputs()
+        taus.append(float(inst.outputs()[0]))
+    return -(taus[0] - taus[1]) / (2 * delta)
 
 
 def stance_weights(gait: GaitParameters, time: np.ndarray, contact: dict) -> dict[str, np.ndarray]:
