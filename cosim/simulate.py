@@ -103,7 +103,7 @@ def simulate_pattern(s: Setup, pattern: Pattern, *, mode: str, time_step: float,
     return Run(result, recorder.table(), frames.frames if frames else [])
 
 
-TORQUE_SOLVER_ITERATIONS = 50  # ideal-tracking runs for the torques (the co-simulation uses 100)
+TORQUE_SOLVER_ITERATIONS = 100  # ideal-tracking runs for the torques (fewer let planned-stable patterns fall)
 
 
 def pattern_torques(s: Setup, pattern: Pattern) -> tuple[RunResult, dict[str, np.ndarray]]:

@@ -228,7 +228,7 @@ class BipedPlant:
         else:
             applied = np.array([s[3] for s in js[3:]])
         status = "ok"
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(base))):
+        if not np.isfinite(q.sum() + qd.sum() + base.sum()):  # a NaN or inf anywhere reaches the sum
             status = "fallen: the state is not finite"
         elif abs(base[2]) > self.settings.fall_pitch:
             status = f"fallen: trunk pitch {np.degrees(base[2]):.0f} deg"

@@ -78,13 +78,14 @@ def biped_urdf(body: BodyModel, name: str = "cosim_biped") -> str:
         parts.append(f'<link name="shank_{leg}">{_inertial(shank.mass, shank.inertia, (0, 0, -shank.com_from_proximal * shank.length))}'
                      f'{_box((thin, thin, shank.length), (0, 0, -shank.length / 2), color)}</link>')
         sole_center = (0.5 * (body.ankle_to_toe - body.heel_to_ankle), 0, -0.5 * body.ankle_height)
-        # contact geometry: small spheres at the sole's four corners (sphere-plane contacts are
-        # exact and steady; a box this small rocks between its edges in Bullet's solver)
+        # contact geometry: a small sphere under the heel and one under the toe (sphere-plane
+        # contacts are exact and steady, where a box this small rocks between its edges in
+        # Bullet's solver; two suffice because the planar base cannot roll)
         r = 0.05 * body.ankle_height
         spheres = "".join(
-            f'<collision><origin xyz="{x:.9g} {side * width / 2:.9g} {-body.ankle_height + r:.9g}" rpy="0 0 0"/>'
+            f'<collision><origin xyz="{x:.9g} 0 {-body.ankle_height + r:.9g}" rpy="0 0 0"/>'
             f'<geometry><sphere radius="{r:.9g}"/></geometry></collision>'
-            for x in (-body.heel_to_ankle + r, body.ankle_to_toe - r) for side in (-1, 1))
+            for x in (-body.heel_to_ankle + r, body.ankle_to_toe - r))
         parts.append(f'<link name="foot_{leg}">{_inertial(foot.mass, foot.inertia, (fx, 0, fz))}'
                      f'{_box((body.foot_length, width, body.ankle_height), sole_center, color)}{spheres}</link>')
         parts.append(_joint(f"hip_{leg}", "continuous", "trunk", f"thigh_{leg}", (0, y, 0), JOINT_AXIS["hip"]))
