@@ -37,7 +37,7 @@ from .fmu import open_fmu
 from .master import build_actuators
 from .real import joint_trajectory, real_motion_from_joints, standalone_fmu_for
 from .scenario import Scenario, validate
-from .simulate import (SETTLE, joint_load_inertia, run_up, pattern_torques, real_motion, simulate_pattern, size_actuators,
+from .simulate import (joint_load_inertia, run_up, pattern_torques, real_motion, simulate_pattern, size_actuators,
                        sized_parameters, sma_joints)
 from .sizing import SizingError, eq17_response_time, sustained_torque
 from .study import pattern_of, setup, write_pattern_outputs
@@ -132,7 +132,7 @@ def _evaluate(data: dict, source: str, xed: float, xsd: float, details: bool) ->
     if not result.completed:
         return done("tracking_failed", f"ideal tracking: {result.status} at t = {result.time:.3f} s")
     for j in JOINTS:
-        row[f"max_torque_{j}_Nm"] = float(np.max(np.abs(table[f"tau_{j}"][int(SETTLE / h):])))
+        row[f"max_torque_{j}_Nm"] = float(np.max(np.abs(table[f"tau_{j}"][int(run_up(s.gait) / h):])))
     extra["torque_table"] = table
 
     # 3. sizing

@@ -147,7 +147,9 @@ def size_actuators(s: Setup, table: dict[str, np.ndarray], joints: dict[str, dic
     for joint, params in joints.items():
         dt = float(table["time"][1] - table["time"][0])
         sizing[joint] = size_joint(
-            joint, sustained_torque(table[f"tau_{joint}"], dt), table[f"{joint}_ref"], inertia[joint],
+            # the run-up (first double support) is left out: the landing from the start pose
+            joint, sustained_torque(table[f"tau_{joint}"], dt, settle=run_up(s.gait)), table[f"{joint}_ref"],
+            inertia[joint],
             max_stress=a["max_stress"],
             pulley_radius=a["pulley_radius"], max_strain=a["max_strain"], diameters=a["wire_diameters"],
             max_wires=a["max_wires"], max_voltage=a["max_voltage"], overdrive=a["overdrive"],

@@ -102,7 +102,7 @@ class JointSizing:
 def sustained_torque(torque: np.ndarray, time_step: float, window: float = 0.05, settle: float = 0.05) -> np.ndarray:
     """The torque a wire must sustain: a moving average over ``window`` (an SMA wire, with a
     response time near a second, cannot follow the millisecond spikes of contact impacts),
-    without the first ``settle`` seconds (the robot settling onto its feet)."""
+    without the first ``settle`` seconds (the robot landing from the pattern's start pose)."""
     k = max(1, int(round(window / time_step)))
     smooth = np.convolve(torque, np.ones(k) / k, mode="same")
     return smooth[int(round(settle / time_step)):]
