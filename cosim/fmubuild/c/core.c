@@ -129,25 +129,20 @@ static int eval(Core* c, model_function f, const double* x, double* out) {
     return f(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static int update_outputs(Core* c) {
-    if (c->y_valid) return CORE_OK;
-    if (eval(c, MODEL.out, c->x, c->y)) {
-        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the outputs failed", MODEL.identifier);
+/* evaluate f into buffer unless *valid says it is current (outputs and derivatives are cached
+ * until a set or a step changes what they depend on) */
+static int update(Core* c, model_function f, double* buffer, int* valid, const char* what) {
+    if (*valid) return CORE_OK;
+    if (eval(c, f, c->x, buffer)) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the %s failed", MODEL.identifier, what);
         return CORE_ERROR;
     }
-    c->y_valid = 1;
+    *valid = 1;
     return CORE_OK;
 }
 
-static int update_derivatives(Core* c) {
-    if (c->dx_valid) return CORE_OK;
-    if (eval(c, MODEL.ode, c->x, c->dx)) {
-        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed", MODEL.identifier);
-        return CORE_ERROR;
-    }
-    c->dx_valid = 1;
-    return CORE_OK;
-}
+static int update_outputs(Core* c) { return update(c, MODEL.out, c->y, &c->y_valid, "outputs"); }
+static int update_derivatives(Core* c) { return update(c, MODEL.ode, c->dx, &c->dx_valid, "derivatives"); }
 
 static void invalidate(Core* c) { c->y_valid = c->dx_valid = 0; }
 
