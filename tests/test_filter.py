@@ -272,3 +272,24 @@ def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():
     # the FMU sees the reference sampled every 5 ms and held: agreement to that sampling
     assert np.max(np.abs(real - sol.y[0])) < 2e-3
     assert np.ptp(real) < 0.8 * np.ptp(reference)  # a 1.15 s lag on a 3 s cycle damps the swing
+
+
+def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
+                             "--set", "filter.resolution=0.02", "--workers", "2"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    journal = out / "candidates.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and (not journal.exists() or len(journal.read_text().splitlines()) < 6):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole process group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err and "--resume" in err
+    assert err.strip().splitlines()[-1].startswith("cosim: interrupted")
+    saved = len(journal.read_text().splitlines())
+    assert 6 <= saved <= 16 and not (out / "surface.csv").exists()
+    resumed = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
+                              "--resume", "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True)
+    assert resumed.returncode in (0, 3) and (out / "surface.csv").is_file()
+    assert len(pd.read_csv(out / "surface.csv")) == 16
