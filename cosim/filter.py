@@ -373,8 +373,9 @@ def write_filter_outputs(scenario: Scenario, out: Path, rows: list[dict]) -> dic
                               "short for these actuators")
         outputs.write_json(out / "summary.json", summary)
         return summary
-    detail = evaluate_candidate(_absolute_fmus(scenario.data), scenario.source, best["xed_m"], best["xsd_m"], details=True)
-    s = _setup_for(_absolute_fmus(scenario.data), scenario.source)
+    data = _absolute_fmus(scenario.data)
+    detail = evaluate_candidate(data, scenario.source, best["xed_m"], best["xsd_m"], details=True)
+    s = _setup_for(data, scenario.source)  # the setup that evaluation just made (cached)
     sizing = detail["details"].get("sizing", {})
     if sizing:
         outputs.write_csv(out / "actuators.csv", pd.DataFrame([v.as_row() for v in sizing.values()]))

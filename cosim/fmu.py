@@ -80,7 +80,8 @@ class FmuInterface:
         return [v.name for v in self.variables.values() if v.causality == causality]
 
     def identifier(self, kind: str) -> str:
-        """The model identifier for ``kind`` ("cs" or "me"), checking that its binary is inside."""
+        """The model identifier for ``kind`` ("cs" or "me"); an FmuError if the FMU lacks that interface
+        (open_fmu has already checked that the binary of each interface is inside)."""
         ident = self.co_simulation if kind == "cs" else self.model_exchange
         label = "Co-Simulation" if kind == "cs" else "Model Exchange"
         if ident is None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .body import SEGMENT_NAMES
 from .fmu import FmuError, open_fmu
 from .instance import FmuInstance, FmuRunError
 from .plant.biped import JOINTS, BipedPlant, PlantState
@@ -133,8 +134,7 @@ class TraceRecorder(Observer):
                       + [f"tau_{j}" for j in JOINTS] + ["base_x", "base_y", "trunk_pitch"]
                       + [n for a in master.actuators for n in a.record_names]
                       + ["contact_r_fx", "contact_r_fy", "contact_l_fx", "contact_l_fy", "zmp_cop_x"]
-                      + [f"{s}_{c}" for s in ("trunk", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l")
-                         for c in ("x", "y")]
+                      + [f"{s}_{c}" for s in SEGMENT_NAMES for c in ("x", "y")]  # BipedPlant.segment_coms order
                       + ["fallen"])
 
     def observe(self, step, state, master):
