@@ -61,19 +61,17 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load(args):
+def _load(args, extra: list[str] = ()):
+    """The scenario of a command, with its --set overrides and the ``extra`` ones its flags imply."""
     from .scenario import load
 
-    return load(args.scenario, args.overrides)
+    return load(args.scenario, list(args.overrides) + list(extra))
 
 
 def _filter(args) -> int:
     from .filter import TOO_FAST_EXIT, run_filter, speed_limit
 
-    overrides = list(args.overrides)
-    if getattr(args, "plant", False):
-        overrides.append("filter.real_trajectory=plant")
-    scenario = _load_with(args, overrides)
+    scenario = _load(args, ["filter.real_trajectory=plant"] if getattr(args, "plant", False) else [])
     if args.command == "speed-limit":
         summary = speed_limit(scenario, args.out, workers=args.workers)
         best = summary["best"]
@@ -92,12 +90,6 @@ def _filter(args) -> int:
           f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real ({counts}); "
           f"outputs in {args.out}")
     return 0
-
-
-def _load_with(args, overrides):
-    from .scenario import load
-
-    return load(args.scenario, overrides)
 
 
 def _fmus(args) -> int:
@@ -140,10 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "simulate":
             from .simulate import simulate
 
-            overrides = list(args.overrides) + ([f"plant.mode={args.mode}"] if args.mode else [])
-            from .scenario import load
-
-            summary = simulate(load(args.scenario, overrides), args.out, args.xed, args.xsd)["simulation"]
+            summary = simulate(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
+                               args.xsd)["simulation"]
             margin = summary["min_margin_m"]
             margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
             print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "

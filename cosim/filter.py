@@ -37,15 +37,14 @@ from .fmu import open_fmu
 from .master import build_actuators
 from .real import joint_trajectory, real_motion_from_joints, standalone_fmu_for
 from .scenario import Scenario, validate
-from .simulate import (joint_load_inertia, run_up, pattern_torques, real_motion, simulate_pattern, size_actuators,
-                       sized_parameters, sma_joints)
+from .simulate import (WARMUP, joint_load_inertia, pattern_torques, real_motion, run_up, simulate_pattern,
+                       size_actuators, sized_parameters, sma_joints, steps_per_sample)
 from .sizing import SizingError, eq17_response_time, sustained_torque
 from .study import pattern_of, setup, write_pattern_outputs
 from .trajectory import PatternError
 from .zmp import second_derivative
 
 TOO_FAST_EXIT = 3
-WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
 STATUSES = ("stable", "unstable_real", "unstable_pattern", "unreachable", "tracking_failed", "sizing_failed",
             "fallen", "fmu_error", "error")
 
@@ -157,9 +156,9 @@ def _evaluate(data: dict, source: str, xed: float, xsd: float, details: bool) ->
     try:
         if f["real_trajectory"] == "plant":
             with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
-                run = simulate_pattern(s, pattern, mode="fmu", time_step=s.scenario["plant"]["time_step"],
-                                       output_every=max(1, int(round(1 / (s.scenario["plant"]["output_rate"]
-                                                                          * s.scenario["plant"]["time_step"])))),
+                plant = s.scenario["plant"]
+                run = simulate_pattern(s, pattern, mode="fmu", time_step=plant["time_step"],
+                                       output_every=steps_per_sample(plant["output_rate"], plant["time_step"]),
                                        work=Path(tmp), parameters=parameters, warmup=WARMUP)
             timing["actuators_s"] = time.perf_counter() - start
             extra["run"] = run

@@ -30,11 +30,17 @@ from .zmp import GRAVITY, second_derivative, stability_margin, zmp_x
 SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
 
 
+def steps_per_sample(rate: float, time_step: float) -> int:
+    """Physics steps between two samples of something recorded at ``rate`` (Hz)."""
+    return max(1, int(round(1.0 / (rate * time_step))))
+
+
 def run_up(gait) -> float:
     """Start of the window in which a real motion's margin counts: the actuators start at rest in
     the pattern's first pose while the pattern starts mid-stride, so its first double support is
     their run-up (and the first SETTLE seconds the robot's settling)."""
     return max(SETTLE, gait.double_support_time)
+WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
 CONTACT_THRESHOLD = 0.02  # of the weight: a foot carrying less is not in contact
 
 
@@ -80,7 +86,7 @@ class Run:
 
 def simulate_pattern(s: Setup, pattern: Pattern, *, mode: str, time_step: float, output_every: int,
                      work: Path, parameters: dict | None = None, frames_every: int = 0,
-                     communication_step: float | None = None, warmup: float = 2.0) -> Run:
+                     communication_step: float | None = None, warmup: float = WARMUP) -> Run:
     """One run of ``pattern`` on the biped; ``mode`` "ideal" (position control) or "fmu"."""
     settings = plant_settings(s.scenario, time_step)
     reference = Reference.from_pattern(pattern, time_step)
@@ -234,8 +240,8 @@ def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = 
     s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
     p = scenario["plant"]
     h = p["time_step"]
-    every = max(1, int(round(1.0 / (p["output_rate"] * h))))
-    frames_every = max(1, int(round(1.0 / (p["gif_fps"] * h)))) if p["gif"] else 0
+    every = steps_per_sample(p["output_rate"], h)
+    frames_every = steps_per_sample(p["gif_fps"], h) if p["gif"] else 0
     sizing: dict[str, JointSizing] = {}
     with tempfile.TemporaryDirectory(prefix="cosim-sim-") as tmp:
         work = Path(tmp)
