@@ -27,9 +27,9 @@ def main() -> None:
         start = time.perf_counter()
         rows = sweep(scenario, candidates, workers=workers, progress=False)
         walls[workers] = time.perf_counter() - start
-        split = {k: sum((r["timing"] or {}).get(k, 0.0) for r in rows) for k in
+        split = {k: sum(r.timing.get(k, 0.0) for r in rows) for k in
                  ("pattern_s", "torques_s", "sizing_s", "actuators_s")}
-        went_on = sum(1 for r in rows if (r["timing"] or {}).get("torques_s", 0) > 0)
+        went_on = sum(1 for r in rows if r.timing.get("torques_s", 0) > 0)
         print(f"{workers} worker(s): {len(rows)} candidates in {walls[workers]:.2f} s "
               f"({walls[workers] / len(rows) * 1000:.0f} ms per candidate; {went_on} went past the pattern check); "
               "CPU split: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in split.items()))

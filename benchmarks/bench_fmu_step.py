@@ -9,8 +9,8 @@ import statistics
 import time
 from pathlib import Path
 
-from cosim.fmu import open_fmu
-from cosim.instance import FmuInstance
+from cosim.fmi.fmu import open_fmu
+from cosim.fmi.instance import FmuInstance
 
 FMUS = Path(__file__).resolve().parents[1] / "fmus"
 GOAL_US = 10.0

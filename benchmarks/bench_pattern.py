@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from cosim.scenario import load
-from cosim.study import pattern_of, setup
+from cosim.model.setup import pattern_of, setup
 
 GOAL_MS = 20.0
 

@@ -68,61 +68,11 @@ def _load(args, extra: list[str] = ()):
     return load(args.scenario, list(args.overrides) + list(extra))
 
 
-def _filter(args) -> int:
-    from .filter import TOO_FAST_EXIT, run_filter, speed_limit
-
-    scenario = _load(args, ["filter.real_trajectory=plant"] if getattr(args, "plant", False) else [])
-    if args.command == "speed-limit":
-        summary = speed_limit(scenario, args.out, workers=args.workers)
-        best = summary["best"]
-        print(f"speed limit: Tc = {summary['speed_limit']['cycle_time_s']:.3f} s (best xed = {best['xed_m'] * 100:.1f} cm, "
-              f"xsd = {best['xsd_m'] * 100:.1f} cm, real margin {best['margin_real_m'] * 1000:.2f} mm); outputs in {args.out}")
-        return 0
-    summary = run_filter(scenario, args.out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                         resume=args.resume, progress=not args.quiet)
-    counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
-    if summary["best"] is None:
-        print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}; "
-              "`cosim speed-limit` finds the shortest cycle time that works")
-        return TOO_FAST_EXIT
-    b = summary["best"]
-    print(f"best: xed = {b['xed_m'] * 100:.1f} cm, xsd = {b['xsd_m'] * 100:.1f} cm, min ZMP margin "
-          f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real ({counts}); "
-          f"outputs in {args.out}")
-    return 0
-
-
-def _fmus(args) -> int:
-    if args.fmus_command == "info":
-        from .fmu import describe, open_fmu
-
-        print(describe(open_fmu(args.fmu)))
-        return 0
-    from .fmubuild import build as fmubuild
-
-    if args.fmus_command == "build":
-        import time
-
-        start = time.perf_counter()
-        manifest = fmubuild.build(args.modelica, args.fmus)
-        for record in manifest["fmus"]:
-            print(f"built {args.fmus / record['file']} (FMI {record['fmi_version']}, {record['model']})")
-        print(f"{len(manifest['fmus'])} FMUs in {time.perf_counter() - start:.1f} s; manifest {args.fmus / fmubuild.MANIFEST}")
-        return 0
-    problems = fmubuild.check(args.modelica, args.fmus)
-    for problem in problems:
-        print(f"cosim: stale: {problem}", file=sys.stderr)
-    if problems:
-        return 1
-    print(f"{args.fmus}: every FMU is current with {args.modelica} and the build")
-    return 0
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         if args.command == "pattern":
-            from .study import run_pattern
+            from .commands.pattern import run_pattern
 
             summary = run_pattern(_load(args), args.out, args.xed, args.xsd)
             verdict = "stable" if summary["stable"] else "UNSTABLE"
@@ -130,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
             return 0
         if args.command == "simulate":
-            from .simulate import simulate
+            from .commands.simulate import simulate
 
             summary = simulate(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
                                args.xsd)["simulation"]
@@ -141,21 +91,25 @@ def main(argv: list[str] | None = None) -> int:
                   f"min ZMP margin {margin_text}; outputs in {args.out}")
             return 0 if summary["status"] == "ok" else 4
         if args.command in ("run", "speed-limit"):
-            return _filter(args)
+            from .commands.run import main as run_main
+
+            return run_main(args, _load)
         if args.command == "bench":
-            from .bench import main as bench_main
+            from .commands.bench import main as bench_main
 
             bench_main(args.scenario, args.steps)
             return 0
         if args.command == "fmus":
-            return _fmus(args)
+            from .commands.fmus import main as fmus_main
+
+            return fmus_main(args)
         if args.command == "schema":
             from .scenario import schema
 
             print(json.dumps(schema(), indent=2))
             return 0
         if args.command == "gait":
-            from .gait import winter_gait
+            from .model.gait import winter_gait
 
             g = winter_gait()
             if args.json:

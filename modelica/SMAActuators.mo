@@ -7,16 +7,25 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     output Real tau(unit = "N.m") "torque applied on the joint";
   end JointActuator;
 
-  partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection"
+  partial model WireMaterial "The SMA wire's diameter and thermal data, declared once for every model that needs them"
     parameter Real d(unit = "m") = 100e-6 "wire diameter d";
+    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
+    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
+    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
+  end WireMaterial;
+
+  partial model Eq17TimeConstant "Eq 17: the wire's lumped thermal time constant, tau = rho c_p d / (4 h_c)"
+    extends WireMaterial;
+    output Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
+  end Eq17TimeConstant;
+
+  partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection"
+    extends WireMaterial;
     parameter Real n = 1 "number of wires n, pulling in parallel";
     parameter Real l0(unit = "m") = 0.1 "wire length l0";
     parameter Real r_p(unit = "m") = 0.005 "pulley radius r_p";
     parameter Real theta0(unit = "rad") = 0 "joint angle at which the wire has its prestrain";
     parameter Real epsilon_l = 0.04 "prestrain (Eq 14), within the 8 % maximum strain";
-    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
-    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
-    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
     parameter Real T_inf(unit = "K") = 293.15 "ambient temperature, 20 C (paper appendix)";
     parameter Real resistivity_M(unit = "Ohm.m") = 80e-8 "martensite (Flexinol)";
     parameter Real resistivity_A(unit = "Ohm.m") = 100e-8 "austenite (Flexinol)";
@@ -128,28 +137,20 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
 
   model FirstOrderLagJoint "The paper's simplification: the joint follows its reference with the lag of Eq 17"
     extends JointActuator;
-    parameter Real d(unit = "m") = 100e-6 "wire diameter";
-    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
-    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat (paper appendix)";
-    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
+    extends Eq17TimeConstant;
     parameter Real K_p(unit = "N.m/rad") = 1.0 "stiffness of the position loop that holds the lagged angle";
     parameter Real K_d(unit = "N.m.s/rad") = 0.05 "damping of that loop";
     Real theta_lag(unit = "rad", start = 0, fixed = true) "reference after the actuator's lag";
-    output Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
   equation
     der(theta_lag) = (theta_ref - theta_lag) / time_constant;
     tau = K_p * (theta_lag - theta) - K_d * omega;
   end FirstOrderLagJoint;
 
   model FirstOrderLagStandalone "The paper's simplification on its own: the joint angle lags its reference (Eq 17)"
-    parameter Real d(unit = "m") = 100e-6 "wire diameter";
-    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
-    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat (paper appendix)";
-    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
+    extends Eq17TimeConstant;
     input Real theta_ref(unit = "rad") "reference joint angle";
     input Real tau_load(unit = "N.m") "load torque (the lag model does not depend on it)";
     output Real theta(unit = "rad", start = 0, fixed = true) "joint angle";
-    output Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
   equation
     der(theta) = (theta_ref - theta) / time_constant;
   end FirstOrderLagStandalone;

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cosim.body import SEGMENT_NAMES, body_model
-from cosim.gait import filtered_motion
+from cosim.model.body import SEGMENT_NAMES, body_model
+from cosim.model.gait import filtered_motion
 
 H, M = 0.40, 1.0
 

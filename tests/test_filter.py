@@ -10,19 +10,19 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.filter import (_absolute_fmus, best_row, evaluate_candidate, grid_values, speed_limit,
-                          sweep, with_cycle_time)
-from cosim.plant.biped import JOINTS
+from cosim.filter import (Status, absolute_fmus, best_of, evaluate_candidate, grid_values, speed_limit, sweep,
+                          with_cycle_time)
+from cosim.model.body import JOINTS
 from cosim.scenario import load
-from cosim.simulate import simulate
-from cosim.sizing import Material, SizingError, choose_wires, eq17_response_time, eq18_wire_section, size_joint
-from cosim.study import run_pattern
+from cosim.commands.simulate import simulate
+from cosim.commands.pattern import run_pattern
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -43,76 +43,33 @@ def coarse_rows():
     return scenario, sweep(scenario, [(float(a), float(b)) for a in grid for b in grid], workers=2, progress=False)
 
 
-# ---------------------------------------------------------------- sizing (Eq 17-19)
+# ---------------------------------------------------------------- the filter's choice and consistency
 
 def test_grid_runs_from_zero_to_half_the_step():
     assert list(grid_values(0.12, 0.005)) == pytest.approx([i * 0.005 for i in range(13)])
     assert list(grid_values(0.12, 0.025)) == pytest.approx([0, 0.025, 0.05])
 
 
-@pytest.mark.parametrize("torque", [0.05, 0.3, 0.5, 0.8])
-def test_chosen_wires_satisfy_eq18_with_the_thinnest_commercial_diameter(torque):
-    diameters = [25e-6, 50e-6, 100e-6, 150e-6, 250e-6]
-    d, n = choose_wires(torque, diameters, 172e6, 0.005, max_wires=20)
-    need = 4 * torque / (math.pi * 172e6 * 0.005)
-    assert n * d ** 2 >= need * (1 - 1e-12)          # Eq 18 holds
-    assert (n - 1) * d ** 2 < need                   # and no wire is spare
-    thinner = [x for x in diameters if x < d]
-    assert all(math.ceil(need / x ** 2) > 20 for x in thinner)  # a thinner wire would need too many
-
-
-def test_sizing_meets_the_voltage_limit_and_eq17():
-    t = np.linspace(0, 6, 601)
-    torque = 0.4 * np.sin(t) + 0.1
-    angle = 0.5 + 0.4 * np.sin(t + 1)
-    js = size_joint("knee_r", torque, angle, 3e-4, max_stress=172e6, pulley_radius=0.005, max_strain=0.08,
-                    diameters=[50e-6, 100e-6, 150e-6], max_wires=100, max_voltage=18.0, overdrive=3.0)
-    assert js.wires * js.diameter ** 2 >= eq18_wire_section(js.wire_torque, 172e6, 0.005) * (1 - 1e-12)
-    assert js.wire_torque >= torque.max() + js.spring_preload  # the wire beats load and spring
-    assert js.spring_preload >= -torque.min()                  # the spring covers the negative side
-    assert js.voltage <= js.max_voltage <= 18.0
-    assert js.response_time == pytest.approx(6500 * 837.36 * js.diameter / 600)
-    assert js.response_time == pytest.approx(eq17_response_time(js.diameter))
-    # Eq 14: the stroke is a strain change the wire recovers while still at sigma_max
-    m = Material()
-    assert 2 * 0.005 * js.angle_range / js.length == pytest.approx(-m.Omega / m.D - 172e6 / m.D)
-    # Eq 19 (Eq 16 at steady state): at that voltage, an austenite wire settles at A_f + 5 K
-    R = m.resistivity_A * js.length / (math.pi * js.diameter ** 2 / 4)
-    settles = m.T_inf + js.voltage ** 2 / R / (m.h_c * math.pi * js.diameter * js.length)
-    assert settles == pytest.approx(m.A_f + 5.0)
-
-
-def test_impossible_sizing_names_the_joint():
-    t = np.linspace(0, 1, 11)
-    with pytest.raises(SizingError, match="more than 2 wires"):
-        size_joint("hip_l", np.full_like(t, 50.0), t, 1e-3, max_stress=172e6, pulley_radius=0.005, max_strain=0.08,
-                   diameters=[100e-6], max_wires=2, max_voltage=18.0, overdrive=3.0)
-    with pytest.raises(SizingError, match="hip_l: Eq 19 needs"):
-        size_joint("hip_l", np.full_like(t, 0.1), 5 * t, 1e-3, max_stress=172e6, pulley_radius=0.005,
-                   max_strain=0.08, diameters=[100e-6], max_wires=100, max_voltage=1.0, overdrive=3.0)
-
-
-# ---------------------------------------------------------------- the filter's choice and consistency
 
 def test_the_choice_is_the_largest_recorded_margin(coarse_rows):
     _, rows = coarse_rows
-    fake = [dict(r) for r in rows]
-    planned = [r for r in fake if r["status"] != "unreachable"]
+    fake = [replace(r) for r in rows]
+    planned = [r for r in fake if r.status != "unreachable"]
     for k, r in enumerate(planned):  # mark some candidates stable with known margins
-        r["status"], r["margin_real_m"] = "stable", 0.001 * (k % 5)
-    chosen = best_row(fake)
-    assert chosen["margin_real_m"] == max(r["margin_real_m"] for r in fake if r["status"] == "stable")
-    assert best_row([dict(r, status="unstable_real") for r in rows]) is None
+        r.status, r.margin_real_m = Status.STABLE, 0.001 * (k % 5)
+    chosen = best_of(fake)
+    assert chosen.margin_real_m == max(r.margin_real_m for r in fake if r.status == "stable")
+    assert best_of([replace(r, status=Status.UNSTABLE_REAL) for r in rows]) is None
 
 
 def test_recorded_planned_margin_equals_a_cosim_pattern_run(coarse_rows, tmp_path):
     scenario, rows = coarse_rows
     checked = 0
     for r in rows:
-        if r["status"] == "unreachable":
+        if r.status == "unreachable":
             continue
-        summary = run_pattern(scenario, tmp_path / f"p{checked}", r["xed_m"], r["xsd_m"])
-        assert r["margin_planned_m"] == summary["min_margin_m"]
+        summary = run_pattern(scenario, tmp_path / f"p{checked}", r.xed_m, r.xsd_m)
+        assert r.margin_planned_m == summary["min_margin_m"]
         checked += 1
         if checked == 3:
             break
@@ -122,13 +79,13 @@ def test_recorded_planned_margin_equals_a_cosim_pattern_run(coarse_rows, tmp_pat
 def test_plant_mode_candidate_equals_a_cosim_simulate_run(tmp_path):
     overrides = COARSE + ["filter.real_trajectory=plant", "plant.gif=false"]
     scenario = load(PAPER, overrides)
-    row = evaluate_candidate(_absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
+    row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
     sim = simulate(scenario, tmp_path / "sim", 0.025, 0.01)["simulation"]
-    assert row["status"] in ("fallen", "stable", "unstable_real")
-    if row["status"] == "fallen":
-        assert sim["fallen"] and f"at t = {sim['end_time_s']:.3f} s" in row["reason"]
+    assert row.status in ("fallen", "stable", "unstable_real")
+    if row.status == "fallen":
+        assert sim["fallen"] and f"at t = {sim['end_time_s']:.3f} s" in row.reason
     else:
-        assert row["margin_real_m"] == pytest.approx(sim["min_margin_m"], abs=1e-12)
+        assert row.margin_real_m == pytest.approx(sim["min_margin_m"], abs=1e-12)
 
 
 # ---------------------------------------------------------------- verdicts
@@ -158,7 +115,7 @@ def test_speed_limit_is_stable_at_the_limit_and_not_just_below(tmp_path):
     candidates = [(float(a), float(b)) for a in grid for b in grid]
     at = sweep(with_cycle_time(scenario, limit), candidates, workers=2, progress=False)
     under = sweep(with_cycle_time(scenario, below), candidates, workers=2, progress=False)
-    assert best_row(at) is not None and best_row(under) is None
+    assert best_of(at) is not None and best_of(under) is None
 
 
 # ---------------------------------------------------------------- resume and executors
@@ -203,10 +160,9 @@ def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         dask_rows = sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address, progress=False)
-    key = lambda r: (r["xed_m"], r["xsd_m"])  # noqa: E731
-    columns = [c for c in pool_rows[0] if c != "timing"]
-    a = [[r[c] for c in columns] for r in sorted(pool_rows, key=key)]
-    b = [[r[c] for c in columns] for r in sorted(dask_rows, key=key)]
+    key = lambda r: (r.xed_m, r.xsd_m)  # noqa: E731
+    a = [r.row() for r in sorted(pool_rows, key=key)]
+    b = [r.row() for r in sorted(dask_rows, key=key)]
     assert json.dumps(a) == json.dumps(b)
 
 
@@ -214,12 +170,12 @@ def test_any_actuator_fmu_takes_part_in_the_filter():
     rows = {}
     for name, fmu in (("dc", "fmus/DCMotorJoint.fmu"), ("lag", "fmus/FirstOrderLagJoint.fmu")):
         scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS])
-        rows[name] = evaluate_candidate(_absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
+        rows[name] = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
     for row in rows.values():
-        assert row["status"] in ("stable", "unstable_real") and np.isfinite(row["margin_real_m"])
-    assert math.isnan(rows["dc"]["response_time_knee_r_s"])       # a motor has no wire to size
-    assert rows["lag"]["response_time_knee_r_s"] > 0.5              # the lag is Eq 17 of the sized wire
-    assert rows["dc"]["margin_real_m"] != rows["lag"]["margin_real_m"]
+        assert row.status in ("stable", "unstable_real") and np.isfinite(row.margin_real_m)
+    assert math.isnan(rows["dc"].response_time_s["knee_r"])       # a motor has no wire to size
+    assert rows["lag"].response_time_s["knee_r"] > 0.5              # the lag is Eq 17 of the sized wire
+    assert rows["dc"].margin_real_m != rows["lag"].margin_real_m
 
 
 def test_a_bad_actuator_mapping_stops_the_sweep_before_it_starts(tmp_path):
@@ -231,7 +187,7 @@ def test_a_bad_actuator_mapping_stops_the_sweep_before_it_starts(tmp_path):
 
 
 def test_an_unforeseen_failure_is_recorded_and_the_sweep_goes_on(monkeypatch):
-    import cosim.filter as filt
+    import cosim.filter.candidate as filt
 
     scenario = load(PAPER, COARSE)
 
@@ -241,37 +197,8 @@ def test_an_unforeseen_failure_is_recorded_and_the_sweep_goes_on(monkeypatch):
     monkeypatch.setattr(filt, "pattern_torques", broken)
     rows = sweep(scenario, [(0.0, 0.0), (0.02, 0.0), (0.04, 0.0)], workers=1, progress=False)
     assert len(rows) == 3
-    failed = [r for r in rows if r["status"] == "error"]
-    assert failed and all("the physics engine went away" in r["reason"] for r in failed)
-
-
-def test_real_motion_of_the_planned_joints_is_the_plan():
-    from cosim.real import real_motion_from_joints
-    from cosim.study import pattern_of, setup
-
-    s = setup(load(PAPER))
-    pattern = pattern_of(s, 0.025, 0.01)
-    motion = real_motion_from_joints(s.body, s.gait, pattern, {j: pattern.columns[j] for j in JOINTS})
-    for column in ("hip_x", "hip_y", "zmp_x", "margin", "foot_r_x", "trunk_theta"):
-        np.testing.assert_allclose(motion[column], pattern.columns[column], atol=1e-9)
-
-
-def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():
-    from scipy.integrate import solve_ivp
-
-    from cosim.real import joint_trajectory
-
-    t = np.linspace(0, 6, 6001)
-    reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
-    entry = load(PAPER, LAG)["actuators"]["knee_r"]
-    d = 127e-6
-    real = joint_trajectory(entry, {"d": d}, 1e-3, t, reference, np.zeros_like(t), step=0.005, warmup=0.0)
-    tau = eq17_response_time(d)
-    sol = solve_ivp(lambda s, y: [(np.interp(s, t, reference) - y[0]) / tau], (0, 6), [reference[0]], t_eval=t,
-                    rtol=1e-9, atol=1e-12, max_step=0.005)
-    # the FMU sees the reference sampled every 5 ms and held: agreement to that sampling
-    assert np.max(np.abs(real - sol.y[0])) < 2e-3
-    assert np.ptp(real) < 0.8 * np.ptp(reference)  # a 1.15 s lag on a 3 s cycle damps the swing
+    failed = [r for r in rows if r.status == "error"]
+    assert failed and all("the physics engine went away" in r.reason for r in failed)
 
 
 def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path):

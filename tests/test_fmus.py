@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cosim.fmu import FmuError, open_fmu
+from cosim.fmi.fmu import FmuError, open_fmu
 from cosim.fmubuild import build as fmubuild
-from cosim.instance import FmuInstance, FmuRunError
+from cosim.fmi.instance import FmuInstance, FmuRunError
 from sma_reference import eq17_time_constant, standalone_rhs, stress
 
 ROOT = Path(__file__).resolve().parents[1]

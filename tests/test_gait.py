@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cosim.gait import lowpass, measure_gait, scale_to_robot, winter_gait
+from cosim.model.gait import lowpass, measure_gait, scale_to_robot, winter_gait
 
 
 def test_events_and_cycle_are_human():

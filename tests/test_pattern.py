@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from cosim.kinematics import UnreachableError, down, leg_inverse_kinematics, segment_orientations
-from cosim.pattern import FLAT, SWING, TOE, generate_pattern
+from cosim.model.kinematics import UnreachableError, down, leg_inverse_kinematics, segment_orientations
+from cosim.model.motion import FLAT, SWING, TOE
+from cosim.model.pattern import generate_pattern
 
 TRACE_COLUMNS = (
     ["time", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cosim.pattern import foot_motion, sample_times
-from cosim.trajectory import PatternError, ankle_trajectory, hip_trajectory, roll_profile, solve_piecewise
+from cosim.model.pattern import foot_motion, sample_times
+from cosim.model.trajectory import PatternError, ankle_trajectory, hip_trajectory, roll_profile, solve_piecewise
 
 XED, XSD = 0.025, 0.015
 

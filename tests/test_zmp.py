@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cosim.zmp import GRAVITY, second_derivative, stability_margin, zmp_x
+from cosim.model.zmp import GRAVITY, second_derivative, stability_margin, zmp_x
 
 
 def test_static_posture_zmp_is_com_x():

@@ -193,7 +193,11 @@ def _number(value: float) -> str:
 
 def model_description(model: ExplicitModel, identifier: str, token: str, fmi_version: str,
                       generation_tool: str) -> bytes:
-    """The modelDescription.xml of one FMU, FMI 2.0 or 3.0, with the core's value references."""
+    """The modelDescription.xml of one FMU, FMI 2.0 or 3.0, with the core's value references.
+
+    Long on purpose: it writes the XML top to bottom in the standard's element order, and the
+    FMI 2.0 / 3.0 differences sit beside each other where they occur (split, the order of the
+    elements would be spread over several functions)."""
     lay = layout_of(model)
     fmi3 = fmi_version == "3.0"
     root = ET.Element("fmiModelDescription", _attrs(

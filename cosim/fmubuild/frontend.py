@@ -83,7 +83,10 @@ def _comments(folder: Path, name: str) -> dict[str, str]:
 
 
 def load_model(folder: Path, name: str) -> ExplicitModel:
-    """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``."""
+    """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``.
+
+    One pass over pymoca's flat model, kept whole (about 60 lines): each unknown is solved from
+    its equation in turn, and the error messages need the equation's text at hand."""
     _patch_casadi()
     from pymoca.backends.casadi.api import transfer_model
 

@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..body import LEGS, SEGMENT_NAMES, BodyModel
-from ..kinematics import heel_local, toe_local
+from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
+from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
 from .urdf import BASE_JOINTS, biped_urdf
 
-JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 CONTACT_MODELS = ("pybullet", "paper")
 
 
@@ -48,7 +47,8 @@ class PlantState:
     qd: np.ndarray              # joint rates (rad/s)
     applied_torque: np.ndarray  # torque the joints received over the last step (N.m)
     base: np.ndarray            # hip x, hip y (up), trunk pitch
-    status: str                 # "ok" or "fallen: <reason>"
+    fallen: bool = False
+    fall_reason: str = ""       # why, when fallen
 
 
 class BipedPlant:
@@ -110,6 +110,8 @@ class BipedPlant:
             self._sole = heel[None, :] + s[:, None] * (toe - heel)[None, :]  # (n, 2) forward, up
             self._bristles = np.zeros((2, n))
         self._torque = np.zeros(len(JOINTS))
+        self._torque_mode = False  # the last step applied torques (True) or position targets
+        self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
         self.time = 0.0
 
     # ---------------------------------------------------------------- the two verbs
@@ -195,10 +197,9 @@ class BipedPlant:
 
     def _contact_forces(self):
         if self.settings.contact == "paper":
-            forces = getattr(self, "_paper_forces", np.zeros((2, 2)))
-            normal = getattr(self, "_paper_normal", 0.0)
+            normal = self._paper_normal
             cop = self._paper_moment / normal if normal > 1e-9 else float("nan")
-            return forces.copy(), cop
+            return self._paper_forces.copy(), cop
         pb, c = self.pb, self.client
         forces = np.zeros((2, 2))
         moment = normal = 0.0
@@ -223,18 +224,19 @@ class BipedPlant:
         base = np.array([s[0] for s in js[:3]])
         q = np.array([s[0] for s in js[3:]])
         qd = np.array([s[1] for s in js[3:]])
-        if getattr(self, "_torque_mode", False):
+        if self._torque_mode:
             applied = self._torque.copy()
         else:
             applied = np.array([s[3] for s in js[3:]])
-        status = "ok"
+        reason = ""
         if not np.isfinite(q.sum() + qd.sum() + base.sum()):  # a NaN or inf anywhere reaches the sum
-            status = "fallen: the state is not finite"
+            reason = "the state is not finite"
         elif abs(base[2]) > self.settings.fall_pitch:
-            status = f"fallen: trunk pitch {np.degrees(base[2]):.0f} deg"
+            reason = f"trunk pitch {np.degrees(base[2]):.0f} deg"
         elif base[1] < self.settings.fall_hip_fraction * self.body.standing_hip_height:
-            status = f"fallen: hip height {base[1] * 1000:.0f} mm"
-        return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, status=status)
+            reason = f"hip height {base[1] * 1000:.0f} mm"
+        return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, fallen=bool(reason),
+                          fall_reason=reason)
 
     def segment_coms(self) -> np.ndarray:
         """(7, 2) segment CoMs in SEGMENT_NAMES order: x and up (m)."""

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from xml.sax.saxutils import quoteattr
 
-from ..body import LEGS, BodyModel
-from ..kinematics import foot_com_local
+from ..model.body import LEGS, BodyModel
+from ..model.kinematics import foot_com_local
 
 JOINT_AXIS = {"hip": (0, -1, 0), "knee": (0, 1, 0), "ankle": (0, -1, 0)}
 BASE_JOINTS = ("base_x", "base_z", "base_pitch")

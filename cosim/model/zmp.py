@@ -42,3 +42,12 @@ def stability_margin(zmp: np.ndarray, support_min: np.ndarray, support_max: np.n
     """Signed distance from the ZMP to the nearest edge of the support interval: positive
     inside, negative outside (m)."""
     return np.minimum(zmp - support_min, support_max - zmp)
+
+
+def zmp_of_segments(masses: np.ndarray, inertias: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+                    dt: float) -> np.ndarray:
+    """Eq 6 of a sampled motion: segment CoMs ``x``, ``y`` and orientations ``theta`` (segments,
+    samples) at a uniform step ``dt``, differentiated twice here.  The one place where Eq 6's
+    inputs are assembled, for the planned motion and for every real one."""
+    return zmp_x(masses, inertias, x, y, second_derivative(x, dt), second_derivative(y, dt),
+                 second_derivative(theta, dt))

@@ -41,6 +41,8 @@ HEEL_TO_ANKLE_OF_FOOT_LENGTH = 0.26
 
 SEGMENT_NAMES = ("trunk", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l")
 LEGS = ("r", "l")
+# the six actuated joints, in the order of every joint array of the project
+JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 
 
 @dataclass(frozen=True)

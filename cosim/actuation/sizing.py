@@ -23,10 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from .errors import UserError
+from ..errors import UserError
+from ..fmi.bundled import bundled_fmu
+from ..fmi.fmu import open_fmu
+from ..model.motion import run_up
+from .load import eq12_damping, eq12_inertia
+from .spec import ActuatorSpec, wire_joints
 
 
 class SizingError(UserError):
@@ -35,24 +41,32 @@ class SizingError(UserError):
 
 @dataclass(frozen=True)
 class Material:
-    """The FMU's material parameters (defaults: the paper's appendix and Flexinol)."""
+    """The wire material an FMU declares.  Its defaults are declared once, in modelica/
+    (``SMAActuators.WireMaterial``: the paper's appendix and Flexinol), and read here from the
+    project's standalone SMA FMU."""
 
-    rho: float = 6500.0
-    c_p: float = 837.36
-    h_c: float = 150.0
-    T_inf: float = 293.15
-    resistivity_M: float = 80e-8
-    resistivity_A: float = 100e-8
-    A_s: float = 341.15
-    A_f: float = 351.15
-    D: float = 28e9
-    Omega: float = -1.12e9
-    epsilon_l: float = 0.04
+    rho: float
+    c_p: float
+    h_c: float
+    T_inf: float
+    resistivity_M: float
+    resistivity_A: float
+    A_s: float
+    A_f: float
+    D: float
+    Omega: float
+    epsilon_l: float
 
     @classmethod
     def from_parameters(cls, start: dict[str, float]) -> "Material":
-        """The material an FMU declares (its parameters' start values), defaults for the rest."""
-        return cls(**{k: float(start[k]) for k in cls.__dataclass_fields__ if k in start})
+        """The material an FMU declares (its parameters' start values), the defaults for the rest."""
+        base = asdict(cls.default())
+        base.update({k: float(start[k]) for k in cls.__dataclass_fields__ if k in start})
+        return cls(**base)
+
+    @classmethod
+    def default(cls) -> "Material":
+        return _default_material()
 
 
 @dataclass(frozen=True)
@@ -93,7 +107,7 @@ class JointSizing:
         """c_r of Eq 12 that damps the wire-loaded joint's mechanical mode at ``zeta``: the paper
         gives no value, and a joint with only its bearing friction rings for seconds."""
         r_p = pulley_radius if pulley_radius is not None else self.pulley_radius
-        return 2 * zeta * math.sqrt(self.wire_stiffness(material, r_p) * self.inertia)
+        return eq12_damping(self.wire_stiffness(material, r_p), self.inertia, zeta)
 
     def as_row(self) -> dict:
         return asdict(self)
@@ -113,7 +127,9 @@ def eq18_wire_section(torque: float, max_stress: float, pulley_radius: float) ->
     return 4.0 * torque / (math.pi * max_stress * pulley_radius)
 
 
-def eq17_response_time(diameter: float, material: Material = Material()) -> float:
+def eq17_response_time(diameter: float, material: Material | None = None) -> float:
+    """Eq 17: tau = rho c_p d / (4 h_c), the lumped time constant of Eq 16."""
+    material = material or Material.default()
     return material.rho * material.c_p * diameter / (4.0 * material.h_c)
 
 
@@ -122,8 +138,9 @@ def holding_voltage(diameter: float, length: float, material: Material, rise: fl
     return 2.0 * length * math.sqrt(material.resistivity_A * material.h_c * max(rise, 0.0) / diameter)
 
 
-def eq19_voltage(diameter: float, length: float, material: Material = Material()) -> float:
+def eq19_voltage(diameter: float, length: float, material: Material | None = None) -> float:
     """Eq 19: the voltage that holds the wire at A_f + 5 K."""
+    material = material or Material.default()
     return holding_voltage(diameter, length, material, material.A_f + 5.0 - material.T_inf)
 
 
@@ -141,8 +158,9 @@ def choose_wires(torque: float, diameters, max_stress: float, pulley_radius: flo
 
 def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float, *, max_stress: float,
                pulley_radius: float, max_strain: float, diameters, max_wires: int, max_voltage: float,
-               overdrive: float, material: Material = Material()) -> JointSizing:
+               overdrive: float, material: Material | None = None) -> JointSizing:
     """Sizing of one joint from its torque and angle over the pattern (arrays over time)."""
+    material = material or Material.default()
     tau_min, tau_max = float(np.min(torque)), float(np.max(torque))
     span = max(tau_max - tau_min, 1e-6)
     theta_min, theta_max = float(np.min(angle)), float(np.max(angle))
@@ -164,3 +182,51 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
                        max_voltage=min(max_voltage, overdrive * volts), response_time=eq17_response_time(d, material),
                        spring_preload=preload, spring_stiffness=stiffness, theta0=theta_min,
                        angle_range=angle_range, inertia=inertia, pulley_radius=pulley_radius)
+
+
+@lru_cache(maxsize=1)
+def _default_material() -> Material:
+    variables = open_fmu(bundled_fmu("SMAJointStandalone.fmu")).variables
+    return Material(**{k: float(variables[k].start) for k in Material.__dataclass_fields__})
+
+
+# ---------------------------------------------------------------- a scenario's actuators
+
+def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, ActuatorSpec]) -> dict[str, JointSizing]:
+    """The sizing of every joint whose FMU models a wire (``actuation.sizing: auto``), from the
+    ideal-tracking torque table (time, ``tau_<joint>``, ``<joint>_ref``)."""
+    a = setup.scenario["actuation"]
+    if a["sizing"] != "auto":
+        return {}
+    inertia = eq12_inertia(setup.body)
+    dt = float(table["time"][1] - table["time"][0])
+    sizing = {}
+    for joint, params in wire_joints(specs).items():
+        sizing[joint] = size_joint(
+            # the run-up (first double support) is left out: the landing from the start pose
+            joint, sustained_torque(table[f"tau_{joint}"], dt, settle=run_up(setup.gait)), table[f"{joint}_ref"],
+            inertia[joint], max_stress=a["max_stress"], pulley_radius=a["pulley_radius"], max_strain=a["max_strain"],
+            diameters=a["wire_diameters"], max_wires=a["max_wires"], max_voltage=a["max_voltage"],
+            overdrive=a["overdrive"], material=Material.from_parameters(params))
+    return sizing
+
+
+def sized_parameters(sizing: dict[str, JointSizing], specs: dict[str, ActuatorSpec]) -> dict[str, dict[str, float]]:
+    """FMU start values per joint from the sizing (each FMU takes the ones it has)."""
+    out = {}
+    for joint, js in sizing.items():
+        params = js.fmu_parameters(Material.from_parameters(specs[joint].wire_parameters or {}))
+        params["r_p"] = js.pulley_radius
+        out[joint] = params
+    return out
+
+
+def response_times(sizing: dict[str, JointSizing], parameters: dict[str, dict[str, float]],
+                   specs: dict[str, ActuatorSpec]) -> dict[str, float]:
+    """Eq 17 per joint: of the sized wire, or of the diameter the FMU declares."""
+    out = {j: js.response_time for j, js in sizing.items()}
+    for j, spec in specs.items():
+        d = parameters.get(j, {}).get("d")
+        if j not in out and d is not None:
+            out[j] = eq17_response_time(d)
+    return out

@@ -18,13 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import open_fmu
-from .instance import FmuInstance
-from .master import Master, Observer, Reference, build_actuators
-from .plant.biped import BipedPlant
-from .scenario import load
-from .simulate import plant_settings
-from .study import pattern_of, setup
+from ..actuation.spec import actuator_specs
+from ..fmi.fmu import open_fmu
+from ..fmi.instance import FmuInstance
+from ..master.algorithm import Master
+from ..master.drives import FmuDrive
+from ..master.observers import Observer
+from ..master.reference import Reference
+from ..master.runs import plant_settings
+from ..master.wiring import build_actuators
+from ..model.setup import pattern_of, setup
+from ..plant.biped import BipedPlant
+from ..scenario import load
 
 
 REPEATS = 3
@@ -36,18 +41,18 @@ class _Capture(Observer):
     def __init__(self):
         self.torques, self.inputs = [], []
 
-    def observe(self, step, state, master):
+    def observe(self, step, state, view):
         if step:
-            self.torques.append(master.torque.copy())
-            self.inputs.append([a.instance.input_values.copy() for a in master.actuators])
+            self.torques.append(view.torque.copy())
+            self.inputs.append([values.copy() for values in view.actuator_inputs])
 
 
 def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
     settings = replace(plant_settings(s.scenario), fall_pitch=np.inf, fall_hip_fraction=-np.inf)  # run every step
     reference = Reference.from_pattern(pattern, settings.time_step)
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
-    actuators = build_actuators(s.scenario["actuators"])
-    master = Master(plant, reference, actuators, 1, [capture] if capture else [])
+    drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])))
+    master = Master(plant, reference, drive, [capture] if capture else [])
     start = time.perf_counter()
     result = master.run(steps)
     wall = time.perf_counter() - start
@@ -75,11 +80,11 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
             plant_walls.append(time.perf_counter() - start)
             # the FMUs alone, replaying their inputs
             h = plant.settings.time_step
-            for a in master.actuators:
+            for a in master.drive.actuators:
                 a.instance.reset(0.0)
             start = time.perf_counter()
             for inputs in capture.inputs:
-                for a, values in zip(master.actuators, inputs):
+                for a, values in zip(master.drive.actuators, inputs):
                     a.instance.input_values[:] = values
                     a.instance.set_inputs()
                     a.instance.outputs()

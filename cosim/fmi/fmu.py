@@ -9,12 +9,13 @@ variable's names.
 
 from __future__ import annotations
 
+import hashlib
 import platform
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 SUPPORTED_FMI = ("2.0", "3.0")
 
@@ -61,6 +62,7 @@ class FmuInterface:
     variables: dict[str, FmuVariable]
     number_of_states: int
     model_description: object    # fmpy's ModelDescription, for FMPy's classes
+    sha256: str = ""             # of the archive: what the interface was read from
 
     def variable(self, name: str, causality: tuple[str, ...] | None = None, purpose: str = "") -> FmuVariable:
         """The variable ``name``; an FmuError naming the FMU and the variable if it is not there."""
@@ -89,13 +91,31 @@ class FmuInterface:
         return ident
 
 
-def open_fmu(path: str | Path) -> FmuInterface:
-    """Read and check the FMU at ``path`` (FMI 2.0 or 3.0, with a binary for this machine)."""
-    import fmpy
+_OPENED: dict[tuple[str, str], FmuInterface] = {}
 
+
+def open_fmu(path: str | Path) -> FmuInterface:
+    """Read and check the FMU at ``path`` (FMI 2.0 or 3.0, with a binary for this machine).
+
+    Cached by path and content: a candidate asks for the same FMUs many times, and checking
+    the archive and parsing its modelDescription is the expensive part; an FMU replaced at the
+    same path is read again."""
     path = Path(path)
     if not path.is_file():
         raise FmuError(f"{path}: no such FMU")
+    try:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise FmuError(f"{path}: cannot read the FMU ({exc.strerror})") from None
+    key = (str(path), digest)
+    if key not in _OPENED:
+        _OPENED[key] = _read_fmu(path, digest)
+    return _OPENED[key]
+
+
+def _read_fmu(path: Path, digest: str) -> FmuInterface:
+    import fmpy
+
     try:
         with zipfile.ZipFile(path) as z:
             names = set(z.namelist())
@@ -134,7 +154,7 @@ def open_fmu(path: str | Path) -> FmuInterface:
     token = getattr(md, "instantiationToken", None) or md.guid
     return FmuInterface(path=path, fmi_version=version, model_name=md.modelName, token=token,
                         co_simulation=cs, model_exchange=me, variables=variables,
-                        number_of_states=len(md.derivatives), model_description=md)
+                        number_of_states=len(md.derivatives), model_description=md, sha256=digest)
 
 
 def _fmi_version(head: str) -> str | None:

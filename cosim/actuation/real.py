@@ -1,0 +1,108 @@
+"""The real (delayed) joint trajectories of a pattern through its actuators, without the biped.
+
+Each joint's actuator runs alone against the load the pattern puts on it (Eq 12, see
+``load.py``): the standalone model beside the joint's FMU (inputs theta_ref, tau_load ->
+theta; Eq 12 integrated inside the FMU), or, for any other FMU with the joint interface
+(theta_ref, theta, omega -> tau), the FMU coupled by this module to the one-joint load of
+Eq 12.  What the real joint angles make of the robot's motion is ``model/real_motion.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..fmi.instance import FmuInstance
+from .load import MIN_DAMPING, eq12_damping, eq12_rate_step
+from .spec import ActuatorSpec
+
+COUPLED_STEP = 2e-4  # s: communication step of a joint-interface FMU coupled to the Eq 12 load
+
+
+def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
+                     theta_ref: np.ndarray, tau_load: np.ndarray, step: float, warmup: float) -> np.ndarray:
+    """Real angle of one joint at ``time`` (the pattern's samples), its actuator under its load
+    ``tau_load`` (Eq 12's τ_g), with the sizing's start values ``sized``."""
+    model = spec.standalone or spec.interface
+    if spec.standalone is None:  # a stiff joint loop sampled by this module needs short steps
+        step = min(step, COUPLED_STEP)
+    t_comm = np.arange(0.0, time[-1] + step / 2, step)
+    ref = np.interp(t_comm, time, theta_ref)
+    load = np.interp(t_comm, time, tau_load)
+    start = spec.real_parameters(sized, model)
+    if _is_parameter(model, "cs_max_step"):
+        start.setdefault("cs_max_step", min(step, 1e-3))
+    if spec.standalone is not None:
+        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]))
+    else:
+        theta = _coupled(spec, start, inertia, ref, load, step)
+    return CubicSpline(t_comm, theta)(time)
+
+
+def _is_parameter(model, name: str) -> bool:
+    var = model.variables.get(name)
+    return var is not None and var.causality == "parameter"
+
+
+def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
+                step: float, warmup: float, theta0: float) -> np.ndarray:
+    """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
+    if _is_parameter(model, "I_e"):
+        start["I_e"] = inertia
+    if "theta" in model.variables:
+        start["theta"] = theta0  # the joint starts in its pose
+    inst = FmuInstance(model, "real", ["theta_ref", "tau_load"], ["theta"], start, kind=spec.kind,
+                       max_step=min(step, 1e-3))
+    theta = np.zeros_like(ref)
+    try:
+        inst.reset()
+        inst.input_values[:] = [ref[0], load[0]]
+        for _ in range(int(round(warmup / step))):  # held in the start pose while the wire warms
+            inst.step(step)
+        for k in range(len(ref)):
+            inst.input_values[0], inst.input_values[1] = ref[k], load[k]
+            inst.set_inputs()
+            theta[k] = inst.outputs()[0]
+            inst.step(step, push_inputs=False)
+    finally:
+        inst.close()
+    return theta
+
+
+def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
+             step: float) -> np.ndarray:
+    """A joint-interface FMU coupled to Eq 12's one-joint load, its torque held over each step
+    (explicit coupling), the load integrated by semi-implicit Euler in 0.2 ms substeps."""
+    v = spec.variables
+    inst = FmuInstance(spec.interface, "real", [v["theta_ref"], v["theta"], v["omega"]], [v["tau"]], start,
+                       kind=spec.kind, max_step=min(step, 1e-3))
+    theta = np.zeros_like(ref)
+    try:
+        inst.reset()
+        q, w = float(ref[0]), 0.0
+        damping = max(MIN_DAMPING, eq12_damping(joint_stiffness(inst, ref[0], q), inertia))
+        substeps = max(1, int(np.ceil(step / COUPLED_STEP)))
+        dt = step / substeps
+        for k in range(len(ref)):
+            theta[k] = q
+            inst.input_values[:] = [ref[k], q, w]
+            inst.set_inputs()
+            tau = float(inst.outputs()[0])
+            inst.step(step, push_inputs=False)
+            for _ in range(substeps):
+                w = eq12_rate_step(w, dt, tau, load[k], damping, inertia)
+                q += dt * w
+    finally:
+        inst.close()
+    return theta
+
+
+def joint_stiffness(inst: FmuInstance, theta_ref: float, theta: float, delta: float = 1e-3) -> float:
+    """-d tau / d theta of a joint-interface FMU at a pose, by a central difference of its outputs
+    (read with the inputs set: no step is taken)."""
+    taus = []
+    for q in (theta + delta, theta - delta):
+        inst.input_values[:] = [theta_ref, q, 0.0]
+        inst.set_inputs()
+        taus.append(float(inst.outputs()[0]))
+    return -(taus[0] - taus[1]) / (2 * delta)

@@ -1,0 +1,115 @@
+"""The scenario's ``actuators`` section, interpreted once into a typed spec per joint.
+
+Everything that reads the section reads these specs: the master's wiring (FMU instances and
+which variable plays which role), the sizing (which joints model a wire), the fast path's
+real trajectory (the standalone model beside a joint-interface FMU).  Every mapping is checked
+against the FMUs' modelDescriptions here, before anything is instantiated, and errors name the
+FMU, the joint and the variable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+from ..fmi.fmu import FmuError, FmuInterface, open_fmu
+from ..model.body import JOINTS
+
+ROLES = ("theta_ref", "theta", "omega")  # the joint interface's inputs; its output is "tau"
+STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"}
+# joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
+# beside them that computes the same joint's real trajectory faster
+STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
+                      "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu"}
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """What drives one joint."""
+
+    joint: str
+    interface: FmuInterface              # the joint-interface FMU (theta_ref, theta, omega -> tau)
+    variables: Mapping[str, str]         # role (theta_ref, theta, omega, tau) -> FMU variable
+    kind: str                            # "cs" or "me"
+    instance: str                        # instance name; joints naming the same one share it
+    parameters: Mapping[str, float]      # the scenario's start values (they win over the sizing)
+    standalone: FmuInterface | None      # theta_ref, tau_load -> theta model for the fast path
+
+    @property
+    def fmu(self) -> Path:
+        return self.interface.path
+
+    @property
+    def wire_parameters(self) -> dict[str, float] | None:
+        """The FMU's real parameter starts if it models an SMA wire (it has a wire diameter
+        ``d``: the SMA joint, or the paper's lag, whose time constant Eq 17 takes from d)."""
+        params = {n: float(v.start) for n, v in self.interface.variables.items()
+                  if v.causality == "parameter" and v.start is not None and v.is_real}
+        return params if "d" in params else None
+
+    def real_parameters(self, sized: Mapping[str, float], model: FmuInterface) -> dict[str, float]:
+        """Start values for ``model`` (this joint's FMU or its standalone sibling): the sizing's
+        where the model has them, then the scenario's."""
+        known = {n for n, v in model.variables.items() if v.causality == "parameter"}
+        start = {k: v for k, v in sized.items() if k in known}
+        start.update({k: v for k, v in self.parameters.items() if k in known})
+        return start
+
+
+def _standalone(joint: str, entry: dict, interface: FmuInterface) -> FmuInterface | None:
+    if entry.get("standalone_fmu"):
+        model = open_fmu(entry["standalone_fmu"])
+    else:
+        name = STANDALONE_SIBLING.get(interface.model_name)
+        sibling = interface.path.with_name(name) if name else None
+        if sibling is None or not sibling.is_file():
+            return None
+        model = open_fmu(sibling)
+    for var, causality in STANDALONE_ROLES.items():
+        model.variable(var, (causality,), f"standalone FMU of joint {joint}")
+    return model
+
+
+def actuator_spec(joint: str, entry: dict) -> ActuatorSpec:
+    interface = open_fmu(entry["fmu"])
+    variables = dict(entry["variables"])
+    for role in ROLES:
+        interface.variable(variables[role], ("input",), f"{role} of joint {joint}, actuators.{joint}.variables.{role}")
+    interface.variable(variables["tau"], ("output",), f"tau of joint {joint}, actuators.{joint}.variables.tau")
+    return ActuatorSpec(joint=joint, interface=interface, variables=MappingProxyType(variables), kind=entry["kind"],
+                        instance=entry.get("instance") or joint,
+                        parameters=MappingProxyType(dict(entry.get("parameters") or {})),
+                        standalone=_standalone(joint, entry, interface))
+
+
+def actuator_specs(entries: dict[str, dict]) -> dict[str, ActuatorSpec]:
+    """One spec per joint (in JOINTS order); joints sharing an instance must name one FMU and kind,
+    and map each joint to variables of its own."""
+    specs = {joint: actuator_spec(joint, entries[joint]) for joint in JOINTS}
+    for group in instance_groups(specs).values():
+        first, used = group[0], {}
+        for spec in group:
+            if spec.fmu != first.fmu or spec.kind != first.kind:
+                raise FmuError(f"actuators.{spec.joint}: shares instance '{spec.instance}' with {first.joint} "
+                               "but names another FMU or kind")
+            for role in ROLES:
+                var = spec.variables[role]
+                if var in used:
+                    raise FmuError(f"{spec.fmu}: variable '{var}' is mapped twice (actuators.{spec.joint}.variables.{role})")
+                used[var] = spec.joint
+    return specs
+
+
+def instance_groups(specs: dict[str, ActuatorSpec]) -> dict[str, list[ActuatorSpec]]:
+    """Joints per FMU instance, in JOINTS order."""
+    groups: dict[str, list[ActuatorSpec]] = {}
+    for joint in JOINTS:
+        groups.setdefault(specs[joint].instance, []).append(specs[joint])
+    return groups
+
+
+def wire_joints(specs: dict[str, ActuatorSpec]) -> dict[str, dict[str, float]]:
+    """Joints whose FMU models an SMA wire, with its parameter starts (what the sizing sizes)."""
+    return {j: spec.wire_parameters for j, spec in specs.items() if spec.wire_parameters is not None}

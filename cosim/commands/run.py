@@ -1,0 +1,27 @@
+"""``cosim run`` and ``cosim speed-limit``: the filter, and the verdict it prints."""
+
+from __future__ import annotations
+
+from ..filter import TOO_FAST_EXIT, run_filter, speed_limit
+
+
+def main(args, scenario_loader) -> int:
+    scenario = scenario_loader(args, ["filter.real_trajectory=plant"] if getattr(args, "plant", False) else [])
+    if args.command == "speed-limit":
+        summary = speed_limit(scenario, args.out, workers=args.workers)
+        best = summary["best"]
+        print(f"speed limit: Tc = {summary['speed_limit']['cycle_time_s']:.3f} s (best xed = {best['xed_m'] * 100:.1f} cm, "
+              f"xsd = {best['xsd_m'] * 100:.1f} cm, real margin {best['margin_real_m'] * 1000:.2f} mm); outputs in {args.out}")
+        return 0
+    summary = run_filter(scenario, args.out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, progress=not args.quiet)
+    counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
+    if summary["best"] is None:
+        print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}; "
+              "`cosim speed-limit` finds the shortest cycle time that works")
+        return TOO_FAST_EXIT
+    b = summary["best"]
+    print(f"best: xed = {b['xed_m'] * 100:.1f} cm, xsd = {b['xsd_m'] * 100:.1f} cm, min ZMP margin "
+          f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real ({counts}); "
+          f"outputs in {args.out}")
+    return 0

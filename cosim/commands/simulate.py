@@ -1,0 +1,123 @@
+"""``cosim simulate``: one pattern on the PyBullet biped, ideally tracked or driven by the
+actuator FMUs (sized from the pattern's torques), and what it writes.  Flow: scenario -> setup
+-> pattern -> (ideal run -> sizing) -> co-simulation -> real motion -> outputs."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..actuation.sizing import JointSizing, size_actuators, sized_parameters
+from ..actuation.spec import actuator_specs
+from ..errors import UserError
+from ..master.runs import Run, pattern_torques, simulate_pattern, steps_per_sample
+from ..model.body import JOINTS, LEGS
+from ..model.kinematics import segment_orientations
+from ..model.motion import cop_zmp_rms, run_up, trace_motion
+from ..model.pattern import Pattern
+from ..model.setup import Setup, requested_pattern
+from ..outputs import figures, files
+from ..outputs.pattern import write_pattern_outputs
+
+
+def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
+    """Everything ``cosim pattern`` writes, plus the simulation's trace, figures, URDF and GIF."""
+    s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
+    p = scenario["plant"]
+    h = p["time_step"]
+    every = steps_per_sample(p["output_rate"], h)
+    frames_every = steps_per_sample(p["gif_fps"], h) if p["gif"] else 0
+    sizing: dict[str, JointSizing] = {}
+    with tempfile.TemporaryDirectory(prefix="cosim-sim-") as tmp:
+        work = Path(tmp)
+        parameters, specs = None, None
+        if p["mode"] == "fmu":
+            specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
+            sizing, parameters = _sizing(s, pattern, specs)
+        run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
+                               parameters=parameters, frames_every=frames_every)
+        motion = trace_motion(s.body, run.table)
+        summary = simulation_summary(s, pattern, run, motion, sizing)
+        _write(out, s, pattern, xed, xsd, run, motion, sizing, summary, work / "biped.urdf")
+    return summary
+
+
+def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], dict | None]:
+    """The wire actuators sized from the pattern's ideal-tracking torques (when any joint has one)."""
+    if s.scenario["actuation"]["sizing"] != "auto" or not any(spec.wire_parameters for spec in specs.values()):
+        return {}, None
+    result, torques = pattern_torques(s, pattern)
+    if not result.completed:
+        raise UserError(f"{s.scenario.source}: the pattern cannot be tracked to size the actuators: "
+                        f"{result.describe()} at t = {result.time:.3f} s")
+    sizing = size_actuators(s, torques, specs)
+    return sizing, sized_parameters(sizing, specs)
+
+
+def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizing: dict) -> dict:
+    t = run.table
+    planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
+    walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
+    margin = motion.get("margin", np.array([np.nan]))
+    start = run_up(s.gait)
+    finite = np.isfinite(margin) & (t["time"][:len(margin)] >= start) if len(t["time"]) else np.isfinite(margin)
+    i = int(np.argmin(np.where(finite, margin, np.inf))) if finite.any() else 0
+    return {"simulation": {
+        "mode": s.scenario["plant"]["mode"], "contact": s.scenario["plant"]["contact"],
+        "status": run.result.describe(), "fallen": run.result.fallen,
+        "end_time_s": run.result.time, "planned_distance_m": planned, "walked_distance_m": walked,
+        "max_abs_torque_Nm": {j: float(np.max(np.abs(t[f"tau_{j}"]))) if len(t["time"]) else None for j in JOINTS},
+        "min_margin_m": float(margin[i]) if finite.any() else None,
+        "margin_ignores_first_s": start,
+        "min_margin_time_s": float(t["time"][i]) if finite.any() else None,
+        "stable": bool(finite.any() and margin[finite].min() > 0 and run.result.completed),
+        "cop_zmp_rms_single_support_m": cop_zmp_rms(t, motion) if motion else None,
+        "actuators": {j: v.as_row() for j, v in sizing.items()},
+    }}
+
+
+def _write(out: Path, s: Setup, pattern, xed, xsd, run: Run, motion: dict, sizing: dict, summary: dict,
+           urdf: Path) -> None:
+    table = dict(run.table)
+    table.update({k: v for k, v in motion.items()})
+    frame = pd.DataFrame(table)
+    title = f"{s.scenario['name']}: xed = {xed * 100:.2f} cm, xsd = {xsd * 100:.2f} cm, {summary['simulation']['mode']}"
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(urdf, out / "biped.urdf")
+    files.write_csv(out / "simulation.csv", frame)
+    if sizing:
+        files.write_csv(out / "actuators.csv", pd.DataFrame([v.as_row() for v in sizing.values()]))
+    if len(frame):
+        files.write_figure(out / "torques.png", figures.torques_figure(table, JOINTS, title))
+        files.write_figure(out / "joints.png", figures.angles_figure(table, JOINTS, title))
+        seg_table = {"time": table["time"]}
+        ref_legs = segment_orientations(np.zeros_like(table["time"]), {j: table[f"{j}_ref"] for j in JOINTS})
+        names = []
+        for leg in LEGS:
+            for part in ("thigh", "shank", "foot"):
+                name = f"{part}_{leg}"
+                seg_table[name] = table[f"{name}_theta"]
+                seg_table[f"{name}_ref"] = ref_legs[leg][part]
+                names.append(name)
+        files.write_figure(out / "segments.png", figures.angles_figure(seg_table, names, title))
+        if "zmp_x" in table:
+            files.write_figure(out / "zmp_simulated.png", figures.zmp_figure(
+                table, title + " (simulated)", {"CoP of the contact forces": table["zmp_cop_x"]}))
+    if run.frames:
+        _write_gif(out / "walk.gif", run.frames, s.scenario["plant"]["gif_fps"])
+    write_pattern_outputs(out, s, pattern, xed, xsd, summary)  # ends with summary.json
+
+
+def _write_gif(path: Path, frames: list, fps: float) -> None:
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+
+    def save(tmp: Path) -> None:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+
+    files.atomic_write(path, save)

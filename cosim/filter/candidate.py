@@ -1,0 +1,277 @@
+"""One candidate (xed, xsd) of the walking-pattern filter, as the paper's Fig 5 stages:
+
+1. ``pattern_stage``: the pattern and its ZMP margin (an unreachable or unstable one stops here);
+2. ``torque_stage``: the torques the pattern needs, from the plant's ideal-tracking mode;
+3. ``sizing_stage``: the sizing of each wire actuator (Eq 18, 19, 14, 17);
+4. ``real_stage``: the real joint trajectories through the sized actuators (standalone, or the
+   full plant) and the ZMP margin of the real motion.
+
+``evaluate_candidate`` is a pure function of the scenario and the candidate, so that any worker
+of any executor computes the same result.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from ..actuation.load import eq12_inertia, eq12_load_torque
+from ..actuation.real import joint_trajectory
+from ..actuation.sizing import SizingError, size_actuators, sized_parameters, sustained_torque
+from ..actuation.spec import ActuatorSpec, actuator_specs
+from ..errors import UserError
+from ..fmi.instance import FmuRunError
+from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_sample
+from ..model.body import JOINTS
+from ..model.kinematics import UnreachableError
+from ..model.motion import margin_after_settling, run_up, trace_motion
+from ..model.real_motion import real_motion_from_joints
+from ..model.setup import Setup, pattern_of, setup
+from ..model.trajectory import PatternError
+from ..scenario import Scenario
+
+NAN = float("nan")
+
+
+class Status(str, Enum):
+    STABLE = "stable"
+    UNSTABLE_REAL = "unstable_real"
+    UNSTABLE_PATTERN = "unstable_pattern"
+    UNREACHABLE = "unreachable"
+    TRACKING_FAILED = "tracking_failed"
+    SIZING_FAILED = "sizing_failed"
+    FALLEN = "fallen"
+    FMU_ERROR = "fmu_error"
+    ERROR = "error"
+
+
+SURFACE_COLUMNS = (["xed_m", "xsd_m", "status", "margin_planned_m", "margin_real_m"]
+                   + [f"max_torque_{j}_Nm" for j in JOINTS] + [f"response_time_{j}_s" for j in JOINTS] + ["reason"])
+STAGES = ("pattern_s", "torques_s", "sizing_s", "actuators_s")
+
+
+def _per_joint() -> dict[str, float]:
+    return {j: NAN for j in JOINTS}
+
+
+@dataclass
+class CandidateResult:
+    """One row of the surface; its fields define surface.csv's columns (SURFACE_COLUMNS)."""
+
+    xed_m: float
+    xsd_m: float
+    status: Status = Status.ERROR
+    reason: str = ""
+    margin_planned_m: float = NAN
+    margin_real_m: float = NAN
+    max_torque_Nm: dict[str, float] = field(default_factory=_per_joint)
+    response_time_s: dict[str, float] = field(default_factory=_per_joint)
+    timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+    detail: "CandidateDetail | None" = None  # what the best candidate's folder needs (not journaled)
+
+    def row(self) -> dict:
+        """The surface row (and the journal's line, with the timing)."""
+        out = {"xed_m": self.xed_m, "xsd_m": self.xsd_m, "status": self.status.value,
+               "margin_planned_m": self.margin_planned_m, "margin_real_m": self.margin_real_m}
+        out.update({f"max_torque_{j}_Nm": self.max_torque_Nm[j] for j in JOINTS})
+        out.update({f"response_time_{j}_s": self.response_time_s[j] for j in JOINTS})
+        out["reason"] = self.reason
+        return out
+
+    @classmethod
+    def from_row(cls, row: dict) -> "CandidateResult":
+        def number(v):
+            return NAN if v is None else float(v)
+
+        return cls(xed_m=float(row["xed_m"]), xsd_m=float(row["xsd_m"]), status=Status(row["status"]),
+                   reason=row.get("reason") or "", margin_planned_m=number(row["margin_planned_m"]),
+                   margin_real_m=number(row["margin_real_m"]),
+                   max_torque_Nm={j: number(row[f"max_torque_{j}_Nm"]) for j in JOINTS},
+                   response_time_s={j: number(row[f"response_time_{j}_s"]) for j in JOINTS},
+                   timing={k: float(v) for k, v in (row.get("timing") or {}).items()})
+
+    @property
+    def key(self) -> str:
+        return candidate_key(self.xed_m, self.xsd_m)
+
+
+def candidate_key(xed: float, xsd: float) -> str:
+    return f"{xed:.9f},{xsd:.9f}"
+
+
+@dataclass
+class CandidateDetail:
+    pattern: object
+    torques: dict[str, np.ndarray]
+    sizing: dict
+    real_joints: dict[str, np.ndarray] | None = None
+    real_motion: dict[str, np.ndarray] | None = None
+    run: object = None
+
+
+class _Stop(Exception):
+    """A stage ended the candidate with a status."""
+
+    def __init__(self, status: Status, reason: str):
+        super().__init__(reason)
+        self.status, self.reason = status, reason
+
+
+# ---------------------------------------------------------------- context
+
+@dataclass(frozen=True)
+class Context:
+    """What a scenario fixes for all its candidates (made once per process)."""
+
+    setup: Setup
+    specs: dict[str, ActuatorSpec]
+
+
+_CONTEXTS: dict[str, Context] = {}
+
+
+def context_for(data: dict, source: str) -> Context:
+    key = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+    if key not in _CONTEXTS:
+        _CONTEXTS.clear()
+        scenario = Scenario(data=data, source=source)
+        _CONTEXTS[key] = Context(setup(scenario), actuator_specs(scenario["actuators"]))
+    return _CONTEXTS[key]
+
+
+# ---------------------------------------------------------------- the stages
+
+def pattern_stage(s: Setup, result: CandidateResult):
+    try:
+        pattern = pattern_of(s, result.xed_m, result.xsd_m)
+    except (UnreachableError, PatternError) as exc:
+        raise _Stop(Status.UNREACHABLE, str(exc)) from None
+    result.margin_planned_m = pattern.min_margin()[0]  # as `cosim pattern` reports it
+    if not result.margin_planned_m > 0:
+        raise _Stop(Status.UNSTABLE_PATTERN, "the planned ZMP leaves the support polygon")
+    return pattern
+
+
+def torque_stage(s: Setup, pattern, result: CandidateResult) -> dict[str, np.ndarray]:
+    run, table = pattern_torques(s, pattern)
+    if not run.completed:
+        raise _Stop(Status.TRACKING_FAILED, f"ideal tracking: {run.describe()} at t = {run.time:.3f} s")
+    first = int(run_up(s.gait) / s.scenario["filter"]["torque_time_step"])
+    result.max_torque_Nm = {j: float(np.max(np.abs(table[f"tau_{j}"][first:]))) for j in JOINTS}
+    return table
+
+
+def sizing_stage(ctx: Context, table: dict, result: CandidateResult):
+    try:
+        sizing = size_actuators(ctx.setup, table, ctx.specs)
+    except SizingError as exc:
+        raise _Stop(Status.SIZING_FAILED, str(exc)) from None
+    for j, js in sizing.items():
+        result.response_time_s[j] = js.response_time
+    return sizing, sized_parameters(sizing, ctx.specs)
+
+
+def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: CandidateDetail,
+               result: CandidateResult) -> None:
+    s = ctx.setup
+    f = s.scenario["filter"]
+    if f["real_trajectory"] == "plant":
+        plant = s.scenario["plant"]
+        with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
+            run = simulate_pattern(s, pattern, ctx.specs, time_step=plant["time_step"],
+                                   output_every=steps_per_sample(plant["output_rate"], plant["time_step"]),
+                                   work=Path(tmp), parameters=parameters, warmup=WARMUP)
+        detail.run = run
+        if not run.result.completed:
+            status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
+            raise _Stop(status, f"{run.result.describe()} at t = {run.result.time:.3f} s")
+        motion = trace_motion(s.body, run.table)
+        result.margin_real_m = margin_after_settling(run.table["time"], motion["margin"], run_up(s.gait))
+        return
+    inertia = eq12_inertia(s.body)
+    h = f["torque_time_step"]
+    dt = float(pattern.time[1] - pattern.time[0])
+    real = {}
+    for j in JOINTS:
+        # Eq 12 against the load the sizing assumed (the sustained torque, contact spikes
+        # averaged out)
+        sustained = np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
+        load = eq12_load_torque(sustained, inertia[j], pattern.columns[j], dt)
+        real[j] = joint_trajectory(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
+                                   pattern.columns[j], load, f["standalone_step"], WARMUP)
+    motion = real_motion_from_joints(s.body, s.gait, pattern, real, s.scenario["evaluation"]["support_polygon"])
+    detail.real_joints, detail.real_motion = real, motion
+    result.margin_real_m = margin_after_settling(pattern.time, motion["margin"], run_up(s.gait))
+
+
+# ---------------------------------------------------------------- one candidate
+
+def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, keep_detail: bool = False) -> CandidateResult:
+    """One row of the surface (and, with ``keep_detail``, a stable candidate's detail).
+    Whatever goes wrong in one candidate is recorded in its result; the sweep goes on."""
+    result = CandidateResult(xed_m=float(xed), xsd_m=float(xsd))
+    try:
+        detail = _evaluate(context_for(data, source), result)
+    except UserError:  # the scenario's own mistakes stop the sweep with their one-line message
+        raise
+    except _Stop as stop:
+        result.status, result.reason = stop.status, stop.reason
+        return result
+    except FmuRunError as exc:
+        result.status, result.reason = Status.FMU_ERROR, str(exc)
+        return result
+    except Exception as exc:  # noqa: BLE001  (an FMU or a library failing in a way not foreseen)
+        return CandidateResult(xed_m=float(xed), xsd_m=float(xsd), status=Status.ERROR,
+                               reason=f"{type(exc).__name__}: {exc}".splitlines()[0], timing={})
+    if result.margin_real_m > 0:
+        result.status = Status.STABLE
+        result.detail = detail if keep_detail else None
+    else:
+        result.status, result.reason = Status.UNSTABLE_REAL, "the real motion's ZMP leaves the support polygon"
+    return result
+
+
+def _evaluate(ctx: Context, result: CandidateResult) -> CandidateDetail:
+    clock = _Clock(result.timing)
+    with clock("pattern_s"):
+        pattern = pattern_stage(ctx.setup, result)
+    with clock("torques_s"):
+        table = torque_stage(ctx.setup, pattern, result)
+    with clock("sizing_s"):
+        sizing, parameters = sizing_stage(ctx, table, result)
+    detail = CandidateDetail(pattern=pattern, torques=table, sizing=sizing)
+    with clock("actuators_s"):
+        real_stage(ctx, pattern, table, parameters, detail, result)
+    return detail
+
+
+class _Clock:
+    """CPU-side wall time per stage, recorded even when the stage ends the candidate."""
+
+    def __init__(self, timing: dict):
+        self.timing = timing
+
+    def __call__(self, stage: str):
+        self.stage = stage
+        return self
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.timing[self.stage] = time.perf_counter() - self.start
+        return False
+
+
+def grid_values(step_length: float, resolution: float) -> np.ndarray:
+    """0 to Ds/2 in steps of the resolution (the last point is Ds/2 itself when it falls on the grid)."""
+    n = int(math.floor(step_length / 2 / resolution + 1e-9))
+    return np.round(np.arange(n + 1) * resolution, 9)

@@ -1,0 +1,1 @@
+"""The co-simulation master: the plant and the actuator FMUs in lockstep."""

@@ -1,0 +1,109 @@
+"""How the plant's joints are driven over each physics step, kept apart from the stepping.
+
+* ``FmuDrive``: the actuator FMUs.  At a communication point t every instance gets theta_ref(t)
+  of the pattern and the plant's theta(t), omega(t); its outputs tau(t) are read (direct
+  feed-through is allowed) and held on the joints for [t, t + H) while the plant takes m
+  physics steps (H = m h); the instances step to t + H.
+* ``IdealTracking``: no FMUs; PyBullet's position control follows the pattern, and the torques
+  it applies are the joint torques the pattern needs (the paper's Fig 6).
+
+Manipulators override what the FMUs see, like libcosim's: ``WarmupFixture`` holds the robot in
+its start pose while the drives warm the wires, before the walk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..actuation.spec import ROLES
+from ..model.body import JOINTS
+from .reference import Reference
+from .wiring import Actuator
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the plant receives for one physics step: torques, or position and rate targets."""
+
+    torque: np.ndarray | None = None
+    position: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+
+
+class IdealTracking:
+    actuators: list[Actuator] = []
+
+    def __init__(self, reference: Reference):
+        self.reference = reference
+        self.torque = np.zeros(len(JOINTS))
+
+    def reset(self, time_step: float) -> None: ...
+
+    def command(self, k: int, state) -> Command:
+        return Command(position=self.reference.q[k + 1], velocity=self.reference.qd[k + 1])
+
+    def close(self) -> None: ...
+
+
+class FmuDrive:
+    def __init__(self, reference: Reference, actuators: list[Actuator], communication_ratio: int = 1):
+        if communication_ratio < 1:
+            raise ValueError("the communication step must be a positive multiple of the physics step")
+        self.reference = reference
+        self.actuators = actuators
+        self.ratio = int(communication_ratio)
+        self.torque = np.zeros(len(JOINTS))
+        self._command = Command(torque=self.torque)
+        # per actuator: where each FMU input comes from in the (role, joint) signal table, and
+        # which outputs are whose torque -- fancy-index arrays, so a communication point is a few
+        # numpy operations per instance
+        self._signals = np.zeros((len(ROLES), len(JOINTS)))
+        self._wiring = [(a.instance,
+                         np.array([ROLES.index(r) * len(JOINTS) + j for j, r in a.input_roles], dtype=np.intp),
+                         list(zip(a.joints, a.tau_slots))) for a in actuators]
+
+    def reset(self, time_step: float) -> None:
+        self.h = time_step * self.ratio  # the communication step
+        for a in self.actuators:
+            a.instance.reset(0.0)
+
+    def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float) -> None:
+        """One communication point: inputs in, outputs out (held), step the instances by h."""
+        signals = self._signals
+        signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in ROLES order
+        flat = signals.ravel()
+        torque = self.torque
+        for instance, sources, pairs in self._wiring:
+            flat.take(sources, out=instance.input_values)
+            instance.set_inputs()
+            out = instance.outputs()
+            for joint, slot in pairs:
+                torque[joint] = out[slot]
+            instance.step(h, push_inputs=False)
+
+    def command(self, k: int, state) -> Command:
+        if k % self.ratio == 0:
+            self.exchange(self.reference.q[k], state.q, state.qd, self.h)
+        return self._command
+
+    def close(self) -> None:
+        for a in self.actuators:
+            a.instance.close()
+
+
+@dataclass(frozen=True)
+class WarmupFixture:
+    """The experiment's fixture: the robot held in its start pose for ``seconds`` while the
+    drives warm the wires (the FMUs see the start pose at rest)."""
+
+    seconds: float
+
+    def apply(self, drive) -> None:
+        if not isinstance(drive, FmuDrive) or self.seconds <= 0:
+            return
+        h = drive.h
+        q0, rest = drive.reference.q[0], np.zeros(len(JOINTS))
+        for _ in range(int(round(self.seconds / h))):
+            drive.exchange(q0, q0, rest, h)

@@ -1,0 +1,94 @@
+"""The runs the commands and the filter make of a pattern on the biped: the co-simulation with
+the actuator FMUs (or ideal tracking), and the ideal-tracking run that gives the torques a
+pattern needs."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..actuation.spec import ActuatorSpec
+from ..model.body import JOINTS
+from ..model.pattern import Pattern
+from ..model.setup import Setup
+from ..plant.biped import BipedPlant, PlantSettings
+from ..plant.contact import ContactParameters
+from .algorithm import Master, RunResult
+from .drives import FmuDrive, IdealTracking, WarmupFixture
+from .observers import FrameRecorder, TorqueRecorder, TraceRecorder
+from .reference import Reference
+from .wiring import build_actuators, communication_ratio
+
+WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
+TORQUE_SOLVER_ITERATIONS = 100  # ideal-tracking runs for the torques (fewer let planned-stable patterns fall)
+
+
+def steps_per_sample(rate: float, time_step: float) -> int:
+    """Physics steps between two samples of something recorded at ``rate`` (Hz)."""
+    return max(1, int(round(1.0 / (rate * time_step))))
+
+
+def plant_settings(scenario, time_step: float | None = None) -> PlantSettings:
+    p = scenario["plant"]
+    contact = ContactParameters(**{k: v for k, v in p["paper_contact"].items() if v is not None})
+    return PlantSettings(time_step=time_step or p["time_step"], contact=p["contact"], paper_contact=contact)
+
+
+@dataclass
+class Run:
+    result: RunResult
+    table: dict[str, np.ndarray]
+    frames: list
+
+
+def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] | None, *, time_step: float,
+                     output_every: int, work: Path, parameters: dict | None = None, frames_every: int = 0,
+                     communication_step: float | None = None, warmup: float = WARMUP) -> Run:
+    """One run of ``pattern`` on the biped: driven by the actuators of ``specs`` (with the sizing's
+    start values ``parameters``), or ideally tracked when ``specs`` is None."""
+    settings = plant_settings(s.scenario, time_step)
+    reference = Reference.from_pattern(pattern, time_step)
+    manipulators = []
+    if specs is None:
+        drive = IdealTracking(reference)
+    else:
+        ratio = communication_ratio(time_step, communication_step or s.scenario["plant"]["communication_step"])
+        drive = FmuDrive(reference, build_actuators(specs, parameters, max_step=min(1e-3, time_step * ratio)), ratio)
+        manipulators.append(WarmupFixture(warmup))
+    plant = BipedPlant(s.body, settings, work / "biped.urdf")
+    recorder = TraceRecorder(output_every)
+    observers = [recorder]
+    frames = FrameRecorder(frames_every) if frames_every else None
+    if frames:
+        observers.append(frames)
+    master = Master(plant, reference, drive, observers, manipulators)
+    try:
+        result = master.run()
+    finally:
+        master.close()
+    return Run(result, recorder.table(), frames.frames if frames else [])
+
+
+def pattern_torques(s: Setup, pattern: Pattern) -> tuple[RunResult, dict[str, np.ndarray]]:
+    """The torques the pattern needs: the plant's ideal-tracking mode at ``filter.torque_time_step``.
+    Returns the run's result and a table: time, ``tau_<joint>`` and ``<joint>_ref``."""
+    h = s.scenario["filter"]["torque_time_step"]
+    settings = replace(plant_settings(s.scenario, h), solver_iterations=TORQUE_SOLVER_ITERATIONS)
+    reference = Reference.from_pattern(pattern, h)
+    recorder = TorqueRecorder()
+    with tempfile.TemporaryDirectory(prefix="cosim-torques-") as tmp:
+        master = Master(BipedPlant(s.body, settings, Path(tmp) / "biped.urdf"), reference, IdealTracking(reference),
+                        [recorder])
+        try:
+            result = master.run()
+        finally:
+            master.close()
+    torques = recorder.torques()
+    table = {"time": reference.time[:len(torques)]}  # recorded from step 0, the start pose
+    for i, j in enumerate(JOINTS):
+        table[f"tau_{j}"] = torques[:, i]
+        table[f"{j}_ref"] = reference.q[:len(torques), i]
+    return result, table

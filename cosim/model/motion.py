@@ -1,0 +1,144 @@
+"""Evaluating a sagittal motion, planned or real: Eq 6's ZMP, the support polygon, the margin.
+
+Every motion the project judges goes through here: the pattern (``motion_columns``, from the
+hip path, the trunk and the legs' segment orientations) and a simulated one (``trace_motion``,
+from a plant trace).  Eq 6 itself is ``zmp.zmp_of_segments``; the support polygon is
+``support_interval``.  Pure functions over numpy arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
+from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, segment_orientations,
+                         segment_positions, toe_local)
+from .zmp import GRAVITY, stability_margin, zmp_of_segments
+
+# contact codes per foot
+SWING, TOE, HEEL, FLAT = 0, 1, 2, 3
+SUPPORT_POLYGONS = ("feet", "contact_points")
+CONTACT_THRESHOLD = 0.02  # of the weight: a simulated foot carrying less is not in contact
+SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
+
+
+def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict,
+                     polygon: str = "feet"):
+    """Support polygon (its x extent) from the feet touching the floor.
+
+    ``"feet"`` (the paper's convention, the default): every foot in contact counts from its heel
+    to its toe (their projections on the floor), so in double support the polygon spans both
+    feet.  ``"contact_points"`` is stricter: a foot rolling over its toe or heel supports only at
+    that point, a flat foot from heel to toe.
+    """
+    if polygon not in SUPPORT_POLYGONS:
+        raise ValueError(f"support polygon must be one of {SUPPORT_POLYGONS}, got {polygon!r}")
+    lo = np.full(next(iter(contact.values())).shape, np.inf)
+    hi = np.full_like(lo, -np.inf)
+    for leg in contact:
+        heel_x = foot_point(ankles[leg], pitches[leg], heel_local(body))[0]
+        toe_x = foot_point(ankles[leg], pitches[leg], toe_local(body))[0]
+        c = contact[leg]
+        if polygon == "feet":
+            first, last = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
+        else:
+            first = np.where(c == TOE, toe_x, heel_x)
+            last = np.where(c == HEEL, heel_x, toe_x)
+        on = c != SWING
+        lo = np.where(on, np.minimum(lo, first), lo)
+        hi = np.where(on, np.maximum(hi, last), hi)
+    return lo, hi
+
+
+def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    return zmp_of_segments(body.masses(), body.inertias(), x, y, theta, float(time[1] - time[0]))
+
+
+def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np.ndarray,
+                   legs: dict, contact: dict, polygon: str = "feet") -> dict[str, np.ndarray]:
+    """Trace columns of a sagittal motion given by the hip path, the trunk orientation and the
+    legs' segment orientations: joint angles, segment CoMs and orientations, ZMP, margin."""
+    pos = segment_positions(body, hip, trunk, legs)
+    cols: dict[str, np.ndarray] = {"time": time}
+    cols.update(joint_angles(trunk, legs))
+    orient = {"trunk": trunk}
+    for leg in LEGS:
+        for part in ("thigh", "shank", "foot"):
+            orient[f"{part}_{leg}"] = legs[leg][part]
+    for name in SEGMENT_NAMES:
+        cols[f"{name}_x"], cols[f"{name}_y"] = pos[name]
+        cols[f"{name}_theta"] = orient[name]
+    cols["hip_x"], cols["hip_y"] = hip
+    for leg in LEGS:
+        cols[f"ankle_{leg}_x"], cols[f"ankle_{leg}_y"] = pos[f"ankle_{leg}"]
+    zmp = _eq6(body, time, np.stack([pos[n][0] for n in SEGMENT_NAMES]), np.stack([pos[n][1] for n in SEGMENT_NAMES]),
+               np.stack([orient[n] for n in SEGMENT_NAMES]))
+    ankles = {leg: pos[f"ankle_{leg}"] for leg in LEGS}
+    feet = {leg: legs[leg]["foot"] for leg in LEGS}
+    lo, hi = support_interval(body, ankles, feet, contact, polygon)
+    cols["zmp_x"], cols["support_min_x"], cols["support_max_x"] = zmp, lo, hi
+    cols["margin"] = stability_margin(zmp, lo, hi)
+    return cols
+
+
+def trace_motion(body: BodyModel, table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Kinematic ZMP (Eq 6) of a simulated motion (a plant trace: joint angles, trunk pitch,
+    segment CoMs, contact forces), its support polygon from the feet that carry load, the
+    margin, and the segment orientations."""
+    t = table["time"]
+    out = {}
+    if len(t) < 3:
+        return out
+    trunk = table["trunk_pitch"]
+    legs = segment_orientations(trunk, {j: table[j] for j in JOINTS})
+    theta = {"trunk": trunk}
+    for leg in LEGS:
+        for part in ("thigh", "shank", "foot"):
+            theta[f"{part}_{leg}"] = legs[leg][part]
+    zmp = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
+               np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]), np.stack([theta[n] for n in SEGMENT_NAMES]))
+    weight = body.mass * GRAVITY
+    ankles, pitches, contact = {}, {}, {}
+    for leg in LEGS:
+        pitches[leg] = theta[f"foot_{leg}"]
+        com = np.stack([table[f"foot_{leg}_x"], table[f"foot_{leg}_y"]])
+        ankles[leg] = com - foot_point(np.zeros_like(com), pitches[leg], foot_com_local(body))
+        on = table[f"contact_{leg}_fy"] > CONTACT_THRESHOLD * weight
+        contact[leg] = np.where(on, FLAT, SWING)
+        out[f"contact_{leg}"] = on.astype(float)
+    lo, hi = support_interval(body, ankles, pitches, contact, "feet")
+    out["zmp_x"] = zmp
+    out["support_min_x"], out["support_max_x"] = lo, hi
+    out["margin"] = stability_margin(zmp, lo, hi)
+    for name, values in theta.items():
+        out[f"{name}_theta"] = values
+    return out
+
+
+def run_up(gait) -> float:
+    """Start of the window in which a real motion's margin counts: the actuators start at rest in
+    the pattern's first pose while the pattern starts mid-stride, so its first double support is
+    their run-up (and the first SETTLE seconds the robot's settling)."""
+    return max(SETTLE, gait.double_support_time)
+
+
+def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float) -> float:
+    keep = (time >= start) & np.isfinite(margin)
+    return float(np.min(margin[keep])) if keep.any() else float("nan")
+
+
+def single_support(motion: dict) -> np.ndarray:
+    return (motion["contact_r"] + motion["contact_l"]) == 1
+
+
+def cop_zmp_rms(table: dict, motion: dict, trim: int = 2) -> float:
+    """RMS of CoP minus kinematic ZMP over single support (samples next to a contact change and the
+    ends of the run are left out: the finite differences straddle the impact there)."""
+    ss = single_support(motion)
+    keep = ss.copy()
+    change = np.flatnonzero(np.diff(ss.astype(int)) != 0)
+    for k in change:
+        keep[max(0, k - trim):k + trim + 2] = False
+    keep[:trim] = keep[-trim:] = False
+    d = table["zmp_cop_x"][keep] - motion["zmp_x"][keep]
+    return float(np.sqrt(np.mean(d ** 2))) if d.size else float("nan")

@@ -1,0 +1,63 @@
+"""From a scenario to a pattern: the first stages of the paper's flowchart (scenario -> body
+model -> gait -> pattern)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import UserError
+from ..scenario import Scenario
+from .body import BodyModel, body_model
+from .gait import HumanGait, scale_to_robot, winter_gait
+from .kinematics import UnreachableError
+from .pattern import Pattern, generate_pattern
+from .trajectory import GaitParameters, PatternError
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What a scenario fixes before (xed, xsd) are chosen."""
+
+    scenario: Scenario
+    body: BodyModel
+    human: HumanGait
+    gait: GaitParameters
+
+
+def setup(scenario: Scenario) -> Setup:
+    body = body_model(scenario["robot"]["height"], scenario["robot"]["mass"])
+    human = winter_gait()
+    g = scenario["gait"]
+    try:
+        gait = scale_to_robot(human.normalised, body, g["cycle_time"], g["step_length"],
+                              g["double_support_fraction"], g["swing_exponent"], g["human"])
+        gait.check()
+    except PatternError as exc:
+        raise UserError(f"{scenario.source}: gait: {exc}") from None
+    return Setup(scenario, body, human, gait)
+
+
+def pattern_of(s: Setup, xed: float, xsd: float) -> Pattern:
+    """The pattern of one candidate; an unreachable or impossible pattern raises PatternError."""
+    g = s.scenario["gait"]
+    return generate_pattern(s.body, s.gait, xed, xsd, g["cycles"], g["sample_rate"],
+                            s.scenario["evaluation"]["support_polygon"])
+
+
+def requested_pattern(scenario: Scenario, xed: float | None = None, xsd: float | None = None):
+    """Setup, pattern, xed and xsd of a command's candidate (the scenario's unless given);
+    out-of-range or unreachable candidates are a UserError naming them."""
+    s = setup(scenario)
+    xed = scenario.xed if xed is None else xed
+    xsd = scenario.xsd if xsd is None else xsd
+    half = scenario["gait"]["step_length"] / 2
+    for name, value in (("--xed", xed), ("--xsd", xsd)):
+        if not 0 <= value <= half:
+            raise UserError(f"{name} {value} m: must lie within [0, Ds/2 = {half:g} m]")
+    try:
+        pattern = pattern_of(s, xed, xsd)
+    except (UnreachableError, PatternError) as exc:
+        raise UserError(f"{scenario.source}: pattern (xed={xed}, xsd={xsd}): {exc}") from None
+    return s, pattern, xed, xsd
+
+

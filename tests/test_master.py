@@ -1,0 +1,116 @@
+"""The co-simulation master: wiring, multi-rate exchange, FMI 2/3, CS/ME, shared instances, falls
+and FMU errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.actuation.spec import actuator_specs
+from cosim.master.runs import simulate_pattern
+from cosim.model.body import JOINTS
+from cosim.model.setup import requested_pattern
+from cosim.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def short_run(s, pattern, tmp_path, entries=None, seconds=0.3, **kw):
+    scenario = s.scenario
+    if entries is not None:
+        data = dict(scenario.data)
+        data["actuators"] = entries
+        scenario = type(scenario)(data=data, source=scenario.source)
+        s = type(s)(scenario, s.body, s.human, s.gait)
+    ref_steps = int(seconds / 1e-3)
+    trimmed = type(pattern)(time=pattern.time[:ref_steps + 1],
+                            columns={k: v[:ref_steps + 1] for k, v in pattern.columns.items()},
+                            contact={k: v[:ref_steps + 1] for k, v in pattern.contact.items()})
+    return simulate_pattern(s, trimmed, actuator_specs(s.scenario["actuators"]), time_step=1e-3, output_every=1, work=tmp_path,
+                            warmup=0.2, **kw)
+
+
+def entries_with(s, **changes):
+    entries = {j: dict(e) for j, e in s.scenario["actuators"].items()}
+    for joint, change in changes.items():
+        entries[joint].update(change)
+    return entries
+
+
+def test_fmi2_and_fmi3_builds_give_the_same_trace(paper, tmp_path):
+    s, pattern = paper
+    fmi2 = short_run(s, pattern, tmp_path)
+    fmi3 = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"fmu": "fmus/fmi3/SMAJointActuator.fmu"} for j in JOINTS}))
+    for column in ("knee_r", "tau_knee_r", "knee_r.T_out", "hip_l.V_out"):
+        np.testing.assert_allclose(fmi3.table[column], fmi2.table[column], rtol=1e-10, atol=1e-12)
+    assert max(np.ptp(fmi2.table[f"{j}.T_out"]) for j in JOINTS) > 1.0  # the drives did heat wires
+
+
+def test_a_swapped_actuator_changes_the_trace(paper, tmp_path):
+    s, pattern = paper
+    sma = short_run(s, pattern, tmp_path)
+    dc = short_run(s, pattern, tmp_path, entries_with(s, knee_r={"fmu": "fmus/DCMotorJoint.fmu"}))
+    assert "knee_r.T_out" in sma.table and "knee_r.T_out" not in dc.table
+    n = min(len(sma.table["time"]), len(dc.table["time"]))
+    assert not np.allclose(sma.table["tau_knee_r"][:n], dc.table["tau_knee_r"][:n])
+
+
+def test_model_exchange_actuators_integrated_by_the_master(paper, tmp_path):
+    s, pattern = paper
+    cs = short_run(s, pattern, tmp_path, seconds=0.1)
+    me = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"kind": "me"} for j in JOINTS}), seconds=0.1)
+    np.testing.assert_allclose(me.table["tau_hip_r"], cs.table["tau_hip_r"], rtol=1e-9, atol=1e-12)
+
+
+def test_multi_rate_holds_the_torque_over_a_communication_step(paper, tmp_path):
+    s, pattern = paper
+    run = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in JOINTS}),
+                    seconds=0.05, communication_step=5e-3)
+    tau = run.table["tau_hip_r"][1:]  # row k holds the torque applied over physics step k
+    blocks = tau[: len(tau) // 5 * 5].reshape(-1, 5)
+    assert np.all(blocks == blocks[:, :1]) and not np.all(blocks[:, 0] == blocks[0, 0])
+
+
+def test_a_fall_ends_the_run_cleanly(paper, tmp_path):
+    s, pattern = paper
+    limp = {"fmu": "fmus/DCMotorJoint.fmu", "parameters": {"K_p": 0.0, "K_d": 0.0}}
+    run = short_run(s, pattern, tmp_path, entries_with(s, **{j: limp for j in JOINTS}), seconds=3.0)
+    assert run.result.fallen and 0 < run.result.time < 3.0
+    assert run.table["fallen"][-1] == 1.0 and run.table["fallen"][0] == 0.0
+
+
+def test_an_fmu_error_mid_run_stops_with_its_message(paper, tmp_path):
+    s, pattern = paper
+    run = short_run(s, pattern, tmp_path, entries_with(s, ankle_l={"parameters": {"d": 0.0}}), seconds=0.1)
+    assert run.result.status == "fmu error" and "state T is not finite" in run.result.reason
+
+
+def test_one_fmu_serving_several_joints_through_the_mapping(paper, tmp_path):
+    s, pattern = paper
+    per_joint = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in JOINTS}),
+                          seconds=0.2)
+    leg = {f"{part}_l": {"fmu": "fmus/DCMotorLeg.fmu", "instance": "leg_l",
+                         "variables": {"theta_ref": f"q_set_{part}", "theta": f"q_{part}", "omega": f"w_{part}",
+                                       "tau": f"torque_{part}"}} for part in ("hip", "knee", "ankle")}
+    right = {j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in ("hip_r", "knee_r", "ankle_r")}
+    shared = short_run(s, pattern, tmp_path, entries_with(s, **leg, **right), seconds=0.2)
+    assert "leg_l.torque_knee" in shared.table and "knee_l.tau" not in shared.table
+    for j in JOINTS:
+        np.testing.assert_allclose(shared.table[f"tau_{j}"], per_joint.table[f"tau_{j}"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(shared.table["leg_l.torque_knee"], per_joint.table["knee_l.tau"], rtol=1e-12)
+
+
+def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml")
+    s, pattern, _, _ = requested_pattern(scenario)
+    run = simulate_pattern(s, pattern, actuator_specs(scenario["actuators"]), time_step=scenario["plant"]["time_step"],
+                           output_every=40,
+                           work=tmp_path, warmup=0.0)
+    assert run.result.status == "ok"
+    planned = pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0]
+    walked = run.table["base_x"][-1] - run.table["base_x"][0]
+    assert walked == pytest.approx(planned, rel=0.05)
+    # the FMUs' PD did the tracking: their torque output is what the joints received
+    np.testing.assert_allclose(run.table["tau_knee_l"], run.table["knee_l.tau"], atol=1e-12)

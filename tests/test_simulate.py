@@ -1,0 +1,73 @@
+"""`cosim simulate`: ideal tracking, the simulated motion's ZMP against the centre of pressure,
+the outputs, and bad mappings on the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.master.runs import simulate_pattern
+from cosim.model.body import JOINTS
+from cosim.model.motion import cop_zmp_rms, trace_motion
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def ideal_walk(paper, tmp_path_factory):
+    s, pattern = paper
+    return simulate_pattern(s, pattern, None, time_step=1e-3, output_every=5,
+                            work=tmp_path_factory.mktemp("ideal"))
+
+
+def test_ideal_tracking_walks_the_planned_distance(paper, ideal_walk):
+    s, pattern = paper
+    assert ideal_walk.result.status == "ok"
+    planned = pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0]
+    walked = ideal_walk.table["base_x"][-1] - ideal_walk.table["base_x"][0]
+    assert walked == pytest.approx(planned, rel=0.05)
+    assert np.max(np.abs(ideal_walk.table["trunk_pitch"])) < 0.1
+
+
+def test_cop_agrees_with_the_kinematic_zmp_in_single_support(paper, ideal_walk):
+    s, _ = paper
+    motion = trace_motion(s.body, ideal_walk.table)
+    rms = cop_zmp_rms(ideal_walk.table, motion)
+    assert rms < 0.1 * s.body.foot_length, rms
+
+
+def test_cli_bad_mapping_exits_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", "--out", str(out),
+                          "--set", "actuators.knee_r.variables.tau=torque"], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 2
+    assert "SMAJointActuator.fmu: has no variable 'torque'" in run.stderr and len(run.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_cosim_simulate_writes_every_output(tmp_path):
+    out = tmp_path / "sim"
+    run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", "--mode", "ideal",
+                          "--set", "gait.cycles=1", "--set", "plant.gif_fps=5", "--out", str(out)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    for name in ("trace.csv", "segments.csv", "summary.json", "trajectories.png", "zmp.png", "simulation.csv",
+                 "torques.png", "joints.png", "segments.png", "zmp_simulated.png", "walk.gif", "biped.urdf"):
+        assert (out / name).is_file(), name
+    import json
+
+    import pandas as pd
+
+    sim = pd.read_csv(out / "simulation.csv")
+    for column in ["zmp_cop_x", "fallen", "contact_r_fx", "contact_l_fy", "zmp_x", "margin"] + \
+            [f"{j}_ref" for j in JOINTS] + list(JOINTS) + [f"tau_{j}" for j in JOINTS]:
+        assert column in sim.columns, column
+    summary = json.loads((out / "summary.json").read_text())["simulation"]
+    assert summary["status"] == "ok" and set(summary["max_abs_torque_Nm"]) == set(JOINTS)
+    assert summary["max_abs_torque_Nm"]["knee_r"] == pytest.approx(sim["tau_knee_r"].abs().max())
+
+
