@@ -1,5 +1,5 @@
-"""The fast path's real trajectories: joints through their actuators alone, and the real motion
-they make."""
+"""The fast path's real joint trajectories: each joint through its actuator alone (the real motion
+they make is tested in test_real_motion.py)."""
 
 from __future__ import annotations
 
@@ -15,17 +15,6 @@ from cosim.scenario import load
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
 LAG = [f"actuators.{j}.fmu=fmus/FirstOrderLagJoint.fmu" for j in JOINTS]
-
-
-def test_real_motion_of_the_planned_joints_is_the_plan():
-    from cosim.model.real_motion import real_motion_from_joints
-    from cosim.model.setup import pattern_of, setup
-
-    s = setup(load(PAPER))
-    pattern = pattern_of(s, 0.025, 0.01)
-    motion = real_motion_from_joints(s.body, s.gait, pattern, {j: pattern.columns[j] for j in JOINTS})
-    for column in ("hip_x", "hip_y", "zmp_x", "margin", "foot_r_x", "trunk_theta"):
-        np.testing.assert_allclose(motion[column], pattern.columns[column], atol=1e-9)
 
 
 def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():

@@ -53,7 +53,7 @@ class Status(str, Enum):
     ERROR = "error"
 
 
-SURFACE_COLUMNS = (["xed_m", "xsd_m", "status", "margin_planned_m", "margin_real_m"]
+SURFACE_COLUMNS = (["xed_m", "xsd_m", "status", "margin_planned_m", "margin_real_m", "min_sole_height_m", "max_slip_m"]
                    + [f"max_torque_{j}_Nm" for j in JOINTS] + [f"response_time_{j}_s" for j in JOINTS] + ["reason"])
 STAGES = ("pattern_s", "torques_s", "sizing_s", "actuators_s")
 
@@ -72,6 +72,8 @@ class CandidateResult:
     reason: str = ""
     margin_planned_m: float = NAN
     margin_real_m: float = NAN
+    min_sole_height_m: float = NAN   # the lowest a sole point goes in the real motion (< 0: below the floor)
+    max_slip_m: float = NAN          # the largest slide of the feet over one double support (fast path)
     max_torque_Nm: dict[str, float] = field(default_factory=_per_joint)
     response_time_s: dict[str, float] = field(default_factory=_per_joint)
     timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
@@ -80,7 +82,8 @@ class CandidateResult:
     def row(self) -> dict:
         """The surface row (and the journal's line, with the timing)."""
         out = {"xed_m": self.xed_m, "xsd_m": self.xsd_m, "status": self.status.value,
-               "margin_planned_m": self.margin_planned_m, "margin_real_m": self.margin_real_m}
+               "margin_planned_m": self.margin_planned_m, "margin_real_m": self.margin_real_m,
+               "min_sole_height_m": self.min_sole_height_m, "max_slip_m": self.max_slip_m}
         out.update({f"max_torque_{j}_Nm": self.max_torque_Nm[j] for j in JOINTS})
         out.update({f"response_time_{j}_s": self.response_time_s[j] for j in JOINTS})
         out["reason"] = self.reason
@@ -93,7 +96,8 @@ class CandidateResult:
 
         return cls(xed_m=float(row["xed_m"]), xsd_m=float(row["xsd_m"]), status=Status(row["status"]),
                    reason=row.get("reason") or "", margin_planned_m=number(row["margin_planned_m"]),
-                   margin_real_m=number(row["margin_real_m"]),
+                   margin_real_m=number(row["margin_real_m"]), min_sole_height_m=number(row.get("min_sole_height_m")),
+                   max_slip_m=number(row.get("max_slip_m")),
                    max_torque_Nm={j: number(row[f"max_torque_{j}_Nm"]) for j in JOINTS},
                    response_time_s={j: number(row[f"response_time_{j}_s"]) for j in JOINTS},
                    timing={k: float(v) for k, v in (row.get("timing") or {}).items()})
@@ -195,6 +199,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
             raise _Stop(status, f"{run.result.describe()} at t = {run.result.time:.3f} s")
         motion = trace_motion(s.body, run.table)
         result.margin_real_m = margin_after_settling(run.table["time"], motion["margin"], run_up(s.gait))
+        result.min_sole_height_m = float(np.min(motion["lowest_sole_y"]))
         return
     inertia = eq12_inertia(s.body)
     h = f["torque_time_step"]
@@ -207,9 +212,12 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         load = eq12_load_torque(sustained, inertia[j], pattern.columns[j], dt)
         real[j] = joint_trajectory(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
                                    pattern.columns[j], load, f["standalone_step"], WARMUP)
-    motion = real_motion_from_joints(s.body, s.gait, pattern, real, s.scenario["evaluation"]["support_polygon"])
-    detail.real_joints, detail.real_motion = real, motion
-    result.margin_real_m = margin_after_settling(pattern.time, motion["margin"], run_up(s.gait))
+    e = s.scenario["evaluation"]
+    motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
+                                     s.gait.double_support_time, e["support_polygon"])
+    detail.real_joints, detail.real_motion = real, motion.columns
+    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], run_up(s.gait))
+    result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
 
 
 # ---------------------------------------------------------------- one candidate

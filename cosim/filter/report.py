@@ -74,7 +74,8 @@ def _write_best(folder: Path, s, best: CandidateResult, d: CandidateDetail, summ
             table[f"{j}_ref"] = pattern.columns[j]
             table[j] = real[j]
             table[f"tau_{j}"] = np.interp(pattern.time, torques["time"], torques[f"tau_{j}"])
-        for key in ("zmp_x", "support_min_x", "support_max_x", "margin", "hip_x", "hip_y"):
+        for key in ("zmp_x", "support_min_x", "support_max_x", "margin", "hip_x", "hip_y", "contact_r", "contact_l",
+                    "lowest_sole_y"):
             table[key] = motion[key]
         files.write_csv(folder / "real.csv", pd.DataFrame(table))
         files.write_figure(folder / "joints.png", figures.angles_figure(table, JOINTS, title + " (real vs reference)"))

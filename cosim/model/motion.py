@@ -13,7 +13,7 @@ import numpy as np
 from .body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, segment_orientations,
                          segment_positions, toe_local)
-from .zmp import GRAVITY, stability_margin, zmp_of_segments
+from .zmp import GRAVITY, phase_starts, stability_margin, zmp_of_segments
 
 # contact codes per foot
 SWING, TOE, HEEL, FLAT = 0, 1, 2, 3
@@ -50,14 +50,19 @@ def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
     return lo, hi
 
 
-def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    return zmp_of_segments(body.masses(), body.inertias(), x, y, theta, float(time[1] - time[0]))
+def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+         contact: dict, starts: list[int] | None = None) -> np.ndarray:
+    return zmp_of_segments(body.masses(), body.inertias(), x, y, theta, float(time[1] - time[0]),
+                           phase_starts(contact) if starts is None else starts)
 
 
 def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np.ndarray,
-                   legs: dict, contact: dict, polygon: str = "feet") -> dict[str, np.ndarray]:
+                   legs: dict, contact: dict, polygon: str = "feet",
+                   starts: list[int] | None = None) -> dict[str, np.ndarray]:
     """Trace columns of a sagittal motion given by the hip path, the trunk orientation and the
-    legs' segment orientations: joint angles, segment CoMs and orientations, ZMP, margin."""
+    legs' segment orientations: joint angles, segment CoMs and orientations, ZMP, margin.
+    Eq 6's derivatives are taken within each contact phase (``starts``; by default where the
+    feet touching the floor change)."""
     pos = segment_positions(body, hip, trunk, legs)
     cols: dict[str, np.ndarray] = {"time": time}
     cols.update(joint_angles(trunk, legs))
@@ -72,7 +77,7 @@ def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np
     for leg in LEGS:
         cols[f"ankle_{leg}_x"], cols[f"ankle_{leg}_y"] = pos[f"ankle_{leg}"]
     zmp = _eq6(body, time, np.stack([pos[n][0] for n in SEGMENT_NAMES]), np.stack([pos[n][1] for n in SEGMENT_NAMES]),
-               np.stack([orient[n] for n in SEGMENT_NAMES]))
+               np.stack([orient[n] for n in SEGMENT_NAMES]), contact, starts)
     ankles = {leg: pos[f"ankle_{leg}"] for leg in LEGS}
     feet = {leg: legs[leg]["foot"] for leg in LEGS}
     lo, hi = support_interval(body, ankles, feet, contact, polygon)
@@ -95,23 +100,27 @@ def trace_motion(body: BodyModel, table: dict[str, np.ndarray]) -> dict[str, np.
     for leg in LEGS:
         for part in ("thigh", "shank", "foot"):
             theta[f"{part}_{leg}"] = legs[leg][part]
-    zmp = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
-               np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]), np.stack([theta[n] for n in SEGMENT_NAMES]))
     weight = body.mass * GRAVITY
-    ankles, pitches, contact = {}, {}, {}
+    ankles, pitches, contact, soles = {}, {}, {}, []
     for leg in LEGS:
         pitches[leg] = theta[f"foot_{leg}"]
         com = np.stack([table[f"foot_{leg}_x"], table[f"foot_{leg}_y"]])
         ankles[leg] = com - foot_point(np.zeros_like(com), pitches[leg], foot_com_local(body))
+        soles += [foot_point(ankles[leg], pitches[leg], heel_local(body))[1],
+                  foot_point(ankles[leg], pitches[leg], toe_local(body))[1]]
         on = table[f"contact_{leg}_fy"] > CONTACT_THRESHOLD * weight
         contact[leg] = np.where(on, FLAT, SWING)
         out[f"contact_{leg}"] = on.astype(float)
+    zmp = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
+               np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]), np.stack([theta[n] for n in SEGMENT_NAMES]), contact)
     lo, hi = support_interval(body, ankles, pitches, contact, "feet")
     out["zmp_x"] = zmp
     out["support_min_x"], out["support_max_x"] = lo, hi
     out["margin"] = stability_margin(zmp, lo, hi)
     for name, values in theta.items():
         out[f"{name}_theta"] = values
+    # the sole's corners (the contact spheres' centres are at the sole's height less their radius)
+    out["lowest_sole_y"] = np.minimum.reduce(soles)
     return out
 
 

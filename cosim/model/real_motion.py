@@ -1,55 +1,246 @@
-"""The real motion of a pattern from its real joint angles (the filter's fast path).
+"""The real motion of a pattern from its real joint angles and the ground alone (the filter's
+fast path).
 
 The paper: "using these segment angles, the real Cartesian joint coordinates, resulted from the
-SMA actuation, are calculated".  This version places the stance feet where the *pattern* puts
-them (on the planned clock) and blends the hip over double support from the rear foot to the
-front one; the trunk and the legs follow from the real joint angles.
+SMA actuation, are calculated".  Nothing here comes from the pattern's clock: the pattern gives
+only the start pose (the actuators start at rest in it, at the opening of a double support).
+The joint angles fix the body's shape; three numbers remain, the hip's x and y and the trunk's
+pitch, and the ground decides them, sample by sample:
+
+* **Single support**: the stance foot stands flat where it landed (the premise of the ZMP
+  criterion: a foot whose ZMP stays inside its sole does not turn), so the trunk's pitch is
+  what the stance leg's joints make of a flat foot, and the hip is where the leg puts it.  The
+  other foot is where the chain puts it.
+* **Touchdown**: when the chain puts the swing foot, after it has left the floor, back on it
+  (its heel or toe reaches it), double support begins; that point is the front foot's pivot,
+  fixed on the floor from then on.  A plan's foot lands with no speed, so a real chain a hair
+  out of shape can hold it just above the floor; a swing foot that comes down to within
+  ``LANDING`` (2 mm) and rises again lands where it came closest, the gap taken up at once (a
+  jump between two contact phases, which Eq 6's derivatives never straddle).
+* **Double support**: both feet pivot on the floor, the rear one about its toe (about its heel
+  once the chain turns the heel down onto the floor) and the front one about the point it
+  landed on.  Both pivots on
+  the floor fix the trunk's pitch (the line between them is horizontal) and the hip's height.
+  The real chain generally cannot keep both pivots still (a delayed leg is a closed chain out
+  of shape): the hip's x passes from the rear foot's no-slip position to the front foot's over
+  the double-support time Td counted from the touchdown, and the difference, the feet's slide
+  on the floor, is reported.
+* **Lift-off**: when the front foot comes down flat, single support passes to it and the rear
+  foot leaves the floor.  A real chain may stop short of flat and turn the front foot back up
+  instead (the rear leg starting its swing with its toe still held); once it lifts the front
+  foot's far end again by ``ROLL_BACK`` (10 µm) after bringing it within ``SETTLE_GAP`` (1 cm)
+  of the floor, the weight is on the front foot, which settles flat about its pivot.  (Both are thresholds of this kinematic
+  construction; a consistent motion, such as the plan, never meets them.)
+
+Contact is rigid: a foot that the chain holds a millimetre above the floor does not land (the
+plant's soft contact would let it); the README compares the two.
+
+Support: the stance foot flat in single support, each foot at its pivot in double support (a
+foot supports only where it touches the floor); the polygon rule (``feet`` or
+``contact_points``) is the scenario's, as for the plan.  A periodic motion shifted in time as a
+whole is reconstructed shifted, and the legs enter symmetrically; the tests check both.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from .body import JOINTS, LEGS, BodyModel
-from .kinematics import down, segment_orientations
-from .motion import HEEL, SWING, TOE, motion_columns
-from .pattern import FOOT_PHASE_SHIFT_STEPS, Pattern
-from .trajectory import GaitParameters
+from .body import LEGS, BodyModel
+from .kinematics import down, foot_point, heel_local, segment_orientations, toe_local
+from .motion import FLAT, HEEL, SWING, TOE, motion_columns
+from .zmp import phase_starts
+
+TOUCH = 1e-12  # m: a sole point this close to the floor is on it (round-off)
+FLAT_PITCH = 1e-12  # rad: a foot pitched less than this is flat (round-off)
+ROLL_BACK = 1e-5  # m: a front foot whose far end the chain lifts again by this much has stopped rolling down ...
+SETTLE_GAP = 1e-2  # m: ... and settles flat if its far end had come this close to the floor
+LANDING = 2e-3  # m: a swing foot that comes down this close to the floor and no closer lands there
+OTHER = {"r": "l", "l": "r"}
 
 
-def _smooth(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
+@dataclass(frozen=True)
+class RealMotion:
+    columns: dict[str, np.ndarray]    # as ``motion_columns`` (trace columns, ZMP, margin), and more
+    contact: dict[str, np.ndarray]    # per leg: SWING / TOE / HEEL / FLAT codes
+    min_sole_height: float            # m, the lowest any sole point goes (< 0: below the floor)
+    max_slip: float                   # m, the largest slide of the feet over one double support
+
+
+def _smooth(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
     return x * x * (3 - 2 * x)
 
 
-def stance_weights(gait: GaitParameters, time: np.ndarray, contact: dict) -> dict[str, np.ndarray]:
-    """How much each foot holds the robot: 1 in single support; over double support the weight
-    moves smoothly from the rear (toe-rolling) foot to the front (heel-rolling) one."""
-    tc, td = gait.cycle_time, gait.double_support_time
-    w = {}
-    for leg in LEGS:
-        phi = np.mod(time + FOOT_PHASE_SHIFT_STEPS[leg] * tc, 2 * tc)
-        c = contact[leg]
-        w[leg] = np.select([c == SWING, c == TOE, c == HEEL], [0.0, 1 - _smooth(phi / td), _smooth((phi - tc) / td)], 1.0)
-    total = w["r"] + w["l"]
-    return {leg: w[leg] / np.where(total > 0, total, 1.0) for leg in LEGS}
+def _rotate(v: np.ndarray, theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-def real_motion_from_joints(body: BodyModel, gait: GaitParameters, pattern: Pattern, joints: dict[str, np.ndarray],
-                            polygon: str = "feet") -> dict[str, np.ndarray]:
-    """Trace columns (as ``cosim pattern`` writes) of the motion the real joint angles make, the
-    stance feet where the pattern puts them."""
-    cols = pattern.columns
-    weights = stance_weights(gait, pattern.time, pattern.contact)
-    hip = np.zeros((2, len(pattern.time)))
-    trunk = np.zeros(len(pattern.time))
+class _Chain:
+    """The body's shape at each sample with the trunk upright and the hip at the origin: each
+    foot's ankle, heel and toe (2, n) and pitch (n,).  Turning the trunk by theta turns it all
+    about the hip."""
+
+    def __init__(self, body: BodyModel, joints: dict[str, np.ndarray], n: int):
+        self.body = body
+        legs = segment_orientations(np.zeros(n), joints)
+        self.pitch = {leg: legs[leg]["foot"] for leg in LEGS}
+        self.points = {}
+        for leg in LEGS:
+            a = legs[leg]
+            ankle = body.thigh_length * down(a["thigh"]) + body.shank_length * down(a["shank"])
+            self.points[leg] = {"ankle": ankle, "heel": foot_point(ankle, a["foot"], heel_local(body)),
+                                "toe": foot_point(ankle, a["foot"], toe_local(body))}
+
+    def point(self, leg: str, name: str, k: int, theta: float) -> np.ndarray:
+        return _rotate(self.points[leg][name][:, k], theta)
+
+
+@dataclass
+class _Pivot:
+    leg: str
+    name: str      # "heel" or "toe"
+    floor_x: float
+
+
+def _double_support(chain: _Chain, k: int, rear: _Pivot, front: _Pivot, w: float):
+    """(hip, theta, slip) with both pivots on the floor, the hip's x blended by ``w``."""
+    pr0 = chain.points[rear.leg][rear.name][:, k]
+    pf0 = chain.points[front.leg][front.name][:, k]
+    d = pf0 - pr0
+    theta = -math.atan(d[1] / d[0]) if d[0] != 0 else 0.0  # the line between the pivots is horizontal
+    pr, pf = _rotate(pr0, theta), _rotate(pf0, theta)
+    x_rear, x_front = rear.floor_x - pr[0], front.floor_x - pf[0]
+    return np.array([(1 - w) * x_rear + w * x_front, -pr[1]]), theta, abs(x_front - x_rear)
+
+
+class _Walker:
+    """The sequence of contact phases over the samples (see the module)."""
+
+    def __init__(self, chain: _Chain, time: np.ndarray, double_support_time: float):
+        self.chain, self.time, self.td = chain, time, double_support_time
+        n = len(time)
+        self.hip, self.theta = np.zeros((2, n)), np.zeros(n)
+        self.contact = {leg: np.full(n, SWING) for leg in LEGS}
+        self.slips: list[float] = [0.0]
+        self.breaks: list[int] = []  # samples where a foot's pivot changes within a contact phase
+
+    def start(self, rear: str, start_hip_x: float) -> None:
+        """The pattern opens with a double support: the rear foot flat, about to roll over its toe;
+        the front foot just landed on its heel (the start pose, trunk upright)."""
+        c = self.chain
+        hip = np.array([start_hip_x, -c.points[rear]["toe"][1, 0]])
+        self.rear = _Pivot(rear, "toe", float(hip[0] + c.points[rear]["toe"][0, 0]))
+        front = OTHER[rear]
+        self.front = _Pivot(front, "heel", float(hip[0] + c.points[front]["heel"][0, 0]))
+        self.touchdown, self.front_least = self.time[0], math.inf
+        self.stance = None
+
+    def run(self) -> None:
+        for k in range(len(self.time)):
+            if self.stance is None:
+                self._double(k)
+            else:
+                self._single(k)
+
+    def _double(self, k: int) -> None:
+        c = self.chain
+        if c.points[self.front.leg][self.front.name][0, k] < c.points[self.rear.leg][self.rear.name][0, k]:
+            # the chain has put the front foot's pivot behind the rear one's: they change roles
+            self.rear, self.front = self.front, self.rear
+            self.front_least = math.inf
+        w = _smooth((self.time[k] - self.touchdown) / self.td) if self.td > 0 else 1.0
+        hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
+        rear = self.rear
+        other = "heel" if rear.name == "toe" else "toe"
+        if hip[1] + c.point(rear.leg, other, k, theta)[1] < 0:
+            # the chain turns the rear foot's other end into the floor: it pivots about that one
+            # now, set on the floor where the foot, flat, puts it (a new contact phase)
+            body = c.body
+            length = body.heel_to_ankle + body.ankle_to_toe
+            rear.floor_x += -length if other == "heel" else length
+            rear.name = other
+            self.breaks.append(k)
+            hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
+        front = self.front
+        gap = hip[1] + c.point(front.leg, "toe" if front.name == "heel" else "heel", k, theta)[1]
+        self.front_least = min(self.front_least, gap)  # how close the front foot came to flat
+        rolled_back = self.front_least <= SETTLE_GAP and gap > self.front_least + ROLL_BACK
+        if gap <= TOUCH or rolled_back:
+            # lift-off: the front foot is down flat, or the chain has stopped rolling it down
+            # (it turns it back up): the weight is on it, and from the next sample on it stands
+            # flat about its pivot while the rear foot leaves the floor
+            self.slips.append(slip)
+            self._begin_single(self.front)
+        else:
+            self.slips[-1] = max(self.slips[-1], slip)
+        self.hip[:, k], self.theta[k] = hip, theta
+        for pivot in (self.rear, self.front):
+            self.contact[pivot.leg][k] = self._code(pivot, k, theta)
+
+    def _code(self, pivot: _Pivot, k: int, theta: float) -> int:
+        if abs(self.chain.pitch[pivot.leg][k] + theta) <= FLAT_PITCH:
+            return FLAT
+        return HEEL if pivot.name == "heel" else TOE
+
+    def _begin_single(self, pivot: _Pivot) -> None:
+        """Single support on the foot of ``pivot``, flat, the pivot it came down about staying put."""
+        self.stance, self.airborne, self.swing_low, self.descending = pivot.leg, False, math.inf, False
+        local = heel_local(self.chain.body) if pivot.name == "heel" else toe_local(self.chain.body)
+        self.anchor = np.array([pivot.floor_x - local[0], -local[1]])
+
+    def _single(self, k: int) -> None:
+        c, s = self.chain, self.stance
+        theta = -c.pitch[s][k]
+        hip = self.anchor - c.point(s, "ankle", k, theta)
+        swing = OTHER[s]
+        heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
+        low = min(heights, key=heights.get)
+        lowest, before, was_descending = heights[low], self.swing_low, self.descending
+        self.swing_low, self.descending = lowest, lowest < before
+        if lowest > LANDING:
+            self.airborne = True  # a foot lands only after it has left the floor
+        closest = was_descending and not self.descending and before <= LANDING
+        if self.airborne and (lowest <= TOUCH or closest):
+            # on the floor, or as close as it comes (it rises again): the sole takes up the gap
+            self._touch_down(k, s, swing, low, hip, theta)
+            self._double(k)
+            return
+        self.hip[:, k], self.theta[k] = hip, theta
+        self.contact[s][k] = FLAT
+
+    def _touch_down(self, k: int, stance: str, swing: str, point: str, hip: np.ndarray, theta: float) -> None:
+        c = self.chain
+        landed = _Pivot(swing, point, float(hip[0] + c.point(swing, point, k, theta)[0]))
+        if landed.floor_x >= hip[0] + c.point(stance, "heel", k, theta)[0]:
+            # the usual step: the stance foot rolls over its toe behind the foot that landed
+            self.rear, self.front = _Pivot(stance, "toe", float(hip[0] + c.point(stance, "toe", k, theta)[0])), landed
+        else:  # the swing foot came down behind: it is the rear one, the stance foot rolls on its heel
+            self.rear, self.front = landed, _Pivot(stance, "heel", float(hip[0] + c.point(stance, "heel", k, theta)[0]))
+        self.touchdown, self.stance, self.front_least = self.time[k], None, math.inf
+
+
+def real_motion_from_joints(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray],
+                            start_hip_x: float, double_support_time: float, polygon: str = "feet",
+                            rear_leg: str = "r") -> RealMotion:
+    """The motion the real joint angles make of the robot on the floor, from the start pose (a
+    double support with ``rear_leg`` behind, the hip at ``start_hip_x``); see the module."""
+    chain = _Chain(body, joints, len(time))
+    walker = _Walker(chain, time, double_support_time)
+    walker.start(rear_leg, start_hip_x)
+    walker.run()
+    legs = segment_orientations(walker.theta, joints)
+    starts = sorted(set(phase_starts(walker.contact)) | set(walker.breaks))
+    columns = motion_columns(body, time, walker.hip, walker.theta, legs, walker.contact, polygon, starts)
+    heights = []
     for leg in LEGS:
-        foot = cols[f"foot_{leg}_theta"]
-        shank = foot - joints[f"ankle_{leg}"]
-        thigh = shank + joints[f"knee_{leg}"]
-        ankle = np.stack([cols[f"ankle_{leg}_x"], cols[f"ankle_{leg}_y"]])
-        hip_leg = ankle - body.shank_length * down(shank) - body.thigh_length * down(thigh)
-        hip += weights[leg] * hip_leg
-        trunk += weights[leg] * (thigh - joints[f"hip_{leg}"])
-    legs = segment_orientations(trunk, joints)
-    return motion_columns(body, pattern.time, hip, trunk, legs, pattern.contact, polygon)
+        ankle = np.stack([columns[f"ankle_{leg}_x"], columns[f"ankle_{leg}_y"]])
+        heights += [foot_point(ankle, legs[leg]["foot"], heel_local(body))[1],
+                    foot_point(ankle, legs[leg]["foot"], toe_local(body))[1]]
+        columns[f"contact_{leg}"] = (walker.contact[leg] != SWING).astype(float)
+    columns["lowest_sole_y"] = np.minimum.reduce(heights)
+    return RealMotion(columns=columns, contact=walker.contact, min_sole_height=float(columns["lowest_sole_y"].min()),
+                      max_slip=float(max(walker.slips)))

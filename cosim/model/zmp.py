@@ -44,10 +44,33 @@ def stability_margin(zmp: np.ndarray, support_min: np.ndarray, support_max: np.n
     return np.minimum(zmp - support_min, support_max - zmp)
 
 
+def phase_starts(contact: dict[str, np.ndarray]) -> list[int]:
+    """Indices at which a new contact phase begins: which feet touch the floor changes there."""
+    touching = np.stack([np.asarray(c) != 0 for c in contact.values()])
+    return [int(i) for i in np.flatnonzero(np.any(touching[:, 1:] != touching[:, :-1], axis=0)) + 1]
+
+
+def phasewise_second_derivative(values: np.ndarray, dt: float, starts: list[int]) -> np.ndarray:
+    """Second time derivative within each contact phase (phases begin at ``starts``): a stencil
+    never straddles a contact change, where a foot's touchdown or lift-off can make the velocity
+    jump (an impact, whose impulse Eq 6 does not describe).  A phase shorter than the 4-point
+    one-sided stencil has no acceleration of its own: NaN (a margin leaves such samples out)."""
+    v = np.asarray(values, float)
+    out = np.full_like(v, np.nan)
+    bounds = [0] + [int(s) for s in starts if 0 < s < v.shape[-1]] + [v.shape[-1]]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b - a >= 4:
+            out[..., a:b] = second_derivative(v[..., a:b], dt)
+    return out
+
+
 def zmp_of_segments(masses: np.ndarray, inertias: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
-                    dt: float) -> np.ndarray:
+                    dt: float, starts: list[int] = ()) -> np.ndarray:
     """Eq 6 of a sampled motion: segment CoMs ``x``, ``y`` and orientations ``theta`` (segments,
-    samples) at a uniform step ``dt``, differentiated twice here.  The one place where Eq 6's
-    inputs are assembled, for the planned motion and for every real one."""
-    return zmp_x(masses, inertias, x, y, second_derivative(x, dt), second_derivative(y, dt),
-                 second_derivative(theta, dt))
+    samples) at a uniform step ``dt``, differentiated twice here within each contact phase
+    (``starts``: see ``phase_starts``).  The one place where Eq 6's inputs are assembled, for
+    the planned motion and for every real one."""
+    def dd(v):
+        return phasewise_second_derivative(v, dt, list(starts))
+
+    return zmp_x(masses, inertias, x, y, dd(x), dd(y), dd(theta))

@@ -1,0 +1,124 @@
+"""The fast path's real motion, rebuilt from the real joint angles and the ground alone: the
+invariances a correct construction must keep (the issue's acceptance tests)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.model.body import JOINTS, SEGMENT_NAMES
+from cosim.model.motion import HEEL, SWING, TOE
+from cosim.model.real_motion import real_motion_from_joints
+from cosim.model.setup import pattern_of, setup
+from cosim.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+TC = 3.0
+
+
+@pytest.fixture(scope="module")
+def long_walk():
+    """The paper's best pattern over six steps, so that whole strides follow a delayed start."""
+    s = setup(load(ROOT / "scenarios" / "paper.yaml", ["gait.cycles=6"]))
+    return s, pattern_of(s, 0.025, 0.015)
+
+
+def delayed(values: np.ndarray, delay: float, rate: float = 1000.0) -> np.ndarray:
+    """A pure transport delay sampled on the pattern's grid, the start value held before."""
+    n = int(round(delay * rate))
+    return np.concatenate([np.full(n, values[0]), values[:len(values) - n]]) if n else values.copy()
+
+
+def rebuild(s, pattern, joints):
+    return real_motion_from_joints(s.body, pattern.time, joints, float(pattern.columns["hip_x"][0]),
+                                   s.gait.double_support_time)
+
+
+def window_min(margin, time, start, length=2 * TC):
+    keep = (time >= start) & (time < start + length - 1e-9)
+    return float(np.nanmin(margin[keep]))
+
+
+def test_real_equal_to_planned_gives_the_plan_back(long_walk):
+    s, pattern = long_walk
+    motion = rebuild(s, pattern, {j: pattern.columns[j] for j in JOINTS})
+    for column in ["hip_x", "hip_y", "trunk_theta", "zmp_x", "support_min_x", "support_max_x", "margin"] + \
+            [f"{n}_{c}" for n in SEGMENT_NAMES for c in ("x", "y", "theta")]:
+        both = np.isfinite(motion.columns[column]) & np.isfinite(pattern.columns[column])
+        assert both.mean() > 0.999, column
+        # positions to round-off everywhere; Eq 6 and the polygon may differ at the odd sample where
+        # the plan's clock and the motion put a phase's first sample one apart (the plan's
+        # phases are cut by a clock comparison at the sample of the change, decided by round-off)
+        off = np.abs(motion.columns[column][both] - pattern.columns[column][both]) > 1e-9
+        if column in ("zmp_x", "support_min_x", "support_max_x", "margin"):
+            assert off.sum() <= 6, column  # one sample per step at most
+        else:
+            assert not off.any(), column
+    # which foot carries the robot is decided from the motion, and it is the plan's
+    for leg in ("r", "l"):
+        assert np.mean((motion.contact[leg] != SWING) == (pattern.contact[leg] != SWING)) > 0.999
+    assert motion.min_sole_height > -1e-12 and motion.max_slip < 1e-12
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.01, 0.05, 0.5, 3.5])  # 3.5 s is longer than a step
+def test_the_same_delay_on_every_joint_keeps_the_plans_margin(long_walk, delay):
+    s, pattern = long_walk
+    c, t = pattern.columns, pattern.time
+    motion = rebuild(s, pattern, {j: delayed(c[j], delay) for j in JOINTS})
+    planned = window_min(c["margin"], t, 0.6)
+    real = window_min(motion.columns["margin"], t, 0.6 + delay)  # the same whole stride, later
+    assert abs(real - planned) < 1e-9  # the issue asks 0.1 mm; the construction keeps it to round-off
+    assert motion.min_sole_height > -1e-12
+
+
+def test_a_delay_on_one_ankle_shifts_the_zmp_the_way_the_body_tilts(long_walk):
+    """Hand calculation: in the left foot's single support the foot stands flat, so a stance
+    ankle delayed by d tilts everything above it about the ankle by -ankle'(t)·d; to first
+    order the CoM, and so (slow walking) the ZMP, moves by -h·ankle'·d, h the CoM's height over
+    the ankle."""
+    s, pattern = long_walk
+    c, t = pattern.columns, pattern.time
+    d = 0.01
+    joints = {j: c[j] for j in JOINTS}
+    joints["ankle_l"] = delayed(c["ankle_l"], d)
+    motion = rebuild(s, pattern, joints)
+    stance = (t > 0.9) & (t < 2.7)  # the left foot's first single support, away from its ends
+    assert np.all(motion.contact["r"][stance] == SWING)
+    m = s.body.masses()
+    com_y = sum(m[i] * c[f"{n}_y"] for i, n in enumerate(SEGMENT_NAMES)) / m.sum()
+    predicted = -(com_y - c["ankle_l_y"]) * np.gradient(c["ankle_l"], t) * d
+    measured = motion.columns["zmp_x"] - c["zmp_x"]
+    assert np.sign(np.mean(measured[stance])) == np.sign(np.mean(predicted[stance])) != 0
+    assert np.corrcoef(predicted[stance], measured[stance])[0, 1] > 0.95
+    assert window_min(motion.columns["margin"], t, 0.6) != pytest.approx(window_min(c["margin"], t, 0.6), abs=1e-4)
+
+
+@pytest.mark.parametrize("right, left", [(0.02, 0.05), (0.0, 0.1), (0.2, 0.05)])
+def test_delays_swapped_between_the_legs_give_the_same_margin(long_walk, right, left):
+    """The gait repeats with the legs exchanged one step later: swapping the legs' delays
+    shifts the real motion by a step and mirrors it, so a whole stride has the same margin."""
+    s, pattern = long_walk
+    c, t = pattern.columns, pattern.time
+    a = rebuild(s, pattern, {j: delayed(c[j], right if j.endswith("_r") else left) for j in JOINTS})
+    b = rebuild(s, pattern, {j: delayed(c[j], left if j.endswith("_r") else right) for j in JOINTS})
+    ma, mb = window_min(a.columns["margin"], t, 1.0), window_min(b.columns["margin"], t, 1.0 + TC)
+    assert ma == pytest.approx(mb, abs=1e-9)
+    assert ma < window_min(c["margin"], t, 1.0)  # unequal legs do cost margin
+    assert a.min_sole_height == pytest.approx(b.min_sole_height, abs=1e-12)
+
+
+def test_support_passes_when_the_chain_puts_the_foot_down(long_walk):
+    """Which foot carries the robot follows the real motion: a walk started late lands late."""
+    s, pattern = long_walk
+    c, t = pattern.columns, pattern.time
+
+    def landings(contact):
+        return t[np.flatnonzero((contact[1:] != SWING) & (contact[:-1] == SWING)) + 1]
+
+    motion = rebuild(s, pattern, {j: delayed(c[j], 0.7) for j in JOINTS})
+    planned, real = landings(pattern.contact["r"]), landings(motion.contact["r"])
+    assert len(real) == len(planned) - 1 or len(real) == len(planned)
+    np.testing.assert_allclose(real[:2], planned[:2] + 0.7, atol=1.5e-3)
+    assert set(np.unique(motion.contact["l"])) <= {SWING, TOE, HEEL, 3}
