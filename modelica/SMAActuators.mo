@@ -16,7 +16,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
 
   partial model Eq17TimeConstant "Eq 17: the wire's lumped thermal time constant, tau = rho c_p d / (4 h_c)"
     extends WireMaterial;
-    output Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
+    final parameter Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
   end Eq17TimeConstant;
 
   partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection"
@@ -154,6 +154,23 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   equation
     der(theta) = (theta_ref - theta) / time_constant;
   end FirstOrderLagStandalone;
+
+  model TransportDelayJoint "The paper's own actuator model: the joint follows its reference after a pure delay of Eq 17's time"
+    extends JointActuator;
+    extends Eq17TimeConstant;
+    parameter Real K_p(unit = "N.m/rad") = 1.0 "stiffness of the position loop that holds the delayed angle";
+    parameter Real K_d(unit = "N.m.s/rad") = 0.05 "damping of that loop";
+    output Real theta_delayed(unit = "rad") = delay(theta_ref, time_constant) "the reference a delay time ago";
+  equation
+    tau = K_p * (theta_delayed - theta) - K_d * omega;
+  end TransportDelayJoint;
+
+  model TransportDelayStandalone "The paper's own actuator model on its own: the joint angle is its reference a delay time ago (Eq 17)"
+    extends Eq17TimeConstant;
+    input Real theta_ref(unit = "rad") "reference joint angle";
+    input Real tau_load(unit = "N.m") "load torque (the delay model does not depend on it)";
+    output Real theta(unit = "rad") = delay(theta_ref, time_constant) "joint angle";
+  end TransportDelayStandalone;
 
   model DCMotorJoint "A DC-motor joint: torque source with a PD position loop and a torque limit"
     extends JointActuator;

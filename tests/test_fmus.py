@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import sys
@@ -316,3 +317,113 @@ def test_an_fmu_error_mid_run_carries_the_fmus_message():
     inst.reset()
     with pytest.raises(FmuRunError, match=r"instance ankle.*state T is not finite"):
         inst.step(1e-3)
+
+
+# ---------------------------------------------------------------- delay(): TransportDelay FMUs
+
+DELAY = {"2.0": FMUS / "TransportDelayStandalone.fmu", "3.0": FMUS / "fmi3" / "TransportDelayStandalone.fmu"}
+
+
+def _drive_delay(inst, u, h):
+    out = []
+    for value in u:
+        inst.input_values[0] = value
+        inst.set_inputs()
+        out.append(inst.outputs()[0])
+        inst.step(h, push_inputs=False)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_transport_delay_is_numpy_interpolation_of_the_input_history(version, kind):
+    """delay(theta_ref, Eq 17): the output is the input a delay time ago, linear between the
+    samples the FMU records (Co-Simulation: every RK4 substep, the input held over the step;
+    Model Exchange: every accepted step the importer reports), the start value before."""
+    d, h, sub = 126e-6, 0.005, 1e-3
+    inst = FmuInstance(open_fmu(DELAY[version]), "delay", ["theta_ref", "tau_load"], ["theta", "time_constant"],
+                       {"d": d}, kind=kind, max_step=sub)
+    t = np.arange(0, 4.0, h)
+    u = 0.4 + 0.3 * np.sin(2 * np.pi * t / 1.5)
+    inst.input_values[:] = [u[0], 0.0]
+    inst.reset()
+    tau = float(inst.outputs()[1])
+    assert tau == pytest.approx(eq17_time_constant(d), rel=1e-12)
+    out = _drive_delay(inst, u, h)
+    inst.close()
+    per = int(round(h / sub)) if kind == "cs" else 1
+    when = np.concatenate([[0.0], np.arange(1, len(t) * per + 1) * (h / per)])
+    what = np.concatenate([[u[0]], np.repeat(u, per)])
+    np.testing.assert_allclose(out, np.interp(t - tau, when, what), rtol=0, atol=1e-12)
+    assert np.all(out[t < tau] == u[0])  # Modelica: e(t_start) while t - T <= t_start
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_transport_delay_history_is_part_of_the_fmu_state(version, tmp_path):
+    """Get, set and serialize the FMU state mid-run: the delay history travels with it, so a
+    restored instance continues exactly as the original."""
+    import fmpy
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    path = DELAY[version]
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    folder = fmpy.extract(str(path), unzipdir=str(tmp_path / "x"))
+    cls = FMU2Slave if version == "2.0" else FMU3Slave
+    token = md.guid if version == "2.0" else md.instantiationToken
+    fmu = cls(guid=token, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
+    fmu.instantiate()
+    if version == "2.0":
+        fmu.setupExperiment(startTime=0.0)
+        set_, get = fmu.setReal, fmu.getReal
+    else:
+        set_, get = fmu.setFloat64, fmu.getFloat64
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    h, t = 0.01, 0.0
+
+    def advance(n):
+        nonlocal t
+        values = []
+        for _ in range(n):
+            set_([vr["theta_ref"]], [0.3 * math.sin(3 * t)])
+            values.append(get([vr["theta"]])[0])
+            fmu.doStep(t, h)
+            t += h
+        return values
+
+    advance(150)
+    state = fmu.getFMUState()  # FMPy names these alike for FMI 2 and 3
+    blob = fmu.serializeFMUState(state)
+    t0 = t
+    first = advance(150)
+    fmu.setFMUState(fmu.deserializeFMUState(blob))
+    t = t0
+    again = advance(150)
+    assert again == first and np.ptp(first) > 0.1
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_libcosim_runs_the_transport_delay():
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_step_size(step_size=int(1e6))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(manipulator=override)
+    index = execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(DELAY["2.0"]), instance_name="d"))
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=index)}
+    override.slave_real_values(index, [refs["theta_ref"]], [0.2])
+    assert execution.simulate_until(target_time=int(0.5e9))
+    # the input stepped from its start 0 to 0.2 at t = 0; a 0.907 s delay still shows the start
+    assert observer.last_real_values(slave_index=index, variable_references=[refs["theta"]]) == [0.0]
+    assert execution.simulate_until(target_time=int(1.5e9))
+    assert observer.last_real_values(slave_index=index, variable_references=[refs["theta"]]) == pytest.approx([0.2])

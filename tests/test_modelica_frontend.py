@@ -44,7 +44,7 @@ def state_vector(model, **values):
 
 def rates(model, p, inputs, **state):
     """der(x) of the flattened model, by state name."""
-    xdot = np.array(model.ode(state_vector(model, **state), inputs, list(p.values()))).ravel()
+    xdot = np.array(model.ode(state_vector(model, **state), inputs, list(p.values()), [])).ravel()
     return dict(zip((s.name for s in model.states), xdot))
 
 
@@ -103,9 +103,9 @@ def test_every_actuator_shares_the_joint_interface():
 def test_dc_motor_torque_limit():
     m = load_model(MODELICA, "SMAActuators.DCMotorJoint")
     p = {v.name: v.start for v in m.parameters}
-    y = np.array(m.out([], [1.0, 0.0, 0.0], list(p.values()))).ravel()
+    y = np.array(m.out([], [1.0, 0.0, 0.0], list(p.values()), [])).ravel()
     assert y[0] == pytest.approx(p["tau_max"])
-    y = np.array(m.out([], [0.01, 0.0, 0.2], list(p.values()))).ravel()
+    y = np.array(m.out([], [0.01, 0.0, 0.2], list(p.values()), [])).ravel()
     assert y[0] == pytest.approx(p["K_p"] * 0.01 - p["K_d"] * 0.2)
 
 

@@ -49,8 +49,8 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
     """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
     if _is_parameter(model, "I_e"):
         start["I_e"] = inertia
-    if "theta" in model.variables:
-        start["theta"] = theta0  # the joint starts in its pose
+    if model.variables["theta"].start is not None:  # a state (not a delayed output): the joint starts in its pose
+        start["theta"] = theta0
     inst = FmuInstance(model, "real", ["theta_ref", "tau_load"], ["theta"], start, kind=spec.kind,
                        max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)

@@ -22,7 +22,8 @@ STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"
 # joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
 # beside them that computes the same joint's real trajectory faster
 STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
-                      "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu"}
+                      "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu",
+                      "SMAActuators.TransportDelayJoint": "TransportDelayStandalone.fmu"}
 
 
 @dataclass(frozen=True)

@@ -199,7 +199,10 @@ class FmuInstance:
         return self._dx.copy()
 
     def _integrate(self, h: float) -> None:
-        if self._nx == 0:
+        f = self._fmu
+        if self._nx == 0:  # nothing to integrate, but the step is accepted (a delay's history grows)
+            (f.fmi3SetTime if self.fmi3 else f.fmi2SetTime)(f.component, self.time + h)
+            f.completedIntegratorStep()
             return
         n = max(1, math.ceil(h / self.max_step - 1e-9))
         dt = h / n
@@ -213,7 +216,6 @@ class FmuInstance:
             t += dt
         if not np.all(np.isfinite(x)):
             raise FmuRunError(f"{self.interface.path} (instance {self.name}): states not finite at t = {t:.6g} s")
-        f = self._fmu
         (f.fmi3SetTime if self.fmi3 else f.fmi2SetTime)(f.component, t)
         setter = f.fmi3SetContinuousStates if self.fmi3 else f.fmi2SetContinuousStates
         setter(f.component, self._x_ptr, self._nx)

@@ -1,11 +1,16 @@
 """Modelica -> explicit CasADi functions, through pymoca.
 
 pymoca flattens a model into residual equations over CasADi expressions.  The FMI layer needs
-explicit functions ``der(x) = f(x, u, p)`` and ``y = g(x, u, p)``, so the equations are put in
+explicit functions ``der(x) = f(x, u, p, d)`` and ``y = g(x, u, p, d)``, so the equations are put in
 causal order here: repeatedly take an equation with a single unknown left, check that it is
 affine in that unknown (its derivative does not depend on it) and solve it.  An equation that
 is not affine in its last unknown, or a set of equations where no equation has a single unknown
 (an algebraic loop), is an error naming the equations.
+
+``delay(expr, delayTime)`` (Modelica's operator; pymoca 0.12 takes the two-argument form, whose
+delayTime must be a parameter expression, so that delayMax is delayTime itself) becomes an
+argument ``d`` of both functions: the value of ``expr`` a delayTime ago, which the FMI layer
+looks up in a history it keeps; ``delays(x, u, p) -> (expr, delayTime)`` gives it what to record.
 """
 
 from __future__ import annotations
@@ -38,7 +43,8 @@ class Variable:
 
 @dataclass(frozen=True)
 class ExplicitModel:
-    """A model in explicit form: ``ode(x, u, p) -> der(x)``, ``out(x, u, p) -> y``."""
+    """A model in explicit form: ``ode(x, u, p, d) -> der(x)``, ``out(x, u, p, d) -> y``, with
+    ``d`` the delayed values and ``delays(x, u, p) -> (expr, delayTime)`` what they delay."""
 
     name: str
     states: tuple[Variable, ...]
@@ -47,6 +53,8 @@ class ExplicitModel:
     parameters: tuple[Variable, ...]
     ode: ca.Function
     out: ca.Function
+    delays: ca.Function
+    number_of_delays: int = 0
 
 
 def _variable(var, value=None) -> Variable:
@@ -82,6 +90,23 @@ def _comments(folder: Path, name: str) -> dict[str, str]:
     return found
 
 
+def _split_parameters(parameters) -> tuple[list, list]:
+    """Free parameters (a number) and calculated ones (bound to an expression of others), the
+    calculated ones' expressions in terms of free parameters only."""
+    free = [v for v in parameters if not isinstance(v.value, (ca.MX, ca.SX))]
+    calculated = [v for v in parameters if isinstance(v.value, (ca.MX, ca.SX))]
+    syms = [v.symbol for v in calculated]
+    for _ in range(len(calculated)):  # a calculated parameter may use another one
+        for v in calculated:
+            v.value = _bind(v.value, syms, [w.value for w in calculated])
+    return free, calculated
+
+
+def _bind(expr, symbols: list, values: list) -> ca.MX:
+    expr = ca.MX(expr)
+    return ca.substitute([expr], symbols, values)[0] if symbols else expr
+
+
 def load_model(folder: Path, name: str) -> ExplicitModel:
     """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``.
 
@@ -96,11 +121,15 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
         raise ModelError(f"{name}: pymoca cannot flatten the model: {exc}") from None
     states = [s.symbol for s in m.states]
     ders = [s.symbol for s in m.der_states]
-    inputs = [s.symbol for s in m.inputs]
-    params = [s.symbol for s in m.parameters]
+    delayed = set(m.delay_states)  # pymoca lists the symbol of each delay() among the inputs
+    inputs = [s.symbol for s in m.inputs if s.symbol.name() not in delayed]
+    d_syms = [s.symbol for s in m.inputs if s.symbol.name() in delayed]
+    free, calculated = _split_parameters(m.parameters)
+    params = [s.symbol for s in free]
     algebraic = [s.symbol for s in m.alg_states]
     unknowns = {v.name(): v for v in ders + algebraic}
-    equations = [ca.MX(e) for e in m.equations]
+    bound = ([v.symbol for v in calculated], [v.value for v in calculated])
+    equations = [_bind(e, *bound) for e in m.equations]
     if len(equations) != len(unknowns):
         raise ModelError(f"{name}: {len(equations)} equations for {len(unknowns)} unknowns")
     solved: dict[str, ca.MX] = {}
@@ -131,21 +160,41 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
                             if n not in solved and ca.depends_on(equations[i], v)})
             raise ModelError(f"{name}: algebraic loop among equations {[i + 1 for i in pending]} "
                              f"in {', '.join(names)}")
-    x, u, p = ca.vertcat(*states), ca.vertcat(*inputs), ca.vertcat(*params)
+    x, u, p, d = ca.vertcat(*states), ca.vertcat(*inputs), ca.vertcat(*params), ca.vertcat(*d_syms)
     xdot = ca.vertcat(*[solved[d.name()] for d in ders])
     by_name = {v.symbol.name(): v for v in list(m.states) + list(m.inputs) + list(m.alg_states)}
     # an output is a state or an input itself, or an algebraic variable that was solved
     output_symbols = [solved.get(o, by_name[o].symbol) for o in m.outputs]
+    # a calculated parameter (a parameter bound to an expression of others, e.g. Eq 17's time
+    # constant) is shown to importers as an output, computed from the parameters
+    output_symbols += [v.value for v in calculated]
     y = ca.vertcat(*output_symbols)
-    ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
-    out = ca.Function("out", [x, u, p], [y], ["x", "u", "p"], ["y"])
+    ode = ca.Function("ode", [x, u, p, d], [xdot], ["x", "u", "p", "d"], ["xdot"])
+    out = ca.Function("out", [x, u, p, d], [y], ["x", "u", "p", "d"], ["y"])
+    order = [m.delay_states.index(s.name()) for s in d_syms]
+    known = [unknowns[n] for n in solved]  # a delay's arguments may name algebraic variables
+    values = [solved[n] for n in solved]
+
+    def explicit(e):
+        return ca.substitute([ca.MX(e)], known, values)[0] if known else ca.MX(e)
+
+    exprs = [explicit(_bind(m.delay_arguments[i].expr, *bound)) for i in order]
+    times = [explicit(_bind(m.delay_arguments[i].duration, *bound)) for i in order]
+    for e, t in zip(exprs, times):
+        if any(ca.depends_on(t, v) for v in states + inputs + d_syms):
+            raise ModelError(f"{name}: delay({e}, {t}): the delay time must be a parameter expression")
+        if any(ca.depends_on(e, v) for v in d_syms):
+            raise ModelError(f"{name}: delay({e}, ...) of a delayed value is not supported")
+    delays = ca.Function("delays", [x, u, p], [ca.vertcat(*exprs), ca.vertcat(*times)], ["x", "u", "p"],
+                         ["expr", "delay_time"])
     comments = _comments(folder, name)
     describe = lambda v: replace(v, description=v.description or comments.get(v.name, ""))  # noqa: E731
     return ExplicitModel(
         name=name,
         states=tuple(describe(_variable(v)) for v in m.states),
-        inputs=tuple(describe(_variable(v)) for v in m.inputs),
-        outputs=tuple(describe(_variable(by_name[o])) for o in m.outputs),
-        parameters=tuple(describe(_variable(v, v.value)) for v in m.parameters),
-        ode=ode, out=out,
+        inputs=tuple(describe(_variable(v)) for v in m.inputs if v.symbol.name() not in delayed),
+        outputs=tuple(describe(_variable(by_name[o])) for o in m.outputs)
+        + tuple(describe(_variable(v, 0.0)) for v in calculated),
+        parameters=tuple(describe(_variable(v, v.value)) for v in free),
+        ode=ode, out=out, delays=delays, number_of_delays=len(d_syms),
     )

@@ -95,6 +95,9 @@ Core* core_new(const char* instance_name, const char* token, int co_simulation, 
     c->k3 = zeros(MODEL.nx, sizeof(double));
     c->k4 = zeros(MODEL.nx, sizeof(double));
     c->xtmp = zeros(MODEL.nx, sizeof(double));
+    c->d = zeros(MODEL.nd, sizeof(double));
+    c->e_now = zeros(MODEL.nd, sizeof(double));
+    c->T_now = zeros(MODEL.nd, sizeof(double));
     core_reset(c);
     return c;
 }
@@ -108,6 +111,7 @@ void core_reset(Core* c) {
     c->max_step = 1e-3;
     c->substeps = 1;
     c->y_valid = c->dx_valid = 0;
+    c->hn = 0;
 }
 
 void core_free(Core* c) {
@@ -115,16 +119,108 @@ void core_free(Core* c) {
     free(c->x); free(c->u); free(c->p); free(c->y); free(c->dx);
     free(c->arg); free(c->res); free(c->iw); free(c->w);
     free(c->k1); free(c->k2); free(c->k3); free(c->k4); free(c->xtmp);
+    free(c->d); free(c->e_now); free(c->T_now); free(c->ht); free(c->hv);
     free(c->name);
     free(c);
 }
 
-/* ---- evaluation of the generated functions ---- */
+/* ---- delay(): the history of the delayed expressions ---- */
 
-static int eval(Core* c, model_function f, const double* x, double* out) {
+/* the expressions and their delay times at (x, u, p) into e_now and T_now */
+static int delay_inputs(Core* c, const double* x) {
     c->arg[0] = x;
     c->arg[1] = c->u;
     c->arg[2] = c->p;
+    c->res[0] = c->e_now;
+    c->res[1] = c->T_now;
+    return MODEL.dly(c->arg, c->res, c->iw, c->w, 0);
+}
+
+/* expression i at time `at` from the history, linear between samples; before the first sample
+ * it is the first (Modelica: delay(e, T) = e(t_start) while t - T <= t_start); past the last
+ * sample, between it and the value now (an evaluation inside a step, at a time t) */
+static double history_value(const Core* c, size_t i, double at, double t) {
+    const size_t nd = MODEL.nd;
+    if (c->hn == 0) return c->e_now[i];
+    if (at <= c->ht[0]) return c->hv[i];
+    size_t last = c->hn - 1;
+    if (at >= c->ht[last]) {
+        double t0 = c->ht[last], v0 = c->hv[last * nd + i];
+        if (t <= t0) return v0;
+        double w = (at - t0) / (t - t0);
+        return v0 + (w > 1 ? 1 : w) * (c->e_now[i] - v0);
+    }
+    size_t lo = 0, hi = last;  /* ht[lo] <= at < ht[hi] */
+    while (hi - lo > 1) {
+        size_t mid = (lo + hi) / 2;
+        if (c->ht[mid] <= at) lo = mid; else hi = mid;
+    }
+    double w = (at - c->ht[lo]) / (c->ht[hi] - c->ht[lo]);
+    return c->hv[lo * nd + i] + w * (c->hv[hi * nd + i] - c->hv[lo * nd + i]);
+}
+
+static int delayed_values(Core* c, double t, const double* x) {
+    if (MODEL.nd == 0) return 0;
+    if (delay_inputs(c, x)) return 1;
+    for (size_t i = 0; i < MODEL.nd; i++) c->d[i] = history_value(c, i, t - c->T_now[i], t);
+    return 0;
+}
+
+static int reserve_history(Core* c, size_t n) {
+    if (n <= c->hcap) return 0;
+    size_t cap = c->hcap ? c->hcap : 256;
+    while (cap < n) cap *= 2;
+    double* ht = realloc(c->ht, cap * sizeof(double));
+    if (!ht) return 1;
+    c->ht = ht;
+    double* hv = realloc(c->hv, cap * MODEL.nd * sizeof(double));
+    if (!hv) return 1;
+    c->hv = hv;
+    c->hcap = cap;
+    return 0;
+}
+
+/* append (t, e(x)) and forget what no delay can reach any more (one older sample is kept to
+ * interpolate from): the history holds the longest delay time's worth of samples */
+static int record_history(Core* c, double t, const double* x) {
+    const size_t nd = MODEL.nd;
+    if (nd == 0) return CORE_OK;
+    if (delay_inputs(c, x) || reserve_history(c, c->hn + 1)) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: recording the delay history failed at t = %g s",
+                 MODEL.identifier, t);
+        return CORE_ERROR;
+    }
+    if (c->hn > 0 && t <= c->ht[c->hn - 1]) c->hn--;  /* the same instant again: replace it */
+    c->ht[c->hn] = t;
+    memcpy(c->hv + c->hn * nd, c->e_now, nd * sizeof(double));
+    c->hn++;
+    double longest = 0;
+    for (size_t i = 0; i < nd; i++) if (c->T_now[i] > longest) longest = c->T_now[i];
+    size_t drop = 0;
+    while (drop + 1 < c->hn && c->ht[drop + 1] <= t - longest) drop++;
+    if (drop > c->hn / 2) {  /* compact now and then, not at every sample */
+        memmove(c->ht, c->ht + drop, (c->hn - drop) * sizeof(double));
+        memmove(c->hv, c->hv + drop * nd, (c->hn - drop) * nd * sizeof(double));
+        c->hn -= drop;
+    }
+    return CORE_OK;
+}
+
+int core_initialized(Core* c) {
+    c->hn = 0;
+    return record_history(c, c->time, c->x);
+}
+
+int core_completed_step(Core* c) { return record_history(c, c->time, c->x); }
+
+/* ---- evaluation of the generated functions ---- */
+
+static int eval(Core* c, model_function f, double t, const double* x, double* out) {
+    if (delayed_values(c, t, x)) return 1;
+    c->arg[0] = x;
+    c->arg[1] = c->u;
+    c->arg[2] = c->p;
+    c->arg[3] = c->d;
     c->res[0] = out;
     return f(c->arg, c->res, c->iw, c->w, 0);
 }
@@ -133,7 +229,7 @@ static int eval(Core* c, model_function f, const double* x, double* out) {
  * until a set or a step changes what they depend on) */
 static int update(Core* c, model_function f, double* buffer, int* valid, const char* what) {
     if (*valid) return CORE_OK;
-    if (eval(c, f, c->x, buffer)) {
+    if (eval(c, f, c->time, c->x, buffer)) {
         core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the %s failed", MODEL.identifier, what);
         return CORE_ERROR;
     }
@@ -293,15 +389,19 @@ int core_do_step(Core* c, double t, double h) {
     if (steps < c->substeps) steps = c->substeps;
     const double dt = steps ? h / (double)steps : 0.0;
     for (long s = 0; s < steps; s++) {
-        if (eval(c, MODEL.ode, c->x, c->k1)) goto failed;
-        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k1[i];
-        if (eval(c, MODEL.ode, c->xtmp, c->k2)) goto failed;
-        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k2[i];
-        if (eval(c, MODEL.ode, c->xtmp, c->k3)) goto failed;
-        for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + dt * c->k3[i];
-        if (eval(c, MODEL.ode, c->xtmp, c->k4)) goto failed;
-        for (size_t i = 0; i < nx; i++)
-            c->x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
+        const double ts = t + (double)s * dt;
+        if (nx) {
+            if (eval(c, MODEL.ode, ts, c->x, c->k1)) goto failed;
+            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k1[i];
+            if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k2)) goto failed;
+            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k2[i];
+            if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k3)) goto failed;
+            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + dt * c->k3[i];
+            if (eval(c, MODEL.ode, ts + dt, c->xtmp, c->k4)) goto failed;
+            for (size_t i = 0; i < nx; i++)
+                c->x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
+        }
+        if (record_history(c, ts + dt, c->x)) return CORE_ERROR;  /* the inputs held over the step */
     }
     c->time = t + h;
     invalidate(c);
@@ -325,45 +425,64 @@ typedef struct {
     CoreMode mode;
     double time, max_step;
     int substeps;
-    double values[];  /* x, u, p */
+    size_t hn;        /* delay history samples that follow x, u, p */
+    double values[];  /* x, u, p, then the history's times (hn) and values (hn x nd) */
 } Snapshot;
 
-size_t core_snapshot_size(void) {
-    return sizeof(Snapshot) + (MODEL.nx + MODEL.nu + MODEL.np) * sizeof(double);
+static size_t snapshot_bytes(size_t hn) {
+    return sizeof(Snapshot) + (MODEL.nx + MODEL.nu + MODEL.np + hn * (1 + MODEL.nd)) * sizeof(double);
 }
 
+size_t core_snapshot_size(const void* snapshot) { return snapshot_bytes(((const Snapshot*)snapshot)->hn); }
+
 void* core_snapshot(Core* c, void* reuse) {
-    Snapshot* s = reuse ? reuse : malloc(core_snapshot_size());
+    Snapshot* s = realloc(reuse, snapshot_bytes(c->hn));
     if (!s) return NULL;
     s->mode = c->mode;
     s->time = c->time;
     s->max_step = c->max_step;
     s->substeps = c->substeps;
-    memcpy(s->values, c->x, MODEL.nx * sizeof(double));
-    memcpy(s->values + MODEL.nx, c->u, MODEL.nu * sizeof(double));
-    memcpy(s->values + MODEL.nx + MODEL.nu, c->p, MODEL.np * sizeof(double));
+    s->hn = c->hn;
+    double* v = s->values;
+    memcpy(v, c->x, MODEL.nx * sizeof(double)); v += MODEL.nx;
+    memcpy(v, c->u, MODEL.nu * sizeof(double)); v += MODEL.nu;
+    memcpy(v, c->p, MODEL.np * sizeof(double)); v += MODEL.np;
+    if (c->hn) {
+        memcpy(v, c->ht, c->hn * sizeof(double)); v += c->hn;
+        memcpy(v, c->hv, c->hn * MODEL.nd * sizeof(double));
+    }
     return s;
 }
 
 int core_restore(Core* c, const void* snapshot) {
     const Snapshot* s = snapshot;
+    if (reserve_history(c, s->hn)) return CORE_ERROR;
     c->mode = s->mode;
     c->time = s->time;
     c->max_step = s->max_step;
     c->substeps = s->substeps;
-    memcpy(c->x, s->values, MODEL.nx * sizeof(double));
-    memcpy(c->u, s->values + MODEL.nx, MODEL.nu * sizeof(double));
-    memcpy(c->p, s->values + MODEL.nx + MODEL.nu, MODEL.np * sizeof(double));
+    const double* v = s->values;
+    memcpy(c->x, v, MODEL.nx * sizeof(double)); v += MODEL.nx;
+    memcpy(c->u, v, MODEL.nu * sizeof(double)); v += MODEL.nu;
+    memcpy(c->p, v, MODEL.np * sizeof(double)); v += MODEL.np;
+    c->hn = s->hn;
+    if (s->hn) {
+        memcpy(c->ht, v, s->hn * sizeof(double)); v += s->hn;
+        memcpy(c->hv, v, s->hn * MODEL.nd * sizeof(double));
+    }
     invalidate(c);
     return CORE_OK;
 }
 
 void core_serialize(const void* snapshot, unsigned char* bytes) {
-    memcpy(bytes, snapshot, core_snapshot_size());
+    memcpy(bytes, snapshot, core_snapshot_size(snapshot));
 }
 
 void* core_deserialize(const unsigned char* bytes, size_t size) {
-    if (size != core_snapshot_size()) return NULL;
+    if (size < sizeof(Snapshot)) return NULL;
+    Snapshot head;
+    memcpy(&head, bytes, sizeof head);
+    if (size != snapshot_bytes(head.hn)) return NULL;
     void* s = malloc(size);
     if (s) memcpy(s, bytes, size);
     return s;

@@ -45,6 +45,14 @@ typedef struct {
     double max_step;  /* longest RK4 substep in a doStep, s */
     int substeps;     /* fewest RK4 substeps per doStep */
 
+    /* delay(): what the delayed expressions were, recorded at accepted steps, oldest first */
+    double* d;       /* the delayed values for the evaluation at hand (nd) */
+    double* e_now;   /* the expressions now (nd) */
+    double* T_now;   /* their delay times (nd) */
+    double* ht;      /* times of the history's samples (hcap) */
+    double* hv;      /* values, one row of nd per sample (hcap x nd) */
+    size_t hn, hcap;
+
     /* work of the CasADi functions and of RK4 */
     const double** arg;
     double** res;
@@ -71,11 +79,15 @@ int core_derivatives(Core* c, double dx[], size_t n);
 int core_set_states(Core* c, const double x[], size_t n);
 int core_get_states(Core* c, double x[], size_t n);
 int core_do_step(Core* c, double t, double h);
+/* the delay history: started at the end of initialization, extended at each accepted step of an
+ * importer's integrator (Model Exchange; Co-Simulation records at every RK4 substep itself) */
+int core_initialized(Core* c);
+int core_completed_step(Core* c);
 
-/* FMU state: a snapshot of everything that determines the future */
+/* FMU state: a snapshot of everything that determines the future (the delay history included) */
 void* core_snapshot(Core* c, void* reuse);
 int core_restore(Core* c, const void* snapshot);
-size_t core_snapshot_size(void);
+size_t core_snapshot_size(const void* snapshot);
 void core_serialize(const void* snapshot, unsigned char* bytes);
 void* core_deserialize(const unsigned char* bytes, size_t size);
 

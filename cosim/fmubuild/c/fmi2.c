@@ -74,7 +74,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     CORE(c)->mode = CORE(c)->co_simulation ? MODE_STEP : MODE_EVENT;
-    return fmi2OK;
+    return (fmi2Status)core_initialized(CORE(c));  /* the delay history starts here */
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
@@ -143,12 +143,12 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
     (void)c; (void)state;
-    *size = core_snapshot_size();
+    *size = core_snapshot_size(state);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serialized[], size_t size) {
-    if (size < core_snapshot_size()) return not_supported(c, "a serialization buffer that small");
+    if (size < core_snapshot_size(state)) return not_supported(c, "a serialization buffer that small");
     core_serialize(state, (unsigned char*)serialized);
     return fmi2OK;
 }
@@ -193,9 +193,10 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean* enterEventMode, fmi2Boolean* terminateSimulation) {
-    (void)c; (void)noSetFMUStatePriorToCurrentPoint;
+    (void)noSetFMUStatePriorToCurrentPoint;
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
+    if (core_completed_step(CORE(c))) return fmi2Error;  /* an accepted step: the delay history grows */
     return fmi2OK;
 }
 

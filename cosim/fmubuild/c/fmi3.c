@@ -95,7 +95,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     CORE(c)->mode = CORE(c)->co_simulation ? MODE_STEP : MODE_EVENT;
-    return fmi3OK;
+    return (fmi3Status)core_initialized(CORE(c));  /* the delay history starts here */
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
@@ -220,12 +220,12 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState* state) {
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t* size) {
     (void)c; (void)state;
-    *size = core_snapshot_size();
+    *size = core_snapshot_size(state);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte serialized[], size_t size) {
-    if (size < core_snapshot_size()) return not_supported(c, "a serialization buffer that small");
+    if (size < core_snapshot_size(state)) return not_supported(c, "a serialization buffer that small");
     core_serialize(state, serialized);
     return fmi3OK;
 }
@@ -330,9 +330,10 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation) {
-    (void)c; (void)noSetFMUStatePriorToCurrentPoint;
+    (void)noSetFMUStatePriorToCurrentPoint;
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
+    if (core_completed_step(CORE(c))) return fmi3Error;  /* an accepted step: the delay history grows */
     return fmi3OK;
 }
 

@@ -1,0 +1,29 @@
+# yaml-language-server: $schema=../cosim/data/scenario.schema.json
+# The paper's case with the paper's own actuator model: "the dynamics of the SMA actuator is
+# modeled with a delay time". Every joint follows its reference after a pure transport delay
+# whose time is Eq 17 of its sized wire (TransportDelayJoint, Modelica's delay(); the filter's
+# fast path uses TransportDelayStandalone beside it).
+name: paper_delay
+robot:
+  height: 0.40        # m
+  mass: 1.0           # kg
+gait:
+  cycle_time: 3.0     # s, Tc
+  step_length: 0.12   # m, Ds
+  double_support_fraction: 0.2
+  cycles: 2.5         # steps of Tc
+  human:
+    hip_height_min: 0.170   # m (see paper.yaml)
+    hip_height_max: 0.180   # m
+control:
+  xed: 0.025          # m, the paper's best pattern
+  xsd: 0.015          # m
+actuation:
+  max_voltage: 18.0   # V
+actuators:
+  hip_r: {fmu: fmus/TransportDelayJoint.fmu}
+  knee_r: {fmu: fmus/TransportDelayJoint.fmu}
+  ankle_r: {fmu: fmus/TransportDelayJoint.fmu}
+  hip_l: {fmu: fmus/TransportDelayJoint.fmu}
+  knee_l: {fmu: fmus/TransportDelayJoint.fmu}
+  ankle_l: {fmu: fmus/TransportDelayJoint.fmu}
