@@ -21,10 +21,17 @@ control:
   xsd: 0.015          # m
 actuation:
   max_voltage: 18.0   # V
+# In the full co-simulation (`cosim run --plant`, `cosim simulate`) a PD loop holds each joint at
+# the model's angle; it is as stiff as the DC motors' (K_p 50 N.m/rad) so that the robot follows
+# the lagged angle rather than the loop's compliance (the default K_p of 1 N.m/rad would let
+# the stance leg fold under 0.6 N.m), and therefore steps at 0.25 ms, as paper_dc.yaml does.
+plant:
+  time_step: 0.00025          # s
+  communication_step: 0.00025 # s
 actuators:
-  hip_r: {fmu: fmus/FirstOrderLagJoint.fmu}
-  knee_r: {fmu: fmus/FirstOrderLagJoint.fmu}
-  ankle_r: {fmu: fmus/FirstOrderLagJoint.fmu}
-  hip_l: {fmu: fmus/FirstOrderLagJoint.fmu}
-  knee_l: {fmu: fmus/FirstOrderLagJoint.fmu}
-  ankle_l: {fmu: fmus/FirstOrderLagJoint.fmu}
+  hip_r: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
+  knee_r: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
+  ankle_r: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
+  hip_l: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
+  knee_l: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
+  ankle_l: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}

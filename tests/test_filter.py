@@ -220,3 +220,16 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path):
                               "--resume", "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True)
     assert resumed.returncode in (0, 3) and (out / "surface.csv").is_file()
     assert len(pd.read_csv(out / "surface.csv")) == 16
+
+
+def test_fast_path_and_full_cosimulation_agree_at_the_papers_best_pattern_with_the_delay():
+    """The paper's actuator model (a pure delay of Eq 17's time), its best pattern at Tc = 3 s:
+    the fast path's rebuilt real motion and the full co-simulation give the same verdict."""
+    scenario = load(ROOT / "scenarios" / "paper_delay.yaml")
+    data = absolute_fmus(scenario.data)
+    fast = evaluate_candidate(data, scenario.source, 0.025, 0.015)
+    plant_scenario = load(ROOT / "scenarios" / "paper_delay.yaml", ["filter.real_trajectory=plant", "plant.gif=false"])
+    plant = evaluate_candidate(absolute_fmus(plant_scenario.data), plant_scenario.source, 0.025, 0.015)
+    assert fast.status in ("stable", "unstable_real") and plant.status in ("stable", "unstable_real", "fallen")
+    assert (fast.status == "stable") == (plant.status == "stable")
+    assert fast.response_time_s["knee_r"] == pytest.approx(plant.response_time_s["knee_r"])  # the same sizing
