@@ -65,9 +65,24 @@ class FmuDrive:
                          list(zip(a.joints, a.tau_slots))) for a in actuators]
 
     def reset(self, time_step: float) -> None:
+        """Initialise the instances with the robot in its start pose (a delay's history, say,
+        starts from it), at rest."""
         self.h = time_step * self.ratio  # the communication step
+        q0 = self.reference.q[0]
+        self._signals[0], self._signals[1], self._signals[2] = q0, q0, 0.0
+        flat = self._signals.ravel()
+        for instance, sources, _ in self._wiring:
+            flat.take(sources, out=instance.input_values)
+            instance.reset(0.0)
+
+    def longest_time_constant(self) -> float:
+        """The longest ``time_constant`` (Eq 17) an actuator reports, 0 if none does."""
+        longest = 0.0
         for a in self.actuators:
-            a.instance.reset(0.0)
+            for name, value in zip(a.record_names, a.instance.outputs()):
+                if name.endswith(".time_constant"):
+                    longest = max(longest, float(value))
+        return longest
 
     def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float) -> None:
         """One communication point: inputs in, outputs out (held), step the instances by h."""
@@ -95,15 +110,19 @@ class FmuDrive:
 
 @dataclass(frozen=True)
 class WarmupFixture:
-    """The experiment's fixture: the robot held in its start pose for ``seconds`` while the
-    drives warm the wires (the FMUs see the start pose at rest)."""
+    """The experiment's fixture: the robot held in its start pose while the drives warm the
+    wires (the FMUs see the start pose at rest), for ``seconds`` or, if longer, ``settle``
+    times the longest time constant an actuator reports (a lag then starts within e^-5 of the
+    pose instead of from its own start value)."""
 
     seconds: float
+    settle: float = 5.0
 
     def apply(self, drive) -> None:
-        if not isinstance(drive, FmuDrive) or self.seconds <= 0:
+        if not isinstance(drive, FmuDrive):
             return
+        seconds = max(self.seconds, self.settle * drive.longest_time_constant()) if self.seconds > 0 else 0.0
         h = drive.h
         q0, rest = drive.reference.q[0], np.zeros(len(JOINTS))
-        for _ in range(int(round(self.seconds / h))):
+        for _ in range(int(round(seconds / h))):
             drive.exchange(q0, q0, rest, h)
