@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 import subprocess
@@ -427,3 +428,75 @@ def test_libcosim_runs_the_transport_delay():
     assert observer.last_real_values(slave_index=index, variable_references=[refs["theta"]]) == [0.0]
     assert execution.simulate_until(target_time=int(1.5e9))
     assert observer.last_real_values(slave_index=index, variable_references=[refs["theta"]]) == pytest.approx([0.2])
+
+
+# ---------------------------------------------------------------- directional derivatives, dependencies
+
+def _me_instance(path: Path, tmp_path: Path):
+    """An FMPy Model Exchange instance of ``path``, initialised, and its modelDescription."""
+    import fmpy
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    md = fmpy.read_model_description(str(path))
+    folder = fmpy.extract(str(path), unzipdir=str(tmp_path / path.stem / md.fmiVersion))
+    fmi3 = md.fmiVersion.startswith("3")
+    cls = FMU3Model if fmi3 else FMU2Model
+    fmu = cls(guid=md.instantiationToken if fmi3 else md.guid, unzipDirectory=folder,
+              modelIdentifier=md.modelExchange.modelIdentifier, instanceName="jac")
+    fmu.instantiate()
+    if not fmi3:
+        fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.enterContinuousTimeMode()
+    return fmu, md, fmi3
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=lambda p: str(p.relative_to(FMUS)))
+def test_directional_derivatives_match_finite_differences_and_the_declared_dependencies(path, tmp_path):
+    """fmi2/3GetDirectionalDerivative (CasADi's exact Jacobians) against central differences of
+    the outputs and state derivatives, at a state off the start; and every dependency the
+    ModelStructure leaves out is one that does not move the unknown."""
+    fmu, md, fmi3 = _me_instance(path, tmp_path)
+    get = fmu.getFloat64 if fmi3 else fmu.getReal
+    set_ = fmu.setFloat64 if fmi3 else fmu.setReal
+    nx = len(md.derivatives)
+    states = [d.variable.derivative for d in md.derivatives]
+    known = [v for v in md.modelVariables if v.causality == "input"] + states
+    unknowns = [o.variable for o in md.outputs] + [d.variable for d in md.derivatives]
+    rng = np.random.default_rng(1)
+    # a point off the start: each known moved a little (inputs, and states such as T, xi, theta)
+    point = {v.valueReference: (float(v.start) if v.start is not None else 0.0) + 0.05 * rng.standard_normal()
+             for v in known}
+    for s in states:
+        if s.name == "T":
+            point[s.valueReference] = 345.0  # inside the transformation band, where xi moves
+        if s.name == "xi":
+            point[s.valueReference] = 0.6
+
+    def evaluate(values):
+        inputs = [v for v in known if v.causality == "input"]
+        if inputs:
+            set_([v.valueReference for v in inputs], [values[v.valueReference] for v in inputs])
+        if nx:
+            x = (ctypes.c_double * nx)(*[values[s.valueReference] for s in states])
+            fmu.setContinuousStates(x, nx)
+        return np.array(get([u.valueReference for u in unknowns]))
+
+    structure = {u.variable.valueReference: u.dependencies for u in list(md.outputs) + list(md.derivatives)}
+    for v in known:
+        h = 1e-6 * max(1.0, abs(point[v.valueReference]))
+        plus, minus = dict(point), dict(point)
+        plus[v.valueReference] += h
+        minus[v.valueReference] -= h
+        fd = (evaluate(plus) - evaluate(minus)) / (2 * h)
+        evaluate(point)
+        exact = np.array(fmu.getDirectionalDerivative([u.valueReference for u in unknowns], [v.valueReference], [1.0]))
+        np.testing.assert_allclose(exact, fd, rtol=1e-4, atol=1e-6 * (1 + np.abs(fd).max()), err_msg=f"d/d {v.name}")
+        for u, value in zip(unknowns, exact):
+            declared = structure[u.valueReference]
+            if declared is not None and v not in declared:
+                assert value == 0.0 and abs(fd[unknowns.index(u)]) < 1e-6, f"{u.name} moves with {v.name}"
+    fmu.terminate()
+    fmu.freeInstance()

@@ -33,7 +33,7 @@ from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_s
 from ..model.body import JOINTS
 from ..model.kinematics import UnreachableError
 from ..model.motion import margin_after_settling, run_up, trace_motion
-from ..model.real_motion import real_motion_from_joints
+from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
 from ..model.trajectory import PatternError
 from ..scenario import Scenario
@@ -218,6 +218,10 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     detail.real_joints, detail.real_motion = real, motion.columns
     result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], run_up(s.gait))
     result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
+    if motion.min_sole_height < -SOLE_TOLERANCE:
+        k = int(np.argmin(motion.columns["lowest_sole_y"]))
+        raise _Stop(Status.UNSTABLE_REAL, f"the real chain puts a sole {-motion.min_sole_height * 1000:.1f} mm into the "
+                                          f"floor at t = {pattern.time[k]:.3f} s (more than {SOLE_TOLERANCE * 1000:g} mm)")
 
 
 # ---------------------------------------------------------------- one candidate

@@ -108,6 +108,22 @@ def layout_of(model: ExplicitModel) -> Layout:
     return Layout(len(model.states), len(model.inputs), len(model.outputs), len(model.parameters))
 
 
+def dependencies(model: ExplicitModel) -> tuple[list[list[tuple[str, int]]], list[list[tuple[str, int]]]]:
+    """Which states and inputs each output and each state derivative depends on: the structural
+    sparsity of their Jacobians (ModelStructure's ``dependencies``)."""
+    x, u = ca.SX.sym("x", len(model.states)), ca.SX.sym("u", len(model.inputs))
+    p, d = ca.SX.sym("p", len(model.parameters)), ca.SX.sym("d", model.number_of_delays)
+    found = []
+    for expr in (model.out.expand()(x, u, p, d), model.ode.expand()(x, u, p, d)):
+        rows = [[] for _ in range(expr.shape[0])]
+        for kind, v in (("state", x), ("input", u)):
+            sp = ca.jacobian(expr, v).sparsity()
+            for r, c in zip(*sp.get_triplet()):
+                rows[r].append((kind, c))
+        found.append(rows)
+    return found[0], found[1]
+
+
 # ---------------------------------------------------------------- C generation
 
 def _c_string(s: str) -> str:
@@ -124,15 +140,20 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
     nx, nu, np_, nd = len(model.states), len(model.inputs), len(model.parameters), model.number_of_delays
     x, u, p, d = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_), ca.SX.sym("d", nd)
     # expand to SX: straight-line C without the MX virtual machine (faster doStep)
-    ode = ca.Function(f"{identifier}_ode", [x, u, p, d], [model.ode.expand()(x, u, p, d)])
-    out = ca.Function(f"{identifier}_out", [x, u, p, d], [model.out.expand()(x, u, p, d)])
+    xdot, y = model.ode.expand()(x, u, p, d), model.out.expand()(x, u, p, d)
+    ode = ca.Function(f"{identifier}_ode", [x, u, p, d], [xdot])
+    out = ca.Function(f"{identifier}_out", [x, u, p, d], [y])
     dly = ca.Function(f"{identifier}_dly", [x, u, p], list(model.delays.expand()(x, u, p)))
+    # the exact Jacobians of the outputs and derivatives in the states and inputs, dense (column
+    # major), for fmi2/3GetDirectionalDerivative; a delayed value depends on no current input
+    jac = ca.Function(f"{identifier}_jac", [x, u, p, d],
+                      [ca.densify(ca.jacobian(e, v)) for e in (y, xdot) for v in (x, u)])
     gen = ca.CodeGenerator(f"{identifier}_equations.c", {"with_header": False, "casadi_int": "long long int",
                                                            "casadi_real": "double"})
-    for f in (ode, out, dly):
+    for f in (ode, out, dly, jac):
         gen.add(f)
     gen.generate(str(folder) + os.sep)
-    sizes = {k: max(getattr(f, k)() for f in (ode, out, dly)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
+    sizes = {k: max(getattr(f, k)() for f in (ode, out, dly, jac)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     number = lambda v: repr(float(v.start))  # noqa: E731  (repr keeps all 17 digits)
     name = lambda v: _c_string(v.name)  # noqa: E731
     text = (
@@ -140,7 +161,8 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
         '#include "model.h"\n\n'
         f"int {identifier}_ode(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
         f"int {identifier}_out(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
-        f"int {identifier}_dly(const double** arg, double** res, model_int* iw, double* w, int mem);\n\n"
+        f"int {identifier}_dly(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
+        f"int {identifier}_jac(const double** arg, double** res, model_int* iw, double* w, int mem);\n\n"
         + _c_array("const double", "x_start", [number(v) for v in model.states])
         + _c_array("const double", "u_start", [number(v) for v in model.inputs])
         + _c_array("const double", "p_start", [number(v) for v in model.parameters])
@@ -152,7 +174,7 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
         f"    {_c_string(identifier)}, {_c_string(token)},\n"
         f"    {nx}, {nu}, {len(model.outputs)}, {np_}, {nd},\n"
         "    x_start, u_start, p_start, x_names, u_names, y_names, p_names,\n"
-        f"    {identifier}_ode, {identifier}_out, {identifier}_dly,\n"
+        f"    {identifier}_ode, {identifier}_out, {identifier}_dly, {identifier}_jac,\n"
         f"    {sizes['sz_arg']}, {sizes['sz_res']}, {sizes['sz_iw']}, {sizes['sz_w']},\n"
         "};\n"
     )
@@ -212,6 +234,7 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
                    "canSerializeFMUState" if fmi3 else "canSerializeFMUstate": "true"}
     if not fmi3:
         state_flags["canNotUseMemoryManagementFunctions"] = "true"
+    state_flags["providesDirectionalDerivatives" if fmi3 else "providesDirectionalDerivative"] = "true"
     ET.SubElement(root, "ModelExchange", {"modelIdentifier": identifier, **state_flags})
     ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier,
                                          "canHandleVariableCommunicationStepSize": "true", **state_flags})
@@ -274,11 +297,20 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     structure = ET.SubElement(root, "ModelStructure")
     derivative_vrs = [lay.derivative(i) for i in range(len(model.states))]
     initial = sorted(set(output_vrs) - set(state_vr.values())) + derivative_vrs
+    out_deps, der_deps = dependencies(model)
+    known_vr = {"state": lay.state, "input": lay.input}
+
+    def depends(deps) -> dict[str, str]:  # FMI 2 names variables by index, FMI 3 by value reference
+        refs = sorted({known_vr[k](i) for k, i in deps}, key=(lambda vr: vr) if fmi3 else index.get)
+        names = [str(vr if fmi3 else index[vr]) for vr in refs]
+        return {"dependencies": " ".join(names), "dependenciesKind": " ".join(["dependent"] * len(names))}
+
+    deps_of = dict(zip(output_vrs, out_deps)) | dict(zip(derivative_vrs, der_deps))
     if fmi3:
         for vr in output_vrs:
-            ET.SubElement(structure, "Output", {"valueReference": str(vr)})
+            ET.SubElement(structure, "Output", {"valueReference": str(vr), **depends(deps_of[vr])})
         for vr in derivative_vrs:
-            ET.SubElement(structure, "ContinuousStateDerivative", {"valueReference": str(vr)})
+            ET.SubElement(structure, "ContinuousStateDerivative", {"valueReference": str(vr), **depends(deps_of[vr])})
         for vr in sorted(initial):
             ET.SubElement(structure, "InitialUnknown", {"valueReference": str(vr)})
     else:
@@ -287,7 +319,8 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
             if vrs:
                 group = ET.SubElement(structure, tag)
                 for vr in sorted(vrs, key=index.get):
-                    ET.SubElement(group, "Unknown", {"index": str(index[vr])})
+                    deps = depends(deps_of[vr]) if tag != "InitialUnknowns" else {}
+                    ET.SubElement(group, "Unknown", {"index": str(index[vr]), **deps})
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
 

@@ -33,7 +33,11 @@ pitch, and the ground decides them, sample by sample:
   construction; a consistent motion, such as the plan, never meets them.)
 
 Contact is rigid: a foot that the chain holds a millimetre above the floor does not land (the
-plant's soft contact would let it); the README compares the two.
+plant's soft contact would let it); the README compares the two.  The construction keeps the
+supporting soles on the floor; a foot the chain swings through the floor (a toe scuffing just
+after lift-off, a corner turned down in double support) is reported as ``min_sole_height``, and
+the filter does not accept a real motion that puts a sole more than ``SOLE_TOLERANCE`` (1 mm)
+into the floor.
 
 Support: the stance foot flat in single support, each foot at its pivot in double support (a
 foot supports only where it touches the floor); the polygon rule (``feet`` or
@@ -58,6 +62,7 @@ FLAT_PITCH = 1e-12  # rad: a foot pitched less than this is flat (round-off)
 ROLL_BACK = 1e-5  # m: a front foot whose far end the chain lifts again by this much has stopped rolling down ...
 SETTLE_GAP = 1e-2  # m: ... and settles flat if its far end had come this close to the floor
 LANDING = 2e-3  # m: a swing foot that comes down this close to the floor and no closer lands there
+SOLE_TOLERANCE = 1e-3  # m: a real motion that puts a sole deeper into the floor is not one the robot can make
 OTHER = {"r": "l", "l": "r"}
 
 

@@ -96,6 +96,10 @@ Core* core_new(const char* instance_name, const char* token, int co_simulation, 
     c->k4 = zeros(MODEL.nx, sizeof(double));
     c->xtmp = zeros(MODEL.nx, sizeof(double));
     c->d = zeros(MODEL.nd, sizeof(double));
+    c->jyx = zeros(MODEL.ny * MODEL.nx, sizeof(double));
+    c->jyu = zeros(MODEL.ny * MODEL.nu, sizeof(double));
+    c->jfx = zeros(MODEL.nx * MODEL.nx, sizeof(double));
+    c->jfu = zeros(MODEL.nx * MODEL.nu, sizeof(double));
     c->e_now = zeros(MODEL.nd, sizeof(double));
     c->T_now = zeros(MODEL.nd, sizeof(double));
     core_reset(c);
@@ -120,6 +124,7 @@ void core_free(Core* c) {
     free(c->arg); free(c->res); free(c->iw); free(c->w);
     free(c->k1); free(c->k2); free(c->k3); free(c->k4); free(c->xtmp);
     free(c->d); free(c->e_now); free(c->T_now); free(c->ht); free(c->hv);
+    free(c->jyx); free(c->jyu); free(c->jfx); free(c->jfu);
     free(c->name);
     free(c);
 }
@@ -350,6 +355,50 @@ int core_derivatives(Core* c, double dx[], size_t n) {
     if (update_derivatives(c)) return CORE_ERROR;
     memcpy(dx, c->dx, n * sizeof(double));
     return CORE_OK;
+}
+
+int core_directional(Core* c, const unsigned unknown[], size_t n_unknown, const unsigned known[], size_t n_known,
+                     const double seed[], double sensitivity[]) {
+    if (delayed_values(c, c->time, c->x)) goto failed;
+    c->arg[0] = c->x;
+    c->arg[1] = c->u;
+    c->arg[2] = c->p;
+    c->arg[3] = c->d;
+    c->res[0] = c->jyx; c->res[1] = c->jyu; c->res[2] = c->jfx; c->res[3] = c->jfu;
+    if (MODEL.jac(c->arg, c->res, c->iw, c->w, 0)) goto failed;
+    for (size_t k = 0; k < n_unknown; k++) {
+        size_t row;
+        VariableKind kind = core_kind(unknown[k], &row);
+        const double *by_x, *by_u;
+        size_t rows;
+        if (kind == KIND_OUTPUT) { by_x = c->jyx; by_u = c->jyu; rows = MODEL.ny; }
+        else if (kind == KIND_DERIVATIVE) { by_x = c->jfx; by_u = c->jfu; rows = MODEL.nx; }
+        else if (kind == KIND_STATE) { by_x = NULL; by_u = NULL; rows = 0; }  /* a state output: itself */
+        else {
+            core_log(c, CORE_ERROR, "logStatusError", "%s: no derivative of %s (only of outputs and state derivatives)",
+                     MODEL.identifier, core_variable_name(unknown[k]));
+            return CORE_ERROR;
+        }
+        double sum = 0;
+        for (size_t j = 0; j < n_known; j++) {
+            size_t col;
+            VariableKind known_kind = core_kind(known[j], &col);
+            if (known_kind == KIND_STATE) {
+                sum += seed[j] * (by_x ? by_x[row + rows * col] : (col == row ? 1.0 : 0.0));
+            } else if (known_kind == KIND_INPUT) {
+                sum += seed[j] * (by_u ? by_u[row + rows * col] : 0.0);
+            } else {
+                core_log(c, CORE_ERROR, "logStatusError", "%s: no derivative with respect to %s (only states and inputs)",
+                         MODEL.identifier, core_variable_name(known[j]));
+                return CORE_ERROR;
+            }
+        }
+        sensitivity[k] = sum;
+    }
+    return CORE_OK;
+failed:
+    core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the Jacobians failed at t = %g s", MODEL.identifier, c->time);
+    return CORE_ERROR;
 }
 
 int core_set_states(Core* c, const double x[], size_t n) {

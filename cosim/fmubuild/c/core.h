@@ -53,6 +53,9 @@ typedef struct {
     double* hv;      /* values, one row of nd per sample (hcap x nd) */
     size_t hn, hcap;
 
+    /* Jacobians for directional derivatives: dy/dx, dy/du, dxdot/dx, dxdot/du (column major) */
+    double *jyx, *jyu, *jfx, *jfu;
+
     /* work of the CasADi functions and of RK4 */
     const double** arg;
     double** res;
@@ -76,6 +79,10 @@ int core_get_integer(Core* c, const unsigned vr[], size_t n, int values[]);
 int core_set_integer(Core* c, const unsigned vr[], size_t n, const int values[]);
 
 int core_derivatives(Core* c, double dx[], size_t n);
+/* sensitivity[k] = sum_j d unknown[k] / d known[j] * seed[j], unknowns outputs or state
+ * derivatives, knowns states or inputs (the exact Jacobians CasADi generates) */
+int core_directional(Core* c, const unsigned unknown[], size_t n_unknown, const unsigned known[], size_t n_known,
+                     const double seed[], double sensitivity[]);
 int core_set_states(Core* c, const double x[], size_t n);
 int core_get_states(Core* c, double x[], size_t n);
 int core_do_step(Core* c, double t, double h);

@@ -240,9 +240,9 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serialized[], 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    return not_supported(c, "fmi3GetDirectionalDerivative");
+    if (nSeed != nKnowns || nSensitivity != nUnknowns)  /* scalar variables: one seed per known */
+        return not_supported(c, "array variables in fmi3GetDirectionalDerivative");
+    return checked(c, core_directional(CORE(c), unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,

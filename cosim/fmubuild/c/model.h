@@ -33,6 +33,7 @@ typedef struct {
     model_function ode;
     model_function out;
     model_function dly;
+    model_function jac;         /* (x, u, p, d) -> dy/dx, dy/du, dxdot/dx, dxdot/du, dense, column major */
     size_t sz_arg, sz_res, sz_iw, sz_w;  /* the largest of the functions' work sizes */
 } ModelDescription;
 
