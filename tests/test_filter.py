@@ -103,15 +103,15 @@ def test_a_far_too_short_cycle_time_ends_with_the_too_fast_verdict(tmp_path):
 
 
 def test_speed_limit_is_stable_at_the_limit_and_not_just_below(tmp_path):
-    overrides = LAG + ["filter.resolution=0.01", "filter.speed_limit.min_cycle_time=6.0",
-                       "filter.speed_limit.max_cycle_time=12.0", "filter.speed_limit.tolerance=1.5"]
-    scenario = load(PAPER, overrides)
+    overrides = ["filter.resolution=0.0125", "filter.speed_limit.min_cycle_time=4.0",
+                 "filter.speed_limit.max_cycle_time=8.0", "filter.speed_limit.tolerance=1.5"]
+    scenario = load(ROOT / "scenarios" / "paper_delay.yaml", overrides)
     summary = speed_limit(scenario, tmp_path / "limit", workers=2)
     limit = summary["speed_limit"]["cycle_time_s"]
     below = summary["speed_limit"]["unstable_below_s"]
-    assert summary["best"] is not None and 6.0 < limit <= 12.0
+    assert summary["best"] is not None and 4.0 < limit <= 8.0
     assert limit - below <= 1.5
-    grid = grid_values(0.12, 0.01)
+    grid = grid_values(0.12, 0.0125)
     candidates = [(float(a), float(b)) for a in grid for b in grid]
     at = sweep(with_cycle_time(scenario, limit), candidates, workers=2, progress=False)
     under = sweep(with_cycle_time(scenario, below), candidates, workers=2, progress=False)

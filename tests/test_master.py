@@ -17,11 +17,14 @@ from cosim.scenario import load
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def short_run(s, pattern, tmp_path, entries=None, seconds=0.3, **kw):
+def short_run(s, pattern, tmp_path, entries=None, seconds=0.3, coupling=None, **kw):
     scenario = s.scenario
-    if entries is not None:
+    if entries is not None or coupling is not None:
         data = dict(scenario.data)
-        data["actuators"] = entries
+        if entries is not None:
+            data["actuators"] = entries
+        if coupling is not None:
+            data["plant"] = dict(data["plant"], coupling=coupling)
         scenario = type(scenario)(data=data, source=scenario.source)
         s = type(s)(scenario, s.body, s.human, s.gait)
     ref_steps = int(seconds / 1e-3)
@@ -65,12 +68,15 @@ def test_model_exchange_actuators_integrated_by_the_master(paper, tmp_path):
 
 
 def test_multi_rate_holds_the_torque_over_a_communication_step(paper, tmp_path):
+    """Explicit coupling: the torque is held over the communication step; implicit: the
+    linearisation is held and the torque follows the joint within the step."""
     s, pattern = paper
-    run = short_run(s, pattern, tmp_path, entries_with(s, **{j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in JOINTS}),
-                    seconds=0.05, communication_step=5e-3)
-    tau = run.table["tau_hip_r"][1:]  # row k holds the torque applied over physics step k
-    blocks = tau[: len(tau) // 5 * 5].reshape(-1, 5)
-    assert np.all(blocks == blocks[:, :1]) and not np.all(blocks[:, 0] == blocks[0, 0])
+    dc = entries_with(s, **{j: {"fmu": "fmus/DCMotorJoint.fmu"} for j in JOINTS})
+    for coupling, held in (("explicit", True), ("implicit", False)):
+        run = short_run(s, pattern, tmp_path, dc, seconds=0.05, communication_step=5e-3, coupling=coupling)
+        tau = run.table["tau_hip_r"][1:]  # row k holds the torque applied over physics step k
+        blocks = tau[: len(tau) // 5 * 5].reshape(-1, 5)
+        assert np.all(blocks == blocks[:, :1]) == held and not np.all(blocks[:, 0] == blocks[0, 0])
 
 
 def test_a_fall_ends_the_run_cleanly(paper, tmp_path):
@@ -112,5 +118,8 @@ def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
     planned = pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0]
     walked = run.table["base_x"][-1] - run.table["base_x"][0]
     assert walked == pytest.approx(planned, rel=0.05)
-    # the FMUs' PD did the tracking: their torque output is what the joints received
-    np.testing.assert_allclose(run.table["tau_knee_l"], run.table["knee_l.tau"], atol=1e-12)
+    # the FMUs' PD did the tracking: the joints received their torque, linearised to the end of
+    # each step (the implicit coupling); the sampled FMU output is its value at the step's start
+    gap = np.abs(run.table["tau_knee_l"] - run.table["knee_l.tau"])
+    print("implicit vs sampled knee torque, largest gap", gap.max(), "of", np.abs(run.table["knee_l.tau"]).max())
+    assert gap.max() < 0.1 * np.abs(run.table["knee_l.tau"]).max()

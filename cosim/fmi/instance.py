@@ -224,6 +224,39 @@ class FmuInstance:
             raise FmuRunError(f"{self.interface.path} (instance {self.name}): asks for an event at t = {t:.6g} s, "
                               "which the cosim master does not handle")
 
+    @property
+    def provides_derivatives(self) -> bool:
+        md = self.interface.model_description
+        kind = md.coSimulation if self.kind == "cs" else md.modelExchange
+        return bool(getattr(kind, "providesDirectionalDerivative", False)
+                    or getattr(kind, "providesDirectionalDerivatives", False))
+
+    def sensitivity(self, outputs: list[int], input_index: int, delta: float = 1e-6) -> np.ndarray:
+        """d outputs / d input (indices into this instance's outputs and inputs) at the inputs
+        set now: the FMU's directional derivatives where it provides them, else a central
+        difference of its outputs (the input restored afterwards)."""
+        try:
+            if self.provides_derivatives:
+                f = self._fmu
+                unknown = [self.output_vars[k].value_reference for k in outputs]
+                known = [self.input_vars[input_index].value_reference]
+                if self.fmi3:
+                    return np.array(f.getDirectionalDerivative(unknown, known, [1.0]))
+                return np.array(f.getDirectionalDerivative(unknown, known, [1.0]))
+            value = float(self.input_values[input_index])
+            sides = []
+            for x in (value + delta, value - delta):
+                self.input_values[input_index] = x
+                self.set_inputs()
+                sides.append(self.outputs()[outputs].copy())
+            self.input_values[input_index] = value
+            self.set_inputs()
+            return (sides[0] - sides[1]) / (2 * delta)
+        except FmuRunError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("the directional derivative", exc) from None
+
     def outputs(self) -> np.ndarray:
         """The outputs now, in the order given at construction (a buffer overwritten by the next call)."""
         try:

@@ -72,7 +72,7 @@ class Master:
                 o.observe(0, state, self.view)
             for k in range(steps):
                 c = drive.command(k, state)
-                state = plant.step(torque=c.torque, position=c.position, velocity=c.velocity)
+                state = plant.step(torque=c.torque, position=c.position, velocity=c.velocity, linear=c.linear)
                 for o in self.observers:
                     o.observe(k + 1, state, self.view)
                 if state.fallen:

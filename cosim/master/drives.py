@@ -19,6 +19,7 @@ import numpy as np
 
 from ..actuation.spec import ROLES
 from ..model.body import JOINTS
+from ..plant.coupling import LinearTorque
 from .reference import Reference
 from .wiring import Actuator
 
@@ -30,6 +31,7 @@ class Command:
     torque: np.ndarray | None = None
     position: np.ndarray | None = None
     velocity: np.ndarray | None = None
+    linear: LinearTorque | None = None
 
 
 class IdealTracking:
@@ -48,14 +50,27 @@ class IdealTracking:
 
 
 class FmuDrive:
-    def __init__(self, reference: Reference, actuators: list[Actuator], communication_ratio: int = 1):
+    """``coupling``: "implicit" (each torque linearised in its joint's angle and rate at the
+    communication point and solved with the plant at the end of each physics step,
+    ``plant/coupling.py``) or "explicit" (the torque held over the communication step)."""
+
+    def __init__(self, reference: Reference, actuators: list[Actuator], communication_ratio: int = 1,
+                 coupling: str = "implicit"):
         if communication_ratio < 1:
             raise ValueError("the communication step must be a positive multiple of the physics step")
+        if coupling not in ("implicit", "explicit"):
+            raise ValueError(f"coupling must be implicit or explicit, not {coupling!r}")
         self.reference = reference
         self.actuators = actuators
         self.ratio = int(communication_ratio)
+        self.implicit = coupling == "implicit"
         self.torque = np.zeros(len(JOINTS))
-        self._command = Command(torque=self.torque)
+        n = len(JOINTS)
+        self.linear = LinearTorque(self.torque, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+        self._command = Command(linear=self.linear) if self.implicit else Command(torque=self.torque)
+        # per actuator and joint: the instance's inputs that carry its angle and rate
+        self._probes = [[(joint, slot, a.input_roles.index((joint, "theta")), a.input_roles.index((joint, "omega")))
+                         for joint, slot in zip(a.joints, a.tau_slots)] for a in actuators]
         # per actuator: where each FMU input comes from in the (role, joint) signal table, and
         # which outputs are whose torque -- fancy-index arrays, so a communication point is a few
         # numpy operations per instance
@@ -89,14 +104,20 @@ class FmuDrive:
         signals = self._signals
         signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in ROLES order
         flat = signals.ravel()
-        torque = self.torque
-        for instance, sources, pairs in self._wiring:
+        torque, linear = self.torque, self.linear
+        for (instance, sources, pairs), probes in zip(self._wiring, self._probes):
             flat.take(sources, out=instance.input_values)
             instance.set_inputs()
             out = instance.outputs()
             for joint, slot in pairs:
                 torque[joint] = out[slot]
+            if self.implicit:  # each joint's own stiffness and damping (cross terms left out)
+                for joint, slot, theta_in, omega_in in probes:
+                    linear.stiffness[joint] = instance.sensitivity([slot], theta_in)[0]
+                    linear.damping[joint] = instance.sensitivity([slot], omega_in)[0]
             instance.step(h, push_inputs=False)
+        if self.implicit:
+            linear.theta0[:], linear.omega0[:] = q, qd
 
     def command(self, k: int, state) -> Command:
         if k % self.ratio == 0:

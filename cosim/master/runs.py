@@ -56,7 +56,8 @@ def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] 
         drive = IdealTracking(reference)
     else:
         ratio = communication_ratio(time_step, communication_step or s.scenario["plant"]["communication_step"])
-        drive = FmuDrive(reference, build_actuators(specs, parameters, max_step=min(1e-3, time_step * ratio)), ratio)
+        drive = FmuDrive(reference, build_actuators(specs, parameters, max_step=min(1e-3, time_step * ratio)), ratio,
+                         s.scenario["plant"]["coupling"])
         manipulators.append(WarmupFixture(warmup))
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
     recorder = TraceRecorder(output_every)

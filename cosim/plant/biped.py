@@ -18,6 +18,7 @@ import numpy as np
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
+from .coupling import LinearTorque, constrained_inverse, implicit_torque
 from .urdf import BASE_JOINTS, biped_urdf
 
 CONTACT_MODELS = ("pybullet", "paper")
@@ -111,6 +112,8 @@ class BipedPlant:
             self._bristles = np.zeros((2, n))
         self._torque = np.zeros(len(JOINTS))
         self._torque_mode = False  # the last step applied torques (True) or position targets
+        dofs = len(self.base_index) + len(self.joint_index)
+        self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
         self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
         self.time = 0.0
 
@@ -128,9 +131,12 @@ class BipedPlant:
         return self.observe()
 
     def step(self, torque: np.ndarray | None = None, position: np.ndarray | None = None,
-             velocity: np.ndarray | None = None) -> PlantState:
-        """One physics step under joint torques, or (ideal tracking) position and velocity targets."""
+             velocity: np.ndarray | None = None, linear: LinearTorque | None = None) -> PlantState:
+        """One physics step under joint torques, position and velocity targets (ideal tracking), or
+        linearised actuator torques solved implicitly over the step (``coupling.py``)."""
         pb, c = self.pb, self.client
+        if linear is not None:
+            torque = self._implicit(linear)
         self._torque_mode = position is None
         if position is not None:
             n = len(JOINTS)
@@ -148,6 +154,37 @@ class BipedPlant:
         pb.stepSimulation(physicsClientId=c)
         self.time += self.settings.time_step
         return self.observe()
+
+    def _implicit(self, linear: LinearTorque) -> np.ndarray:
+        pb, c = self.pb, self.client
+        q, qd = list(self._q_all), list(self._qd_all)
+        mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
+        bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
+        actuated = np.array(self.joint_index)
+        inverse = constrained_inverse(mass, self._contact_jacobian(q, qd))
+        return implicit_torque(linear, self._q_all[actuated], self._qd_all[actuated], inverse, bias, actuated,
+                               self.settings.time_step)
+
+    def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:
+        """Rows x and up of the Jacobian of every foot point touching the floor, over all the
+        degrees of freedom (None without contact)."""
+        pb, c = self.pb, self.client
+        if self.settings.contact == "paper":
+            points = [(link, world) for i, link in enumerate(self.foot_links)
+                      for world in self._foot_points(i)[0] if world[2] <= 0]
+        else:
+            points = [(p[3], p[5]) for p in pb.getContactPoints(self.robot, self.floor, physicsClientId=c)
+                      if p[3] in self.foot_links]
+        rows = []
+        zeros = [0.0] * len(q)
+        for link, world in points:
+            state = pb.getLinkState(self.robot, link, physicsClientId=c)
+            rot = np.array(pb.getMatrixFromQuaternion(state[1])).reshape(3, 3)
+            local = rot.T @ (np.asarray(world) - np.asarray(state[0]))
+            linear, _ = pb.calculateJacobian(self.robot, link, list(local), q, qd, zeros, physicsClientId=c)
+            linear = np.array(linear)
+            rows += [linear[0], linear[2]]
+        return np.array(rows) if rows else None
 
     def close(self) -> None:
         if self.client is not None:
@@ -224,6 +261,9 @@ class BipedPlant:
         base = np.array([s[0] for s in js[:3]])
         q = np.array([s[0] for s in js[3:]])
         qd = np.array([s[1] for s in js[3:]])
+        # every degree of freedom by PyBullet's index, for the implicit coupling's mass matrix
+        self._q_all[self.base_index], self._q_all[self.joint_index] = base, q
+        self._qd_all[self.base_index], self._qd_all[self.joint_index] = [s[1] for s in js[:3]], qd
         if self._torque_mode:
             applied = self._torque.copy()
         else:

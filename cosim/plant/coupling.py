@@ -1,0 +1,65 @@
+"""The linearly implicit joint coupling of the actuator FMUs to the biped.
+
+An explicit coupling holds each FMU's torque over a step; a stiff actuator (a sized SMA bundle is
+5-16 N·m/rad on segments of 1e-5 to 1e-2 kg·m², natural frequencies of hundreds of hertz) then
+oscillates or diverges at 1 ms.  Here, at each communication point the master linearises every
+actuator's torque in its joint's angle and rate,
+
+    τ ≈ τ0 + K·(θ − θ0) + D·(ω − ω0),  K = ∂τ/∂θ, D = ∂τ/∂ω  (the FMU's directional derivatives),
+
+and at every physics step the plant evaluates it at the *end* of the step (backward Euler in the
+joint's stiffness and damping), using the robot's joint-space mass matrix M and bias forces c
+(gravity, Coriolis): with semi-implicit Euler, ω⁺ = ω + h·M⁻¹(Sᵀτ − c) and θ⁺ = θ + h·ω⁺, so
+
+    (I − h·Q·[M⁻¹]ₐₐ)·τ = τ0 + K·(θ − θ0) − D·ω0 + Q·(ω − h·[M⁻¹c]ₐ),  Q = diag(h·K + D),
+
+a 6×6 solve (a is the actuated joints), with M⁻¹ restricted to the motions that keep the feet's
+contact points still (``constrained_inverse``).  This is the stable-PD formulation of Tan, Liu and Turk
+(2011) with the actuator's own K and D, and a linearly implicit co-simulation coupling in the
+sense of Arnold and of Kübler and Schiehlen: the stiffness and damping are integrated implicitly,
+the FMU's own states (a wire's temperature) stay explicit over the communication step.  What
+the prediction leaves out: contacts that begin or end within the step, friction limits, and the
+torque's change through the FMU's states within a step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class LinearTorque:
+    """Each actuated joint's torque linearised at a communication point (arrays over the joints)."""
+
+    tau0: np.ndarray
+    stiffness: np.ndarray   # K = dτ/dθ, N·m/rad (negative for a spring)
+    damping: np.ndarray     # D = dτ/dω, N·m·s/rad (negative for a damper)
+    theta0: np.ndarray
+    omega0: np.ndarray
+
+
+def constrained_inverse(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None) -> np.ndarray:
+    """M⁻¹ of the plant, restricted to motions that keep the contact points still:
+    M⁻¹ − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J M⁻¹ (a foot on the floor makes its ankle turn the whole body, not the
+    foot; predicted without it, a stance joint would see only the foot's inertia)."""
+    inverse = np.linalg.inv(mass_matrix)
+    if contact_jacobian is None or not len(contact_jacobian):
+        return inverse
+    mj = inverse @ contact_jacobian.T
+    return inverse - mj @ np.linalg.pinv(contact_jacobian @ mj, rcond=1e-10) @ mj.T
+
+
+def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, inverse_mass: np.ndarray,
+                    bias: np.ndarray, actuated: np.ndarray, h: float) -> np.ndarray:
+    """The torques that the linearised actuators apply over a step of ``h`` from (θ, ω), evaluated
+    at the end of the step (see the module); ``inverse_mass`` (``constrained_inverse``) and
+    ``bias`` over all the plant's degrees of freedom, ``actuated`` the joints' indices among them."""
+    inverse = inverse_mass
+    m_aa = inverse[np.ix_(actuated, actuated)]
+    drift = (inverse @ bias)[actuated]
+    q = h * linear.stiffness + linear.damping
+    rhs = (linear.tau0 + linear.stiffness * (theta - linear.theta0) - linear.damping * linear.omega0
+           + q * (omega - h * drift))
+    return np.linalg.solve(np.eye(len(actuated)) - h * q[:, None] * m_aa, rhs)
