@@ -107,31 +107,9 @@ def _bind(expr, symbols: list, values: list) -> ca.MX:
     return ca.substitute([expr], symbols, values)[0] if symbols else expr
 
 
-def load_model(folder: Path, name: str) -> ExplicitModel:
-    """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``.
-
-    One pass over pymoca's flat model, kept whole (about 60 lines): each unknown is solved from
-    its equation in turn, and the error messages need the equation's text at hand."""
-    _patch_casadi()
-    from pymoca.backends.casadi.api import transfer_model
-
-    try:
-        m = transfer_model(str(folder), name, {"replace_constant_values": True, "cache": False})
-    except Exception as exc:  # pymoca raises bare Exceptions and parser errors
-        raise ModelError(f"{name}: pymoca cannot flatten the model: {exc}") from None
-    states = [s.symbol for s in m.states]
-    ders = [s.symbol for s in m.der_states]
-    delayed = set(m.delay_states)  # pymoca lists the symbol of each delay() among the inputs
-    inputs = [s.symbol for s in m.inputs if s.symbol.name() not in delayed]
-    d_syms = [s.symbol for s in m.inputs if s.symbol.name() in delayed]
-    free, calculated = _split_parameters(m.parameters)
-    params = [s.symbol for s in free]
-    algebraic = [s.symbol for s in m.alg_states]
-    unknowns = {v.name(): v for v in ders + algebraic}
-    bound = ([v.symbol for v in calculated], [v.value for v in calculated])
-    equations = [_bind(e, *bound) for e in m.equations]
-    if len(equations) != len(unknowns):
-        raise ModelError(f"{name}: {len(equations)} equations for {len(unknowns)} unknowns")
+def _causalise(name: str, equations: list, unknowns: dict) -> dict[str, ca.MX]:
+    """Solve the equations one unknown at a time (each affine in the one it solves), in causal
+    order; an algebraic loop, a non-affine or an overdetermined equation is a ModelError."""
     solved: dict[str, ca.MX] = {}
     pending = list(range(len(equations)))
     while pending:
@@ -160,6 +138,36 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
                             if n not in solved and ca.depends_on(equations[i], v)})
             raise ModelError(f"{name}: algebraic loop among equations {[i + 1 for i in pending]} "
                              f"in {', '.join(names)}")
+    return solved
+
+
+def load_model(folder: Path, name: str) -> ExplicitModel:
+    """Flatten ``name`` (e.g. ``SMAActuators.SMAWire``) from the .mo files in ``folder``.
+
+    pymoca's flat model, causalised (``_causalise``), with the delays and the calculated
+    parameters bound; kept as one pass over the flat model (about 60 lines) so that the names it
+    collects are at hand for the explicit functions."""
+    _patch_casadi()
+    from pymoca.backends.casadi.api import transfer_model
+
+    try:
+        m = transfer_model(str(folder), name, {"replace_constant_values": True, "cache": False})
+    except Exception as exc:  # pymoca raises bare Exceptions and parser errors
+        raise ModelError(f"{name}: pymoca cannot flatten the model: {exc}") from None
+    states = [s.symbol for s in m.states]
+    ders = [s.symbol for s in m.der_states]
+    delayed = set(m.delay_states)  # pymoca lists the symbol of each delay() among the inputs
+    inputs = [s.symbol for s in m.inputs if s.symbol.name() not in delayed]
+    d_syms = [s.symbol for s in m.inputs if s.symbol.name() in delayed]
+    free, calculated = _split_parameters(m.parameters)
+    params = [s.symbol for s in free]
+    algebraic = [s.symbol for s in m.alg_states]
+    unknowns = {v.name(): v for v in ders + algebraic}
+    bound = ([v.symbol for v in calculated], [v.value for v in calculated])
+    equations = [_bind(e, *bound) for e in m.equations]
+    if len(equations) != len(unknowns):
+        raise ModelError(f"{name}: {len(equations)} equations for {len(unknowns)} unknowns")
+    solved = _causalise(name, equations, unknowns)
     x, u, p, d = ca.vertcat(*states), ca.vertcat(*inputs), ca.vertcat(*params), ca.vertcat(*d_syms)
     xdot = ca.vertcat(*[solved[d.name()] for d in ders])
     by_name = {v.symbol.name(): v for v in list(m.states) + list(m.inputs) + list(m.alg_states)}
