@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -133,6 +134,18 @@ def _describe(error: jsonschema.ValidationError) -> tuple[tuple, str]:
     return path, message
 
 
+def _numbers(node, path=()):
+    """Every number in a document with its key path."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _numbers(value, path + (str(key),))
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _numbers(value, path + (str(i),))
+    elif isinstance(node, float):
+        yield path, node
+
+
 def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
              overridden: frozenset = frozenset()) -> Scenario:
     """Validate a loaded document, fill defaults, check cross-key rules."""
@@ -150,6 +163,9 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
 
     if not isinstance(data, dict):
         fail((), "a scenario must be a mapping of sections (robot, gait, ...)")
+    for path, value in _numbers(data):
+        if not math.isfinite(value):  # JSON Schema's ranges let NaN through
+            fail(path, f"{value} is not a finite number")
     validator = jsonschema.Draft202012Validator(schema())
     errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:

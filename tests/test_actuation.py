@@ -67,3 +67,19 @@ def test_a_bad_mapping_fails_before_stepping(paper):
         actuator_specs(entries_with(s, hip_r={"fmu": "fmus/Missing.fmu"}))
 
 
+
+
+def test_an_fmu_replaced_at_the_same_path_is_instantiated_anew(tmp_path):
+    from cosim.fmi.instance import FmuInstance
+
+    path = tmp_path / "actuator.fmu"
+    outputs = {}
+    for source in ("DCMotorJoint.fmu", "FirstOrderLagJoint.fmu"):
+        path.write_bytes((ROOT / "fmus" / source).read_bytes())
+        inst = FmuInstance(open_fmu(path), "a", ["theta_ref", "theta", "omega"], ["tau"])
+        inst.input_values[:] = [0.2, 0.0, 0.0]
+        inst.reset()  # a stale unzipped binary would refuse the new modelDescription's token
+        outputs[source] = float(inst.outputs()[0])
+        inst.close()
+    assert outputs["DCMotorJoint.fmu"] == pytest.approx(1.0)  # K_p 5 x 0.2
+    assert outputs["FirstOrderLagJoint.fmu"] == pytest.approx(0.0)  # its lag starts at 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..filter import TOO_FAST_EXIT, run_filter, speed_limit
+from ..filter import FAILED_EXIT, TOO_FAST_EXIT, run_filter, speed_limit
 
 
 def main(args, scenario_loader) -> int:
@@ -16,6 +16,9 @@ def main(args, scenario_loader) -> int:
     summary = run_filter(scenario, args.out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.quiet)
     counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
+    if summary["verdict"] == "failed":
+        print(f"FAILED: {summary['message']} ({counts}); outputs in {args.out}")
+        return FAILED_EXIT
     if summary["best"] is None:
         print(f"TOO FAST: {summary['message']} ({counts}); outputs in {args.out}; "
               "`cosim speed-limit` finds the shortest cycle time that works")

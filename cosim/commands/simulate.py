@@ -91,7 +91,7 @@ def _write(out: Path, s: Setup, pattern, xed, xsd, run: Run, motion: dict, sizin
     files.write_csv(out / "simulation.csv", frame)
     if sizing:
         files.write_csv(out / "actuators.csv", pd.DataFrame([v.as_row() for v in sizing.values()]))
-    if len(frame):
+    if len(frame) and motion:  # a run ended before three samples has no motion to draw
         files.write_figure(out / "torques.png", figures.torques_figure(table, JOINTS, title))
         files.write_figure(out / "joints.png", figures.angles_figure(table, JOINTS, title))
         seg_table = {"time": table["time"]}

@@ -31,8 +31,10 @@ class Journal:
 
     def append(self, result: CandidateResult) -> None:
         line = dict(result.row(), timing=result.timing)
+        torn = self.path.is_file() and self.path.stat().st_size and not self.path.read_bytes().endswith(b"\n")
         with open(self.path, "a") as f:
-            f.write(json.dumps(files.jsonable(line)) + "\n")
+            # after a kill mid-line, the next line starts on a line of its own
+            f.write(("\n" if torn else "") + json.dumps(files.jsonable(line)) + "\n")
             f.flush()
             os.fsync(f.fileno())
 
@@ -41,11 +43,14 @@ def scenario_digest(scenario: Scenario) -> str:
     return hashlib.sha256(json.dumps(scenario.data, sort_keys=True).encode()).hexdigest()
 
 
-def open_sweep(out: Path, scenario: Scenario, grid: list[float], resume: bool) -> Journal:
-    """The journal of the sweep in ``out``: a new one, or (``resume``) the one the same scenario
-    and grid left there.  A folder holding a sweep is never overwritten without ``resume``."""
+def open_sweep(out: Path, scenario: Scenario, grid: list[float], resume: bool,
+               fmus: dict[str, str] | None = None) -> Journal:
+    """The journal of the sweep in ``out``: a new one, or (``resume``) the one the same scenario,
+    grid and FMU files (``fmus``: path -> SHA-256) left there.  A folder holding a sweep is never
+    overwritten without ``resume``."""
     journal = Journal(out / "candidates.jsonl")
-    identity = {"scenario_sha256": scenario_digest(scenario), "grid_m": grid, "source": scenario.source}
+    identity = {"scenario_sha256": scenario_digest(scenario), "grid_m": grid, "source": scenario.source,
+                "fmus_sha256": fmus or {}}
     marker = out / "sweep.json"
     if resume:
         if not marker.is_file():
@@ -53,6 +58,11 @@ def open_sweep(out: Path, scenario: Scenario, grid: list[float], resume: bool) -
         recorded = json.loads(marker.read_text())
         if recorded.get("scenario_sha256") != identity["scenario_sha256"] or recorded.get("grid_m") != identity["grid_m"]:
             raise UserError(f"--resume: the sweep in {out} was made from another scenario or grid; use a new --out")
+        changed = sorted(k for k in set(identity["fmus_sha256"]) | set(recorded.get("fmus_sha256", {}))
+                         if identity["fmus_sha256"].get(k) != recorded.get("fmus_sha256", {}).get(k))
+        if changed:
+            raise UserError(f"--resume: {changed[0]} has changed since the sweep in {out} began (its results would "
+                            "mix two FMUs); use a new --out")
     elif journal.path.exists() or marker.exists():
         raise UserError(f"{out} already holds a sweep: add --resume to finish it, or choose another --out")
     out.mkdir(parents=True, exist_ok=True)

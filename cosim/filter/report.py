@@ -40,11 +40,20 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     best = best_of(results)
     counts = {status.value: int((surface["status"] == status.value).sum()) for status in Status}
     timing = {k: float(sum(r.timing.get(k, 0.0) for r in results)) for k in STAGES}
+    judged = sum(counts[s.value] for s in (Status.UNSTABLE_REAL, Status.FALLEN, Status.UNSTABLE_PATTERN))
+    failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.ERROR))
+    verdict = "ok" if best else ("failed" if failed and not sum(counts[s.value] for s in (Status.UNSTABLE_REAL,
+                                                                                          Status.FALLEN)) else "too_fast")
     summary = {"scenario": scenario.data, "candidates": len(results), "counts": counts, "cpu_time_s": timing,
-               "verdict": "ok" if best else "too_fast", "best": None}
+               "verdict": verdict, "best": None}
     if best is None:
-        summary["message"] = (f"no stable pattern: the cycle time Tc = {scenario['gait']['cycle_time']:g} s is too "
-                              "short for these actuators")
+        if verdict == "failed":
+            summary["message"] = (f"no candidate that reached the actuators could be evaluated: {failed} failed "
+                                  f"({counts['fmu_error']} fmu_error, {counts['error']} error), "
+                                  f"{judged} judged before them")
+        else:
+            summary["message"] = (f"no stable pattern: the cycle time Tc = {scenario['gait']['cycle_time']:g} s is "
+                                  "too short for these actuators")
         files.write_json(out / "summary.json", summary)
         return summary
     data = absolute_fmus(scenario.data)

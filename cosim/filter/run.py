@@ -13,6 +13,7 @@ from .report import best_of, write_filter_outputs
 from .sweep import sweep
 
 TOO_FAST_EXIT = 3
+FAILED_EXIT = 5  # no candidate that reached the actuators could be evaluated (FMU errors)
 
 
 class TooFast(UserError):
@@ -51,10 +52,14 @@ def run_filter(scenario: Scenario, out: Path, *, executor: str = "process", work
                scheduler: str | None = None, resume: bool = False, progress: bool = True) -> dict:
     """The whole filter, with its outputs in ``out``."""
     out = Path(out)
-    actuator_specs(scenario["actuators"])  # every mapping checked before any candidate runs
+    specs = actuator_specs(scenario["actuators"])  # every mapping checked before any candidate runs
+    fmus = {}
+    for spec in specs.values():
+        for model in filter(None, (spec.interface, spec.standalone)):
+            fmus[str(model.path.resolve())] = model.sha256
     candidates = grid_candidates(scenario)
     grid = grid_values(scenario["gait"]["step_length"], scenario["filter"]["resolution"]).tolist()
-    journal = open_sweep(out, scenario, grid, resume)
+    journal = open_sweep(out, scenario, grid, resume, fmus)
     known = journal.read() if resume else {}
     todo = [c for c in candidates if candidate_key(*c) not in known]
     keeper = _BestKeeper()

@@ -127,11 +127,10 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
     if "modelDescription.xml" not in names:
         raise FmuError(f"{path}: no modelDescription.xml in the archive")
     try:
-        with zipfile.ZipFile(path) as z:
-            head = z.read("modelDescription.xml")[:400].decode("utf-8", "replace")
+        with zipfile.ZipFile(path) as z, z.open("modelDescription.xml") as xml:
+            version = _fmi_version(xml)
     except Exception as exc:  # noqa: BLE001
         raise FmuError(f"{path}: cannot read modelDescription.xml: {exc}") from None
-    version = _fmi_version(head)
     if version not in SUPPORTED_FMI:
         raise FmuError(f"{path}: FMI version {version or 'unknown'} is not supported (cosim runs FMI 2.0 and 3.0)")
     try:
@@ -157,12 +156,17 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
                         number_of_states=len(md.derivatives), model_description=md, sha256=digest)
 
 
-def _fmi_version(head: str) -> str | None:
-    key = 'fmiVersion="'
-    at = head.find(key)
-    if at < 0:
+def _fmi_version(xml) -> str | None:
+    """The fmiVersion attribute of the XML's root element, whatever comments or declarations
+    precede it (the first element is read; the rest of the file is not)."""
+    from xml.etree.ElementTree import ParseError, iterparse
+
+    try:
+        for _, element in iterparse(xml, events=("start",)):
+            return element.get("fmiVersion")
+    except ParseError:
         return None
-    return head[at + len(key):head.find('"', at + len(key))]
+    return None
 
 
 def describe(interface: FmuInterface) -> str:

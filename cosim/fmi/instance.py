@@ -21,14 +21,15 @@ import numpy as np
 
 from .fmu import FmuError, FmuInterface
 
-_EXTRACTED: dict[Path, str] = {}
+_EXTRACTED: dict[tuple[Path, str], str] = {}
 
 
-def _extracted(path: Path) -> str:
-    """Unzip an FMU once per process; instances share the folder (and so the loaded binary)."""
+def _extracted(path: Path, digest: str) -> str:
+    """Unzip an FMU once per process and content; instances share the folder (and so the loaded
+    binary); an FMU replaced at the same path is unzipped again."""
     import fmpy
 
-    key = path.resolve()
+    key = (path.resolve(), digest)
     if key not in _EXTRACTED:
         folder = tempfile.mkdtemp(prefix="cosim-fmu-")
         atexit.register(shutil.rmtree, folder, True)
@@ -91,7 +92,7 @@ class FmuInstance:
     def _instantiate(self) -> None:
         from fmpy import fmi2, fmi3
 
-        folder = _extracted(self.interface.path)
+        folder = _extracted(self.interface.path, self.interface.sha256)
         common = dict(guid=self.interface.token, unzipDirectory=folder, modelIdentifier=self.identifier,
                       instanceName=self.name)
         try:

@@ -62,7 +62,7 @@ class TraceRecorder(Observer):
                       + ["fallen"])
 
     def observe(self, step, state, view):
-        if step % self.every:
+        if step % self.every and not state.fallen:  # the fall itself is always in the trace
             return
         forces, cop = view.contact()
         row = np.concatenate([[state.time], view.reference.q[step], state.q, state.qd, state.applied_torque,

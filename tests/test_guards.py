@@ -1,0 +1,100 @@
+"""Guards against bad input and torn state (part of the robustness issue): non-finite numbers,
+an FMU whose modelDescription has a long preamble, a torn journal line, the fall in the trace,
+the `failed` verdict, FMUs changed under a resumed sweep."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.filter.candidate import CandidateResult, Status
+from cosim.filter.journal import Journal
+from cosim.fmi.fmu import open_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+
+
+def cosim(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "cosim", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("value", [".nan", ".inf", "-.inf"])
+def test_a_non_finite_number_is_refused_naming_the_key(value, tmp_path):
+    run = cosim("pattern", str(PAPER), "--set", f"robot.height={value}", "--out", str(tmp_path / "out"))
+    assert run.returncode == 2
+    assert run.stderr.strip().count("\n") == 0 and "robot.height" in run.stderr and "finite" in run.stderr
+    assert not (tmp_path / "out").exists()
+    text = PAPER.read_text().replace("mass: 1.0", f"mass: {value}")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    run = cosim("pattern", str(bad), "--out", str(tmp_path / "out"))
+    assert run.returncode == 2 and "robot.mass" in run.stderr and "bad.yaml:" in run.stderr
+
+
+def test_a_long_comment_before_the_root_element_is_no_obstacle(tmp_path):
+    source = ROOT / "fmus" / "DCMotorJoint.fmu"
+    target = tmp_path / "commented.fmu"
+    with zipfile.ZipFile(source) as z, zipfile.ZipFile(target, "w") as out:
+        for item in z.infolist():
+            data = z.read(item)
+            if item.filename == "modelDescription.xml":
+                head, body = data.split(b"\n", 1)
+                data = head + b"\n<!-- " + b"a comment of a tool that generated this FMU " * 20 + b"-->\n" + body
+            out.writestr(item, data)
+    interface = open_fmu(target)
+    assert interface.fmi_version == "2.0" and "tau" in interface.variables
+
+
+def test_a_torn_journal_line_is_dropped_and_the_next_row_starts_fresh(tmp_path):
+    journal = Journal(tmp_path / "candidates.jsonl")
+    journal.append(CandidateResult(0.0, 0.0, Status.UNREACHABLE, reason="first"))
+    with open(journal.path, "a") as f:
+        f.write('{"xed_m": 0.01, "xsd_m": 0.0, "sta')  # a kill in mid-write
+    journal.append(CandidateResult(0.02, 0.0, Status.UNSTABLE_PATTERN, reason="after the tear"))
+    rows = journal.read()
+    assert sorted(r.reason for r in rows.values()) == ["after the tear", "first"]
+    assert all(json.loads(line) for line in journal.path.read_text().splitlines()[-1:])
+
+
+def test_the_fall_is_in_the_trace_even_between_two_samples(paper, tmp_path):
+    from cosim.actuation.spec import actuator_specs
+    from cosim.master.runs import simulate_pattern
+
+    s, pattern = paper
+    entries = {j: dict(e, fmu="fmus/DCMotorJoint.fmu", parameters={"K_p": 0.0, "K_d": 0.0})
+               for j, e in s.scenario["actuators"].items()}
+    run = simulate_pattern(s, pattern, actuator_specs(entries), time_step=1e-3, output_every=997, work=tmp_path,
+                           warmup=0.0)
+    assert run.result.fallen
+    assert run.table["fallen"][-1] == 1.0 and run.table["time"][-1] == pytest.approx(run.result.time)
+
+
+def test_a_sweep_whose_candidates_all_fail_in_their_fmus_says_failed_not_too_fast(tmp_path):
+    overrides = ["--set", "filter.resolution=0.03"] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
+                                                                    "ankle_l")
+                                                         for a in ("--set", f"actuators.{j}.parameters.d=0")]
+    run = cosim("run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--workers", "1", *overrides)
+    assert run.returncode == 5, run.stdout + run.stderr
+    assert run.stdout.startswith("FAILED") and "fmu_error" in run.stdout
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["verdict"] == "failed" and summary["counts"]["fmu_error"] > 0
+
+
+def test_resume_refuses_an_fmu_changed_since_the_sweep_began(tmp_path):
+    fmu = tmp_path / "joint.fmu"
+    shutil.copyfile(ROOT / "fmus" / "DCMotorJoint.fmu", fmu)
+    swap = [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
+            for a in ("--set", f"actuators.{j}.fmu={fmu}")]
+    args = ["run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--set", "filter.resolution=0.06", *swap]
+    assert cosim(*args).returncode in (0, 3)
+    shutil.copyfile(ROOT / "fmus" / "FirstOrderLagJoint.fmu", fmu)  # same interface, another model
+    again = cosim(*args, "--resume")
+    assert again.returncode == 2 and "has changed since the sweep" in again.stderr and str(fmu) in again.stderr
