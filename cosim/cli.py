@@ -71,62 +71,76 @@ def _load(args, extra: list[str] = ()):
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        if args.command == "pattern":
-            from .commands.pattern import run_pattern
+        if getattr(args, "out", None) is not None:
+            from .outputs.files import output_folder
 
-            summary = run_pattern(_load(args), args.out, args.xed, args.xsd)
-            verdict = "stable" if summary["stable"] else "UNSTABLE"
-            print(f"{verdict}: min ZMP margin {summary['min_margin_m'] * 1000:.2f} mm at "
-                  f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
-            return 0
-        if args.command == "simulate":
-            from .commands.simulate import simulate
-
-            summary = simulate(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
-                               args.xsd)["simulation"]
-            margin = summary["min_margin_m"]
-            margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
-            print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "
-                  f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
-                  f"min ZMP margin {margin_text}; outputs in {args.out}")
-            return 0 if summary["status"] == "ok" else 4
-        if args.command in ("run", "speed-limit"):
-            from .commands.run import main as run_main
-
-            return run_main(args, _load)
-        if args.command == "bench":
-            from .commands.bench import main as bench_main
-
-            bench_main(args.scenario, args.steps)
-            return 0
-        if args.command == "fmus":
-            from .commands.fmus import main as fmus_main
-
-            return fmus_main(args)
-        if args.command == "schema":
-            from .scenario import schema
-
-            print(json.dumps(schema(), indent=2))
-            return 0
-        if args.command == "gait":
-            from .model.gait import winter_gait
-
-            g = winter_gait()
-            if args.json:
-                print(json.dumps(g.as_dict(), indent=2))
-            else:
-                for key, value in vars(g.normalised).items():
-                    print(f"{key:28s} {value:.4f}")
-            return 0
+            with output_folder(args.out):
+                return _command(args)
+        return _command(args)
     except UserError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # a disk full, a folder gone, permissions: one line, no traceback
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"cosim: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # output piped into `head`
         return 0
     except KeyboardInterrupt:
         hint = " (finished candidates are saved: run again with --resume)" if args.command == "run" else ""
         print(f"cosim: interrupted{hint}", file=sys.stderr)
         return 130
+
+
+def _command(args) -> int:
+    """Run the parsed command; its return value is the exit code."""
+    if args.command == "pattern":
+        from .commands.pattern import run_pattern
+
+        summary = run_pattern(_load(args), args.out, args.xed, args.xsd)
+        verdict = "stable" if summary["stable"] else "UNSTABLE"
+        print(f"{verdict}: min ZMP margin {summary['min_margin_m'] * 1000:.2f} mm at "
+              f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
+        return 0
+    if args.command == "simulate":
+        from .commands.simulate import simulate
+
+        summary = simulate(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
+                           args.xsd)["simulation"]
+        margin = summary["min_margin_m"]
+        margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
+        print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "
+              f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
+              f"min ZMP margin {margin_text}; outputs in {args.out}")
+        return 0 if summary["status"] == "ok" else 4
+    if args.command in ("run", "speed-limit"):
+        from .commands.run import main as run_main
+
+        return run_main(args, _load)
+    if args.command == "bench":
+        from .commands.bench import main as bench_main
+
+        bench_main(args.scenario, args.steps)
+        return 0
+    if args.command == "fmus":
+        from .commands.fmus import main as fmus_main
+
+        return fmus_main(args)
+    if args.command == "schema":
+        from .scenario import schema
+
+        print(json.dumps(schema(), indent=2))
+        return 0
+    if args.command == "gait":
+        from .model.gait import winter_gait
+
+        g = winter_gait()
+        if args.json:
+            print(json.dumps(g.as_dict(), indent=2))
+        else:
+            for key, value in vars(g.normalised).items():
+                print(f"{key:28s} {value:.4f}")
+        return 0
     return 1
 
 

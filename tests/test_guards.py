@@ -98,3 +98,25 @@ def test_resume_refuses_an_fmu_changed_since_the_sweep_began(tmp_path):
     shutil.copyfile(ROOT / "fmus" / "FirstOrderLagJoint.fmu", fmu)  # same interface, another model
     again = cosim(*args, "--resume")
     assert again.returncode == 2 and "has changed since the sweep" in again.stderr and str(fmu) in again.stderr
+
+
+@pytest.mark.parametrize("where", ["/", "~", "a_file"])
+def test_out_refuses_the_root_the_home_folder_and_a_file(where, tmp_path):
+    target = {"/": "/", "~": str(Path.home()), "a_file": str(tmp_path / "a_file")}[where]
+    (tmp_path / "a_file").write_text("mine")
+    run = cosim("pattern", str(PAPER), "--out", target)
+    assert run.returncode == 2 and run.stderr.startswith("cosim: error: --out") and run.stderr.count("\n") == 1
+    assert (tmp_path / "a_file").read_text() == "mine"
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
+    import fcntl
+
+    out = tmp_path / "busy"
+    out.mkdir()
+    with open(out / ".cosim.lock", "a") as held:  # what a running cosim holds
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        run = cosim("pattern", str(PAPER), "--out", str(out))
+        assert run.returncode == 2 and "another cosim run is writing there now" in run.stderr
+    assert not (out / "summary.json").exists()
+    assert cosim("pattern", str(PAPER), "--out", str(out)).returncode == 0  # released: the lock is not stale

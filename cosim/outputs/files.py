@@ -3,11 +3,15 @@ reader never sees a half-written file and an interrupted run leaves no partial o
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
+
+from ..errors import UserError
 
 import numpy as np
 import pandas as pd
@@ -65,3 +69,37 @@ def write_figure(path: Path, figure) -> Path:
         return atomic_write(path, lambda tmp: figure.savefig(tmp, format="png", dpi=110))
     finally:
         plt.close(figure)
+
+
+@contextlib.contextmanager
+def output_folder(out: Path) -> Iterator[Path]:
+    """Claim ``out`` for one run: refused if it is a file, the filesystem root or the home
+    folder, or if another cosim is writing there (an advisory lock on ``out/.cosim.lock``, which
+    the system releases when its holder dies, so a crashed run leaves no stale lock).  A folder
+    made here and left empty (bad input stopped the run) is removed again."""
+    out = Path(out)
+    resolved = out.resolve()
+    if resolved == Path(resolved.anchor) or resolved == Path.home().resolve():
+        raise UserError(f"--out {out}: refusing to write into {resolved} (choose a folder of its own)")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: is a file, not a folder")
+    parent = resolved.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"--out {out}: {parent} is not writable")
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    lock_path = out / ".cosim.lock"
+    lock = open(lock_path, "a")
+    try:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(f"--out {out}: another cosim run is writing there now") from None
+        yield out
+    finally:
+        lock.close()
+        if created and [p.name for p in out.iterdir()] == [lock_path.name]:
+            lock_path.unlink()
+            out.rmdir()
