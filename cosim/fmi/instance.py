@@ -227,10 +227,40 @@ class FmuInstance:
 
     @property
     def provides_derivatives(self) -> bool:
-        md = self.interface.model_description
-        kind = md.coSimulation if self.kind == "cs" else md.modelExchange
-        return bool(getattr(kind, "providesDirectionalDerivative", False)
-                    or getattr(kind, "providesDirectionalDerivatives", False))
+        if not hasattr(self, "_provides"):
+            md = self.interface.model_description
+            kind = md.coSimulation if self.kind == "cs" else md.modelExchange
+            self._provides = bool(getattr(kind, "providesDirectionalDerivative", False)
+                                  or getattr(kind, "providesDirectionalDerivatives", False))
+        return self._provides
+
+    def derivative(self, output_index: int, input_index: int) -> float:
+        """d output / d input (indices into this instance's outputs and inputs) at the inputs set
+        now, one FMI call on preallocated arrays (the master asks for it at every communication
+        point); a central difference where the FMU provides no directional derivatives."""
+        if not self.provides_derivatives:
+            return float(self.sensitivity([output_index], input_index)[0])
+        key = (output_index, input_index)
+        call = self._derivative_calls.get(key) if hasattr(self, "_derivative_calls") else None
+        if call is None:
+            self._derivative_calls = getattr(self, "_derivative_calls", {})
+            f = self._fmu
+            unknown = (ctypes.c_uint32 * 1)(self.output_vars[output_index].value_reference)
+            known = (ctypes.c_uint32 * 1)(self.input_vars[input_index].value_reference)
+            seed, out = (ctypes.c_double * 1)(1.0), (ctypes.c_double * 1)()
+            if self.fmi3:
+                def call():
+                    f.fmi3GetDirectionalDerivative(f.component, unknown, 1, known, 1, seed, 1, out, 1)
+                    return out[0]
+            else:
+                def call():
+                    f.fmi2GetDirectionalDerivative(f.component, unknown, 1, known, 1, seed, out)
+                    return out[0]
+            self._derivative_calls[key] = call
+        try:
+            return call()
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("the directional derivative", exc) from None
 
     def sensitivity(self, outputs: list[int], input_index: int, delta: float = 1e-6) -> np.ndarray:
         """d outputs / d input (indices into this instance's outputs and inputs) at the inputs
@@ -241,8 +271,6 @@ class FmuInstance:
                 f = self._fmu
                 unknown = [self.output_vars[k].value_reference for k in outputs]
                 known = [self.input_vars[input_index].value_reference]
-                if self.fmi3:
-                    return np.array(f.getDirectionalDerivative(unknown, known, [1.0]))
                 return np.array(f.getDirectionalDerivative(unknown, known, [1.0]))
             value = float(self.input_values[input_index])
             sides = []

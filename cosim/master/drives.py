@@ -99,8 +99,9 @@ class FmuDrive:
                     longest = max(longest, float(value))
         return longest
 
-    def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float) -> None:
-        """One communication point: inputs in, outputs out (held), step the instances by h."""
+    def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float, linearise: bool = True) -> None:
+        """One communication point: inputs in, outputs out (held), step the instances by h;
+        with the implicit coupling (and ``linearise``) each torque's K and D too."""
         signals = self._signals
         signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in ROLES order
         flat = signals.ravel()
@@ -111,10 +112,10 @@ class FmuDrive:
             out = instance.outputs()
             for joint, slot in pairs:
                 torque[joint] = out[slot]
-            if self.implicit:  # each joint's own stiffness and damping (cross terms left out)
+            if self.implicit and linearise:  # each joint's own stiffness and damping (no cross terms)
                 for joint, slot, theta_in, omega_in in probes:
-                    linear.stiffness[joint] = instance.sensitivity([slot], theta_in)[0]
-                    linear.damping[joint] = instance.sensitivity([slot], omega_in)[0]
+                    linear.stiffness[joint] = instance.derivative(slot, theta_in)
+                    linear.damping[joint] = instance.derivative(slot, omega_in)
             instance.step(h, push_inputs=False)
         if self.implicit:
             linear.theta0[:], linear.omega0[:] = q, qd
@@ -146,4 +147,4 @@ class WarmupFixture:
         h = drive.h
         q0, rest = drive.reference.q[0], np.zeros(len(JOINTS))
         for _ in range(int(round(seconds / h))):
-            drive.exchange(q0, q0, rest, h)
+            drive.exchange(q0, q0, rest, h, linearise=False)  # the plant is held: no coupling

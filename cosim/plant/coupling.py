@@ -48,7 +48,11 @@ def constrained_inverse(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | 
     if contact_jacobian is None or not len(contact_jacobian):
         return inverse
     mj = inverse @ contact_jacobian.T
-    return inverse - mj @ np.linalg.pinv(contact_jacobian @ mj, rcond=1e-10) @ mj.T
+    a = contact_jacobian @ mj
+    # two points on one rigid sole are redundant constraints: a tiny regularisation keeps the
+    # solve well posed (a least-norm answer, as a pseudo-inverse gives, at a fraction of its cost)
+    a[np.diag_indices_from(a)] += 1e-9 * np.trace(a) / len(a)
+    return inverse - mj @ np.linalg.solve(a, mj.T)
 
 
 def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, inverse_mass: np.ndarray,
