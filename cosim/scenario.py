@@ -64,14 +64,37 @@ class Scenario:
         return self.data["gait"]["step_length"] / 4 if value is None else float(value)
 
 
-def _key_lines(node, path=()) -> dict[tuple, int]:
-    """Map each key path of a composed YAML document to its 1-based line."""
-    lines = {}
+MAX_VALUES = 100_000  # a scenario is a few hundred values; more is an alias bomb
+
+
+def _expanded_size(node, memo=None) -> int:
+    """How many values the document holds once its aliases are expanded (counted on the node
+    graph, where an alias is a shared node, so that counting does not expand it)."""
+    memo = {} if memo is None else memo
+    if id(node) in memo:
+        return memo[id(node)]
+    memo[id(node)] = 1  # a node that contains itself counts once
     if isinstance(node, yaml.MappingNode):
+        size = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        size = 1 + sum(_expanded_size(v, memo) for v in node.value)
+    else:
+        size = 1
+    memo[id(node)] = size
+    return size
+
+
+def _key_lines(node, path=(), seen=None) -> dict[tuple, int]:
+    """Map each key path of a composed YAML document to its 1-based line; a node reached again
+    through an alias is not walked again."""
+    seen = set() if seen is None else seen
+    lines = {}
+    if isinstance(node, yaml.MappingNode) and id(node) not in seen:
+        seen.add(id(node))
         for key_node, value_node in node.value:
             sub = path + (key_node.value,)
             lines[sub] = key_node.start_mark.line + 1
-            lines.update(_key_lines(value_node, sub))
+            lines.update(_key_lines(value_node, sub, seen))
     return lines
 
 
@@ -190,8 +213,13 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario ({exc.strerror})") from None
     try:
+        tree = yaml.compose(text, Loader=yaml.SafeLoader)
+        size = _expanded_size(tree) if tree is not None else 0
+        if size > MAX_VALUES:
+            raise ScenarioError(f"{path}: the YAML expands to {size} values through its aliases "
+                                f"(at most {MAX_VALUES}): not a scenario")
         data = yaml.safe_load(text)
-        lines = _key_lines(yaml.compose(text, Loader=yaml.SafeLoader))
+        lines = _key_lines(tree)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)

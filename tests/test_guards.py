@@ -120,3 +120,53 @@ def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
         assert run.returncode == 2 and "another cosim run is writing there now" in run.stderr
     assert not (out / "summary.json").exists()
     assert cosim("pattern", str(PAPER), "--out", str(out)).returncode == 0  # released: the lock is not stale
+
+
+def test_a_yaml_alias_bomb_is_refused_without_expanding_it(tmp_path):
+    levels = ["a: &a {x: 1, y: 1}"]
+    for k, name in enumerate("bcdefg"):
+        prev = "abcdefg"[k]
+        levels.append(f"{name}: &{name} {{" + ", ".join(f"{prev}{i}: *{prev}" for i in range(9)) + "}")
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(levels) + "\n")
+    run = cosim("pattern", str(bomb), "--out", str(tmp_path / "out"))
+    assert run.returncode == 2 and "expands to" in run.stderr and "aliases" in run.stderr
+    assert not (tmp_path / "out").exists()
+
+
+
+def test_pool_workers_die_with_a_killed_parent(tmp_path):
+    import os
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet",
+                             "--workers", "2", "--set", "filter.resolution=0.02"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = tmp_path / "run" / "candidates.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and not journal.exists():
+        time.sleep(0.05)
+
+    def children():
+        found = []
+        for pid in os.listdir("/proc"):
+            if pid.isdigit():
+                try:
+                    with open(f"/proc/{pid}/stat") as f:
+                        if int(f.read().rsplit(")", 1)[1].split()[1]) == proc.pid:
+                            found.append(int(pid))
+                except OSError:
+                    pass
+        return found
+
+    workers = children()
+    assert workers, "the pool's workers had not started"
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only, not its process group
+    proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and any(os.path.exists(f"/proc/{w}") and
+                                         open(f"/proc/{w}/stat").read().split()[2] != "Z" for w in workers):
+        time.sleep(0.1)
+    alive = [w for w in workers if os.path.exists(f"/proc/{w}") and open(f"/proc/{w}/stat").read().split()[2] != "Z"]
+    assert not alive

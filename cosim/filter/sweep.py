@@ -19,7 +19,15 @@ Candidates = list[tuple[float, float]]
 
 
 def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    """A pool worker's start: Ctrl-C is the parent's to handle, and the worker dies with its
+    parent (Linux's PR_SET_PDEATHSIG), so a killed sweep leaves no worker behind."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the pool's own shutdown still ends them
+        pass
 
 
 def serial(data: dict, source: str, candidates: Candidates, keep_detail: bool) -> Iterator[CandidateResult]:
