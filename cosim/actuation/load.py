@@ -57,7 +57,9 @@ def eq12_load_torque(sustained_torque: np.ndarray, inertia: float, theta_ref: np
     return sustained_torque - inertia * second_derivative(theta_ref, dt)
 
 
-def eq12_rate_step(omega: float, dt: float, tau: float, tau_load: float, damping: float, inertia: float) -> float:
-    """θ̇ after ``dt`` of Eq 12 under the actuator's torque ``tau`` (a bias spring, if any, is
-    inside it), explicit in the rate: the semi-implicit Euler step of the coupled load."""
-    return omega + dt * (tau - damping * omega - tau_load) / inertia
+def eq12_implicit_rate(omega: float, dt: float, tau_now: float, tau_slope: float, tau_load: float, damping: float,
+                       inertia: float) -> float:
+    """θ̇ after ``dt`` of Eq 12 with the actuator's torque linear in the new rate,
+    τ = ``tau_now`` + ``tau_slope``·θ̇⁺ (a bias spring, if any, is inside it), and the damping
+    c_r·θ̇⁺ at the new rate too: I_e (θ̇⁺ − θ̇)/dt = τ − c_r θ̇⁺ − τ_g, solved for θ̇⁺."""
+    return (inertia * omega / dt + tau_now - tau_load) / (inertia / dt + damping - tau_slope)

@@ -13,10 +13,10 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..fmi.instance import FmuInstance
-from .load import MIN_DAMPING, eq12_damping, eq12_rate_step
+from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
 from .spec import ActuatorSpec
 
-COUPLED_STEP = 2e-4  # s: communication step of a joint-interface FMU coupled to the Eq 12 load
+LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
 
 
 def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
@@ -24,8 +24,6 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
     """Real angle of one joint at ``time`` (the pattern's samples), its actuator under its load
     ``tau_load`` (Eq 12's τ_g), with the sizing's start values ``sized``."""
     model = spec.standalone or spec.interface
-    if spec.standalone is None:  # a stiff joint loop sampled by this module needs short steps
-        step = min(step, COUPLED_STEP)
     t_comm = np.arange(0.0, time[-1] + step / 2, step)
     ref = np.interp(t_comm, time, theta_ref)
     load = np.interp(t_comm, time, tau_load)
@@ -71,26 +69,32 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
 
 def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
              step: float) -> np.ndarray:
-    """A joint-interface FMU coupled to Eq 12's one-joint load, its torque held over each step
-    (explicit coupling), the load integrated by semi-implicit Euler in 0.2 ms substeps."""
+    """A joint-interface FMU coupled to Eq 12's one-joint load with the master's linearly
+    implicit coupling (``plant/coupling.py``): at each communication point the torque τ0 and its
+    K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, then the load integrated in 1 ms substeps with the
+    linearised torque evaluated at the end of each (stable for any actuator stiffness)."""
     v = spec.variables
     inst = FmuInstance(spec.interface, "real", [v["theta_ref"], v["theta"], v["omega"]], [v["tau"]], start,
                        kind=spec.kind, max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)
     try:
+        inst.input_values[:] = [ref[0], ref[0], 0.0]
         inst.reset()
         q, w = float(ref[0]), 0.0
         damping = max(MIN_DAMPING, eq12_damping(joint_stiffness(inst, ref[0], q), inertia))
-        substeps = max(1, int(np.ceil(step / COUPLED_STEP)))
+        substeps = max(1, int(np.ceil(step / LOAD_STEP - 1e-9)))
         dt = step / substeps
         for k in range(len(ref)):
             theta[k] = q
             inst.input_values[:] = [ref[k], q, w]
             inst.set_inputs()
-            tau = float(inst.outputs()[0])
+            tau0 = float(inst.outputs()[0])
+            stiffness, rate = inst.derivative(0, 1), inst.derivative(0, 2)
+            q0, w0 = q, w
             inst.step(step, push_inputs=False)
             for _ in range(substeps):
-                w = eq12_rate_step(w, dt, tau, load[k], damping, inertia)
+                w = eq12_implicit_rate(w, dt, tau0 + stiffness * (q - q0) - rate * w0, stiffness * dt + rate,
+                                       load[k], damping, inertia)
                 q += dt * w
     finally:
         inst.close()
