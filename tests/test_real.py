@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.actuation.real import joint_trajectory
 from cosim.actuation.sizing import eq17_response_time
 from cosim.actuation.spec import actuator_specs
 from cosim.model.body import JOINTS
@@ -33,3 +34,27 @@ def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():
     # the FMU sees the reference sampled every 5 ms and held: agreement to that sampling
     assert np.max(np.abs(real - sol.y[0])) < 2e-3
     assert np.ptp(real) < 0.8 * np.ptp(reference)  # a 1.15 s lag on a 3 s cycle damps the swing
+
+
+def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
+    """The fast path couples DCMotorJoint (a PD, tau = K_p (ref - theta) - K_d omega) to Eq 12's
+    load implicitly: at a 5 ms communication step with K_p far too stiff for an explicit coupling
+    (omega h = 5 on the 1e-4 kg m^2 joint), the angle follows solve_ivp of the same equation."""
+    from scipy.integrate import solve_ivp
+
+    from cosim.actuation.load import MIN_DAMPING, eq12_damping
+
+    kp, kd, inertia = 100.0, 0.05, 1e-4
+    spec = actuator_specs(load(PAPER, [f"actuators.{j}.fmu=fmus/DCMotorJoint.fmu" for j in JOINTS]
+                               + ["actuators.knee_r.parameters.K_p=100", "actuators.knee_r.parameters.K_d=0.05",
+                                  "actuators.knee_r.parameters.tau_max=1000"])["actuators"])["knee_r"]
+    t = np.linspace(0, 6, 6001)
+    reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
+    tau_load = 0.2 * np.ones_like(t)
+    real = joint_trajectory(spec, {}, inertia, t, reference, tau_load, step=0.005, warmup=0.0)
+    c_r = max(MIN_DAMPING, eq12_damping(kp, inertia))
+    sol = solve_ivp(lambda s, y: [y[1], (kp * (np.interp(s, t, reference) - y[0]) - kd * y[1] - c_r * y[1] - 0.2) / inertia],
+                    (0, 6), [reference[0], 0.0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=1e-3)
+    assert np.all(np.isfinite(real))
+    # the FMU sees the reference every 5 ms, held: agreement to that sampling (0.3 rad amplitude)
+    assert np.max(np.abs(real[t > 0.5] - sol.y[0][t > 0.5])) < 0.01
