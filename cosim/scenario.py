@@ -200,7 +200,32 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
         value = data["control"][key]
         if value is not None and value > half_step:
             fail(("control", key), f"{value} m is beyond Ds/2 = {half_step:g} m")
+    if not data["limits"]["allow_large"]:
+        for path, what, count, limit in _sizes(data):
+            if count > limit:
+                fail(path, f"makes {what} {count:.3g}, beyond the limit of {limit:g} (about "
+                           f"{count / limit:.3g} times the time and memory a run is allowed; "
+                           "--set limits.allow_large=true to run it anyway)")
     return Scenario(data=data, source=source)
+
+
+LIMITS = {"candidates": 10_000, "samples": 2_000_000, "steps": 10_000_000}
+
+
+def _sizes(data: dict):
+    """What a run of the scenario costs, estimated before it starts: the sweep's candidates, a
+    pattern's samples, a co-simulation's physics steps (each key path that sets it)."""
+    g, f, p = data["gait"], data["filter"], data["plant"]
+    per_side = math.floor(g["step_length"] / 2 / f["resolution"] + 1e-9) + 1
+    duration = g["cycles"] * g["cycle_time"]
+    yield ("filter", "resolution"), "the sweep's candidates", float(per_side) ** 2, LIMITS["candidates"]
+    yield ("gait", "sample_rate"), "a pattern's samples (gait.cycles x cycle_time x sample_rate)", \
+        duration * g["sample_rate"], LIMITS["samples"]
+    yield ("plant", "time_step"), "a co-simulation's physics steps (the pattern's duration / plant.time_step)", \
+        duration / p["time_step"], LIMITS["steps"]
+    yield ("filter", "torque_time_step"), "a torque run's physics steps", duration / f["torque_time_step"], LIMITS["steps"]
+    yield ("filter", "standalone_step"), "an actuator's communication steps", duration / f["standalone_step"], \
+        LIMITS["steps"]
 
 
 def load(path: str | Path, overrides: list[str] = ()) -> Scenario:

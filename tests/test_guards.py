@@ -170,3 +170,24 @@ def test_pool_workers_die_with_a_killed_parent(tmp_path):
         time.sleep(0.1)
     alive = [w for w in workers if os.path.exists(f"/proc/{w}") and open(f"/proc/{w}/stat").read().split()[2] != "Z"]
     assert not alive
+
+
+@pytest.mark.parametrize("setting, what", [("filter.resolution=1e-6", "candidates 3.6e+09"),
+                                           ("filter.resolution=1e-4", "candidates 3.61e+05"),
+                                           ("plant.time_step=1e-9", "steps (the pattern's duration / plant.time_step) 7.5e+09"),
+                                           ("gait.cycles=1000", "samples (gait.cycles x cycle_time x sample_rate) 3e+06")])
+def test_a_run_too_large_is_refused_before_it_starts_with_the_numbers_and_the_override(setting, what, tmp_path):
+    import time
+
+    start = time.perf_counter()
+    run = cosim("run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--set", setting)
+    assert run.returncode == 2 and what in run.stderr and "limits.allow_large=true" in run.stderr
+    assert run.stderr.count("\n") == 1 and not (tmp_path / "run").exists()
+    assert time.perf_counter() - start < 30  # refused, not attempted (a generous bound: it takes ~2 s)
+
+
+def test_the_size_override_lets_a_large_scenario_through():
+    from cosim.scenario import load
+
+    scenario = load(PAPER, ["filter.resolution=1e-4", "limits.allow_large=true"])
+    assert scenario["limits"]["allow_large"] is True
