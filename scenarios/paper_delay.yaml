@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=../cosim/data/scenario.schema.json
-# The paper's case with the paper's own actuator model: "the dynamics of the SMA actuator is
-# modeled with a delay time". Every joint follows its reference after a pure transport delay
+# The paper's case with the paper's own actuator model, which treats the SMA actuator's dynamics
+# as a delay. Every joint follows its reference after a pure transport delay
 # whose time is Eq 17 of its sized wire (TransportDelayJoint, Modelica's delay(); the filter's
 # fast path uses TransportDelayStandalone beside it).
 name: paper_delay

@@ -1,8 +1,8 @@
 """The real motion of a pattern from its real joint angles and the ground alone (the filter's
 fast path).
 
-The paper: "using these segment angles, the real Cartesian joint coordinates, resulted from the
-SMA actuation, are calculated".  Nothing here comes from the pattern's clock: the pattern gives
+The paper computes the real joint coordinates from the delayed segment angles (its Results,
+before Fig 13).  Nothing here comes from the pattern's clock: the pattern gives
 only the start pose (the actuators start at rest in it, at the opening of a double support).
 The joint angles fix the body's shape; three numbers remain, the hip's x and y and the trunk's
 pitch, and the ground decides them, sample by sample:
