@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import functools
 import math
 import shutil
 import tempfile
@@ -76,6 +77,7 @@ class FmuInstance:
         self.log: deque[str] = deque(maxlen=20)
         self.time = 0.0
         self._fmu = None
+        self._derivative_calls: dict = {}  # (output, input) -> a call on preallocated arrays
 
     # ---------------------------------------------------------------- life cycle
 
@@ -91,6 +93,8 @@ class FmuInstance:
 
     def _instantiate(self) -> None:
         from fmpy import fmi2, fmi3
+
+        self._derivative_calls.clear()  # they are bound to the instance they were made for
 
         folder = _extracted(self.interface.path, self.interface.sha256)
         common = dict(guid=self.interface.token, unzipDirectory=folder, modelIdentifier=self.identifier,
@@ -225,14 +229,12 @@ class FmuInstance:
             raise FmuRunError(f"{self.interface.path} (instance {self.name}): asks for an event at t = {t:.6g} s, "
                               "which the cosim master does not handle")
 
-    @property
+    @functools.cached_property
     def provides_derivatives(self) -> bool:
-        if not hasattr(self, "_provides"):
-            md = self.interface.model_description
-            kind = md.coSimulation if self.kind == "cs" else md.modelExchange
-            self._provides = bool(getattr(kind, "providesDirectionalDerivative", False)
-                                  or getattr(kind, "providesDirectionalDerivatives", False))
-        return self._provides
+        md = self.interface.model_description
+        kind = md.coSimulation if self.kind == "cs" else md.modelExchange
+        return bool(getattr(kind, "providesDirectionalDerivative", False)
+                    or getattr(kind, "providesDirectionalDerivatives", False))
 
     def derivative(self, output_index: int, input_index: int) -> float:
         """d output / d input (indices into this instance's outputs and inputs) at the inputs set
@@ -241,9 +243,8 @@ class FmuInstance:
         if not self.provides_derivatives:
             return float(self.sensitivity([output_index], input_index)[0])
         key = (output_index, input_index)
-        call = self._derivative_calls.get(key) if hasattr(self, "_derivative_calls") else None
+        call = self._derivative_calls.get(key)
         if call is None:
-            self._derivative_calls = getattr(self, "_derivative_calls", {})
             f = self._fmu
             unknown = (ctypes.c_uint32 * 1)(self.output_vars[output_index].value_reference)
             known = (ctypes.c_uint32 * 1)(self.input_vars[input_index].value_reference)

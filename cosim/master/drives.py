@@ -35,7 +35,7 @@ class Command:
 
 
 class IdealTracking:
-    actuators: list[Actuator] = []
+    actuators: tuple[Actuator, ...] = ()  # no FMUs: PyBullet's position control tracks
 
     def __init__(self, reference: Reference):
         self.reference = reference
