@@ -47,8 +47,8 @@ def run_link(coupling: str, stiffness: float, damping: float, seconds: float = 2
             inst.set_inputs()
             tau = float(inst.outputs()[0])
             if coupling == "implicit":
-                linear = LinearTorque(np.array([tau]), inst.sensitivity([0], 1), inst.sensitivity([0], 2),
-                                      np.array([q]), np.array([qd]))
+                linear = LinearTorque(np.array([tau]), np.array([inst.derivative(0, 1)]),
+                                      np.array([inst.derivative(0, 2)]), np.array([q]), np.array([qd]))
                 mass = np.array(pb.calculateMassMatrix(body, [q], physicsClientId=c))
                 bias = np.array(pb.calculateInverseDynamics(body, [q], [qd], [0.0], physicsClientId=c))
                 tau = float(implicit_torque(linear, np.array([q]), np.array([qd]), constrained_inverse(mass, None),
@@ -88,3 +88,20 @@ def test_a_foot_on_the_floor_gives_its_joint_the_inertia_it_turns():
     assert free[1, 1] == pytest.approx(100.0)
     assert pinned[1, 1] == pytest.approx(1 / 0.01 - (1 / 0.01) ** 2 / (1 / 2.0 + 1 / 0.01))
     assert pinned[1, 1] < 0.01 * free[1, 1]
+
+
+def test_an_fmu_without_directional_derivatives_is_probed_by_a_central_difference():
+    exact = FmuInstance(open_fmu(ROOT / "fmus" / "DCMotorJoint.fmu"), "pd", ["theta_ref", "theta", "omega"], ["tau"],
+                        {"K_p": 7.0, "K_d": 0.3})
+    exact.input_values[:] = [0.1, 0.05, 0.2]
+    exact.reset()
+    probed = FmuInstance(exact.interface, "probe", ["theta_ref", "theta", "omega"], ["tau"], {"K_p": 7.0, "K_d": 0.3})
+    probed.input_values[:] = [0.1, 0.05, 0.2]
+    probed.reset()
+    probed.__dict__["provides_derivatives"] = False  # as a foreign FMU without them would say
+    for i, expected in ((1, -7.0), (2, -0.3)):
+        assert exact.derivative(0, i) == pytest.approx(expected, rel=1e-12)
+        assert probed.derivative(0, i) == pytest.approx(expected, rel=1e-6)
+    assert list(probed.input_values) == [0.1, 0.05, 0.2]  # the probe puts the inputs back
+    exact.close()
+    probed.close()

@@ -81,7 +81,8 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
         inst.input_values[:] = [ref[0], ref[0], 0.0]
         inst.reset()
         q, w = float(ref[0]), 0.0
-        damping = max(MIN_DAMPING, eq12_damping(joint_stiffness(inst, ref[0], q), inertia))
+        # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
+        damping = max(MIN_DAMPING, eq12_damping(-inst.derivative(0, 1), inertia))
         substeps = max(1, int(np.ceil(step / LOAD_STEP - 1e-9)))
         dt = step / substeps
         for k in range(len(ref)):
@@ -100,13 +101,3 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
         inst.close()
     return theta
 
-
-def joint_stiffness(inst: FmuInstance, theta_ref: float, theta: float, delta: float = 1e-3) -> float:
-    """-d tau / d theta of a joint-interface FMU at a pose, by a central difference of its outputs
-    (read with the inputs set: no step is taken)."""
-    taus = []
-    for q in (theta + delta, theta - delta):
-        inst.input_values[:] = [theta_ref, q, 0.0]
-        inst.set_inputs()
-        taus.append(float(inst.outputs()[0]))
-    return -(taus[0] - taus[1]) / (2 * delta)

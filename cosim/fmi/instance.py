@@ -241,7 +241,7 @@ class FmuInstance:
         now, one FMI call on preallocated arrays (the master asks for it at every communication
         point); a central difference where the FMU provides no directional derivatives."""
         if not self.provides_derivatives:
-            return float(self.sensitivity([output_index], input_index)[0])
+            return self._central_difference(output_index, input_index)
         key = (output_index, input_index)
         call = self._derivative_calls.get(key)
         if call is None:
@@ -263,29 +263,19 @@ class FmuInstance:
         except Exception as exc:  # noqa: BLE001
             raise self._fail("the directional derivative", exc) from None
 
-    def sensitivity(self, outputs: list[int], input_index: int, delta: float = 1e-6) -> np.ndarray:
-        """d outputs / d input (indices into this instance's outputs and inputs) at the inputs
-        set now: the FMU's directional derivatives where it provides them, else a central
-        difference of its outputs (the input restored afterwards)."""
+    def _central_difference(self, output_index: int, input_index: int, delta: float = 1e-6) -> float:
+        """d output / d input by a central difference of the outputs (the input restored)."""
+        value = float(self.input_values[input_index])
+        sides = []
         try:
-            if self.provides_derivatives:
-                f = self._fmu
-                unknown = [self.output_vars[k].value_reference for k in outputs]
-                known = [self.input_vars[input_index].value_reference]
-                return np.array(f.getDirectionalDerivative(unknown, known, [1.0]))
-            value = float(self.input_values[input_index])
-            sides = []
             for x in (value + delta, value - delta):
                 self.input_values[input_index] = x
                 self.set_inputs()
-                sides.append(self.outputs()[outputs].copy())
+                sides.append(float(self.outputs()[output_index]))
+        finally:
             self.input_values[input_index] = value
             self.set_inputs()
-            return (sides[0] - sides[1]) / (2 * delta)
-        except FmuRunError:
-            raise
-        except Exception as exc:  # noqa: BLE001
-            raise self._fail("the directional derivative", exc) from None
+        return (sides[0] - sides[1]) / (2 * delta)
 
     def outputs(self) -> np.ndarray:
         """The outputs now, in the order given at construction (a buffer overwritten by the next call)."""

@@ -2,8 +2,10 @@
 
 * ``FmuDrive``: the actuator FMUs.  At a communication point t every instance gets theta_ref(t)
   of the pattern and the plant's theta(t), omega(t); its outputs tau(t) are read (direct
-  feed-through is allowed) and held on the joints for [t, t + H) while the plant takes m
-  physics steps (H = m h); the instances step to t + H.
+  feed-through is allowed) and, over [t, t + H) while the plant takes m physics steps
+  (H = m h), either held on the joints (explicit coupling) or linearised in each joint's angle
+  and rate and solved at the end of every physics step (implicit, ``plant/coupling.py``); the
+  instances step to t + H.
 * ``IdealTracking``: no FMUs; PyBullet's position control follows the pattern, and the torques
   it applies are the joint torques the pattern needs (the paper's Fig 6).
 
