@@ -220,13 +220,3 @@ def sized_parameters(sizing: dict[str, JointSizing], specs: dict[str, ActuatorSp
         out[joint] = params
     return out
 
-
-def response_times(sizing: dict[str, JointSizing], parameters: dict[str, dict[str, float]],
-                   specs: dict[str, ActuatorSpec]) -> dict[str, float]:
-    """Eq 17 per joint: of the sized wire, or of the diameter the FMU declares."""
-    out = {j: js.response_time for j, js in sizing.items()}
-    for j, spec in specs.items():
-        d = parameters.get(j, {}).get("d")
-        if j not in out and d is not None:
-            out[j] = eq17_response_time(d)
-    return out
