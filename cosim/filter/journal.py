@@ -31,7 +31,11 @@ class Journal:
 
     def append(self, result: CandidateResult) -> None:
         line = dict(result.row(), timing=result.timing)
-        torn = self.path.is_file() and self.path.stat().st_size and not self.path.read_bytes().endswith(b"\n")
+        torn = False
+        if self.path.is_file() and self.path.stat().st_size:
+            with open(self.path, "rb") as f:  # only the last byte: the journal can be long
+                f.seek(-1, os.SEEK_END)
+                torn = f.read(1) != b"\n"
         with open(self.path, "a") as f:
             # after a kill mid-line, the next line starts on a line of its own
             f.write(("\n" if torn else "") + json.dumps(files.jsonable(line)) + "\n")
