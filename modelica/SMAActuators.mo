@@ -19,7 +19,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     final parameter Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
   end Eq17TimeConstant;
 
-  partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection"
+  partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection, with stress-shifted hysteresis, minor loops and latent heat"
     extends WireMaterial;
     parameter Real n = 1 "number of wires n, pulling in parallel";
     parameter Real l0(unit = "m") = 0.1 "wire length l0";
@@ -29,78 +29,155 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real T_inf(unit = "K") = 293.15 "ambient temperature, 20 C (paper appendix)";
     parameter Real resistivity_M(unit = "Ohm.m") = 80e-8 "martensite (Flexinol)";
     parameter Real resistivity_A(unit = "Ohm.m") = 100e-8 "austenite (Flexinol)";
-    parameter Real A_s(unit = "K") = 341.15 "austenite start, 68 C (Flexinol LT)";
-    parameter Real A_f(unit = "K") = 351.15 "austenite finish, 78 C";
-    parameter Real M_s(unit = "K") = 325.15 "martensite start, 52 C";
-    parameter Real M_f(unit = "K") = 315.15 "martensite finish, 42 C";
+    parameter Real A_s(unit = "K") = 341.15 "austenite start at zero stress, 68 C (Flexinol LT)";
+    parameter Real A_f(unit = "K") = 351.15 "austenite finish at zero stress, 78 C";
+    parameter Real M_s(unit = "K") = 325.15 "martensite start at zero stress, 52 C";
+    parameter Real M_f(unit = "K") = 315.15 "martensite finish at zero stress, 42 C";
+    parameter Real C_A(unit = "Pa/K") = 13.8e6 "Clausius-Clapeyron slope of A_s and A_f: they rise by sigma/C_A (Liang and Rogers; Brinson)";
+    parameter Real C_M(unit = "Pa/K") = 8e6 "Clausius-Clapeyron slope of M_s and M_f: they rise by sigma/C_M (Liang and Rogers; Brinson)";
     parameter Real D(unit = "Pa") = 28e9 "elastic modulus (Eq 15), martensite (Flexinol)";
     parameter Real Theta(unit = "Pa/K") = 0.55e6 "thermoelastic tensor (Eq 15), Liang and Rogers";
     parameter Real Omega(unit = "Pa") = -1.12e9 "transformation tensor (Eq 15): -D times 4 % recoverable strain";
+    parameter Real L(unit = "J/kg") = 24.2e3 "latent heat of transformation, 5.78 cal/g (Flexinol); 0 gives Eq 16 as the paper writes it";
+    parameter Real T_max(unit = "K") = 393.15 "wire temperature limit, 120 C (the project's choice, 40 K above A_f): the drive never heats past it, the FMU warns if anything else does";
     parameter Real sigma0(unit = "Pa") = 0 "stress in the reference state";
     parameter Real xi0 = 1 "martensite fraction in the reference state";
     parameter Real T0(unit = "K") = 293.15 "temperature of the reference state";
-    parameter Real k_xi(unit = "1/s") = 200 "rate that keeps xi on its hysteresis branch (drift correction)";
-    parameter Real xi_band = 1e-6 "tolerance within which xi counts as being on a branch";
-    Real T(unit = "K", start = 293.15, fixed = true) "wire temperature";
-    Real xi(start = 1, fixed = true) "martensite fraction";
+    parameter Real k_xi(unit = "1/s") = 200 "rate that keeps xi inside the major loop (drift correction)";
+    parameter Real xi_band = 1e-6 "tolerance within which xi counts as being on a major branch";
+    Real T(unit = "K", start = 293.15, fixed = true, max = T_max) "wire temperature";
+    Real xi(start = 1, fixed = true, min = 0, max = 1) "martensite fraction";
     Real V(unit = "V") "voltage across each wire";
     Real epsilon "wire strain (Eq 14)";
+    Real strain_rate(unit = "1/s") "d epsilon / dt (Eq 14)";
     Real sigma(unit = "Pa") "wire stress (Eq 15)";
     Real current(unit = "A") "total current of the n wires";
     Real R(unit = "Ohm") "resistance of one wire";
     Real T_rate(unit = "K/s") "dT/dt";
-    Real xi_heating "martensite fraction on the heating branch (A_s..A_f)";
-    Real xi_cooling "martensite fraction on the cooling branch (M_f..M_s)";
-    Real dxi_heating(unit = "1/K");
-    Real dxi_cooling(unit = "1/K");
+    Real heat_rate(unit = "K/s") "dT/dt of Eq 16 alone (Joule heat and convection, no latent heat)";
+    Real stressed "1 while the wire is in tension, else 0 (a slack wire shifts nothing)";
+    Real z_A(unit = "K") "temperature less the stress shift of the austenite temperatures, T - sigma/C_A";
+    Real z_M(unit = "K") "temperature less the stress shift of the martensite temperatures, T - sigma/C_M";
+    Real xi_heating "martensite fraction on the major heating branch (A_s..A_f, shifted)";
+    Real xi_cooling "martensite fraction on the major cooling branch (M_f..M_s, shifted)";
+    Real slope_heating(unit = "1/K") "d xi / d z_A on heating at this state";
+    Real slope_cooling(unit = "1/K") "d xi / d z_M on cooling at this state";
+    Real heating "1 while the wire transforms towards austenite";
+    Real cooling "1 while the wire transforms towards martensite";
+    Real slope(unit = "1/K") "d xi / dz of the transformation under way, 0 if none";
+    Real beta "d z / dT at constant strain and xi: 1 - Theta/C while stressed";
+    Real strain_drive(unit = "K/s") "the rate at which straining the wire shifts z: D (d epsilon/dt) / C while stressed";
+    Real gain(unit = "1/K") "d xi / d(beta T - ...) once the stress that xi itself changes is included";
     Real tau_w(unit = "N.m") "wire torque on the pulley (Eq 13)";
   equation
     R = (xi * resistivity_M + (1 - xi) * resistivity_A) * l0 / (0.25 * 3.141592653589793 * d ^ 2);
     current = n * V / R;
-    // Eq 16: m c_p dT/dt = V^2/R - h_c A_c (T - T_inf), m and A_c of one wire; dividing by m c_p
-    // gives dT/dt = 4 V^2/(R rho c_p pi d^2 l0) - 4 h_c (T - T_inf)/(rho c_p d), whose time
-    // constant is Eq 17, tau = rho c_p d / (4 h_c).
-    T_rate = (V ^ 2 / R - h_c * 3.141592653589793 * d * l0 * (T - T_inf)) / (rho * 0.25 * 3.141592653589793 * d ^ 2 * l0 * c_p);
+    // Eq 16: m c_p dT/dt = V^2/R - h_c A_c (T - T_inf) + m L dxi/dt, m and A_c of one wire.  The
+    // latent term is not in the paper's Eq 16: the forward transformation (xi rising) releases
+    // L per kg, the reverse one absorbs it.  Dividing by m c_p, the first two terms have the
+    // time constant of Eq 17, tau = rho c_p d / (4 h_c).
+    heat_rate = (V ^ 2 / R - h_c * 3.141592653589793 * d * l0 * (T - T_inf)) / (rho * 0.25 * 3.141592653589793 * d ^ 2 * l0 * c_p);
+    // Stress-dependent transformation temperatures (Liang and Rogers 1990; Brinson 1993): under a
+    // tensile stress sigma every transformation temperature rises by sigma/C, so the kinetics are
+    // those of the stress-free wire in z = T - sigma/C.
+    stressed = if sigma > 0 then 1.0 else 0.0;
+    z_A = T - stressed * sigma / C_A;
+    z_M = T - stressed * sigma / C_M;
+    // Liang-Rogers cosine kinetics of the major loop
+    xi_heating = if z_A <= A_s then 1.0 else if z_A >= A_f then 0.0 else 0.5 * (cos((3.141592653589793 / (A_f - A_s)) * (z_A - A_s)) + 1);
+    xi_cooling = if z_M <= M_f then 1.0 else if z_M >= M_s then 0.0 else 0.5 * (cos((3.141592653589793 / (M_s - M_f)) * (z_M - M_f)) + 1);
+    // Minor loops, memoryless ("shifted branch"): on a major branch xi follows its slope; inside
+    // the loop xi moves with the slope the major branch has at the same xi, -a sqrt(xi (1 - xi)),
+    // so that a reversal inside the loop starts the major branch translated in temperature through
+    // the reversal point (a differential, Duhem-type hysteresis model; see the documentation).
+    slope_heating = if xi <= 0 then 0.0 else if xi >= xi_heating - xi_band then
+        (if z_A <= A_s or z_A >= A_f then 0.0 else -0.5 * (3.141592653589793 / (A_f - A_s)) * sin((3.141592653589793 / (A_f - A_s)) * (z_A - A_s)))
+      else -(3.141592653589793 / (A_f - A_s)) * sqrt(max(xi * (1 - xi), 1e-12));
+    slope_cooling = if xi >= 1 then 0.0 else if xi <= xi_cooling + xi_band then
+        (if z_M <= M_f or z_M >= M_s then 0.0 else -0.5 * (3.141592653589793 / (M_s - M_f)) * sin((3.141592653589793 / (M_s - M_f)) * (z_M - M_f)))
+      else -(3.141592653589793 / (M_s - M_f)) * sqrt(max(xi * (1 - xi), 1e-12));
+    // Which way the wire transforms: the sign of dz/dt with xi held (the stress feedback and the
+    // latent heat below scale dz/dt by positive factors, so they cannot change its sign)
+    heating = if (1 - stressed * Theta / C_A) * heat_rate - stressed * D * strain_rate / C_A > 0 then 1.0 else 0.0;
+    cooling = if heating < 0.5 and (1 - stressed * Theta / C_M) * heat_rate - stressed * D * strain_rate / C_M < 0 then 1.0 else 0.0;
+    slope = heating * slope_heating + cooling * slope_cooling;
+    beta = if heating > 0.5 then (1 - stressed * Theta / C_A) else (1 - stressed * Theta / C_M);
+    strain_drive = stressed * D * strain_rate / (if heating > 0.5 then C_A else C_M);
+    // The stress-xi coupling, solved in closed form: with dxi/dt = slope dz/dt, dz/dt = dT/dt -
+    // (D de/dt + Omega dxi/dt + Theta dT/dt)/C (Eq 15 differentiated), so dxi/dt = gain (beta
+    // dT/dt - strain_drive) with gain = slope / (1 + Omega slope / C); both Omega and slope are
+    // negative, so the denominator is at least 1 (the transformation's own stress slows it).
+    gain = slope / (1 + stressed * Omega * slope / (if heating > 0.5 then C_A else C_M));
+    // The latent heat, solved with it: dT/dt = heat_rate + (L/c_p) dxi/dt
+    T_rate = (heat_rate - L / c_p * gain * strain_drive) / (1 - L / c_p * gain * beta);
     der(T) = T_rate;
-    // Liang-Rogers cosine kinetics of the major loop, in rate form
-    xi_heating = if T <= A_s then 1.0 else if T >= A_f then 0.0 else 0.5 * (cos(3.141592653589793 * (T - A_s) / (A_f - A_s)) + 1);
-    xi_cooling = if T <= M_f then 1.0 else if T >= M_s then 0.0 else 0.5 * (cos(3.141592653589793 * (T - M_f) / (M_s - M_f)) + 1);
-    dxi_heating = if T <= A_s or T >= A_f then 0.0 else -0.5 * 3.141592653589793 / (A_f - A_s) * sin(3.141592653589793 * (T - A_s) / (A_f - A_s));
-    dxi_cooling = if T <= M_f or T >= M_s then 0.0 else -0.5 * 3.141592653589793 / (M_s - M_f) * sin(3.141592653589793 * (T - M_f) / (M_s - M_f));
-    // On a branch, xi follows it (dxi/dT times dT/dt); inside the loop it keeps its value; off the
-    // loop it relaxes back onto it at k_xi.  "On a branch" has a band of xi_band, so that the
-    // round-off of an integrator cannot make xi chatter across the switch of this rate.
-    der(xi) = (if T_rate > 0 and xi >= xi_heating - xi_band then dxi_heating * T_rate
-      else if T_rate < 0 and xi <= xi_cooling + xi_band then dxi_cooling * T_rate else 0.0)
+    // off the major loop (round-off, or a start value outside it) xi relaxes back onto it at k_xi
+    der(xi) = gain * (beta * T_rate - strain_drive)
       + k_xi * ((if xi > xi_heating then xi_heating else if xi < xi_cooling then xi_cooling else xi) - xi);
     // Eq 15, integrated from the reference state
     sigma = sigma0 + D * (epsilon - epsilon_l) + Omega * (xi - xi0) + Theta * (T - T0);
-    // Eq 13: n wires of section pi d^2/4 pulling on the pulley
+    // Eq 13: n wires of section 3.141592653589793 d^2/4 pulling on the pulley
     tau_w = 0.25 * 3.141592653589793 * n * d ^ 2 * (if sigma > 0 then sigma else 0.0) * r_p;
   end SMAWire;
 
-  partial model SMADrive "SMA wire on a pulley against a bias spring, with its drive electronics"
-    // The model that extends this one declares theta_ref and theta (as inputs, or theta as a
-    // state); inherited equations are instantiated in that model, where both names resolve.
+  partial model SMADrive "SMA wire on a pulley against a bias spring, with a drive that inverts the wire's model"
+    // The model that extends this one declares theta_ref, theta and omega (as inputs, or theta
+    // and omega as states); inherited equations are instantiated in that model, where the names
+    // resolve.
     extends SMAWire;
-    parameter Real k_s(unit = "N.m/rad") = 0.05 "bias spring stiffness";
-    parameter Real tau_s0(unit = "N.m") = 0.0 "bias spring preload torque";
-    parameter Real V_max(unit = "V") = 18 "drive voltage limit (Eq 19)";
-    parameter Real K_p(unit = "V/rad") = 200 "proportional gain";
-    parameter Real K_i(unit = "V/(rad.s)") = 400 "integral gain";
-    parameter Real V_hold(unit = "V") = 0 "feed-forward voltage that holds the wire at its working temperature";
+    parameter Real k_s(unit = "N.m/rad") = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
+    parameter Real tau_s0(unit = "N.m") = 0.002 "bias spring preload torque (about 50 MPa on the default wire: it stays taut)";
+    parameter Real V_max(unit = "V") = 4 "drive voltage limit (Eq 19 with overdrive)";
+    parameter Real K_p = 1 "angle error added to the drive's target angle, per rad of error";
+    parameter Real K_i(unit = "1/s") = 0.5 "integral of the angle error added to the target angle";
+    parameter Real tau_lead(unit = "s") = 0.2 "time in which the drive asks the wire to reach its target temperature";
+    parameter Real T_guard(unit = "K") = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
+    parameter Real preview_time(unit = "s") = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
+    input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
+    input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
     Real e_int(unit = "rad.s", start = 0, fixed = true) "integrated tracking error (conditionally integrated: no wind-up)";
-    Real V_demand(unit = "V") "controller output before saturation";
+    Real theta_target(unit = "rad") "angle the drive aims the wire at: the preview plus the error feedback";
+    Real sigma_need(unit = "Pa") "stress the wire must carry at theta_target";
+    Real xi_target "martensite fraction that puts the joint at theta_target under the present stress (Eq 14, 15 inverted)";
+    Real T_target(unit = "K") "temperature on the branch through the present state where xi reaches xi_target";
+    Real T_aim(unit = "K") "T_target within the temperature limit";
+    Real power(unit = "W") "Joule power per wire that brings T to T_aim in tau_lead (Eq 16 inverted)";
+    Real V_limit(unit = "V") "V_max, reduced to zero over T_guard below T_max";
+    Real V_demand(unit = "V") "voltage before the limits";
     Real tau_s(unit = "N.m") "bias spring torque, opposing the wire";
   equation
     // Eq 14: contracting the wire turns the joint positively
     epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
-    // Drive: feed-forward plus PI on the angle error, saturated to 0..V_max (the wire can only
-    // be heated; the bias spring returns the joint); the integrator stops while the output is
-    // saturated in the error's direction.
-    V_demand = V_hold + K_p * (theta_ref - theta) + K_i * e_int;
-    V = if V_demand > V_max then V_max else if V_demand < 0 then 0.0 else V_demand;
-    der(e_int) = if (V_demand >= V_max and theta_ref > theta) or (V_demand <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
+    strain_rate = -2 * r_p * omega / l0;
+    // The drive (not in the paper; see the documentation).  Target angle: the reference a preview
+    // time ahead (the pattern is known in advance; the wire needs time to heat or cool) plus PI
+    // feedback on the present error.
+    theta_target = theta_ref_ahead + K_p * (theta_ref - theta) + K_i * e_int;
+    // The stress the wire must carry at the target: the present stress (the plant's load acting
+    // through the joint), but at least what balances the bias spring and the torque the pattern
+    // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load)
+    sigma_need = max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p));
+    // Eq 15 solved for xi at the target's strain (Eq 14), that stress and the present temperature
+    xi_target = min(max(xi0 + (sigma_need - sigma0 - D * (-2 * r_p * (theta_target - theta0) / l0) - Theta * (T - T0)) / Omega, 0), 1);
+    // The temperature at which xi reaches xi_target on the branch through the present state
+    // (the minor-loop form of SMAWire): the major branch if the wire is on it, else that branch
+    // translated through (z, xi); plus the stress shift.  (xi may sit a round-off below 0: the
+    // target 0 then holds, it does not turn to cooling.)
+    T_target = if xi_target <= max(xi, 0) then
+        (if xi >= xi_heating - xi_band then A_s else z_A - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (A_f - A_s))) + acos(2 * xi_target - 1) / (3.141592653589793 / (A_f - A_s)) + stressed * sigma / C_A
+      else
+        (if xi <= xi_cooling + xi_band then M_f else z_M - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (M_s - M_f))) + acos(2 * xi_target - 1) / (3.141592653589793 / (M_s - M_f)) + stressed * sigma / C_M;
+    T_aim = min(T_target, T_max - T_guard);
+    // Eq 16 inverted: the power that holds T_aim against convection, plus the power that closes
+    // the gap T_aim - T in tau_lead, plus the latent heat of the transformation that takes
+    // (absorbed on the way to austenite, released on the way back)
+    power = h_c * 3.141592653589793 * d * l0 * (T_aim - T_inf)
+      + rho * 0.25 * 3.141592653589793 * d ^ 2 * l0 * (c_p * (T_aim - T) + L * (xi - xi_target)) / tau_lead;
+    V_demand = sqrt(max(power * R, 1e-12));
+    // the temperature limit: no voltage at T_max, so Joule heat alone can never pass it
+    V_limit = V_max * min(max((T_max - T) / T_guard, 0), 1);
+    V = if power <= 0 then 0.0 else min(V_demand, V_limit);
+    der(e_int) = if (V >= V_limit and theta_ref > theta) or (V <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
     tau_s = k_s * (theta - theta0) + tau_s0;
   end SMADrive;
 

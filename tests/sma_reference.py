@@ -1,5 +1,7 @@
 """The SMA joint's equations written again, independently of the Modelica source and of CasADi,
-as numpy right-hand sides for scipy's solve_ivp.  Symbols and equation numbers are the paper's.
+as numpy right-hand sides for scipy's solve_ivp.  Symbols and equation numbers are the paper's;
+what the paper leaves out (stress-shifted temperatures, minor loops, latent heat, the drive) is
+written from its sources as the README's "SMA model" section states them.
 
 Parameters are the FMU's parameter names (read from its modelDescription by the tests), so that a
 test can change any of them on both sides at once.
@@ -10,57 +12,128 @@ from __future__ import annotations
 import numpy as np
 
 
-def wire_rates(T, xi, V, p):
-    """Eq 16 and the Liang-Rogers major loop in rate form; returns dT/dt, dxi/dt, R."""
-    area = np.pi * p["d"] ** 2 / 4
-    resistivity = xi * p["resistivity_M"] + (1 - xi) * p["resistivity_A"]
-    R = resistivity * p["l0"] / area
-    mass_heat = p["rho"] * area * p["l0"] * p["c_p"]
-    dT = (V ** 2 / R - p["h_c"] * np.pi * p["d"] * p["l0"] * (T - p["T_inf"])) / mass_heat
+def _area(p):
+    return np.pi * p["d"] ** 2 / 4
 
-    def branch(T, start, finish):  # fraction of martensite on a cosine branch from start to finish
-        if T <= min(start, finish):
-            return 1.0, 0.0
-        if T >= max(start, finish):
-            return 0.0, 0.0
-        a = np.pi / (finish - start)
-        return 0.5 * (np.cos(a * (T - start)) + 1), -0.5 * a * np.sin(a * (T - start))
 
-    xi_h, dxi_h = branch(T, p["A_s"], p["A_f"])
-    xi_c, dxi_c = branch(T, p["M_f"], p["M_s"])
-    if dT > 0 and xi >= xi_h - p["xi_band"]:
-        transform = dxi_h * dT
-    elif dT < 0 and xi <= xi_c + p["xi_band"]:
-        transform = dxi_c * dT
-    else:
-        transform = 0.0
-    target = xi_h if xi > xi_h else (xi_c if xi < xi_c else xi)
-    return dT, transform + p["k_xi"] * (target - xi), R
+def strain(theta, p):
+    """Eq 14."""
+    return -2 * p["r_p"] * (theta - p["theta0"]) / p["l0"] + p["epsilon_l"]
 
 
 def stress(T, xi, theta, p):
     """Eq 14 (strain from the pulley angle) into Eq 15 integrated from the reference state."""
-    strain = -2 * p["r_p"] * (theta - p["theta0"]) / p["l0"] + p["epsilon_l"]
-    return (p["sigma0"] + p["D"] * (strain - p["epsilon_l"]) + p["Omega"] * (xi - p["xi0"])
+    return (p["sigma0"] + p["D"] * (strain(theta, p) - p["epsilon_l"]) + p["Omega"] * (xi - p["xi0"])
             + p["Theta"] * (T - p["T0"]))
 
 
-def drive_voltage(theta_ref, theta, e_int, p):
-    demand = p["V_hold"] + p["K_p"] * (theta_ref - theta) + p["K_i"] * e_int
-    return min(max(demand, 0.0), p["V_max"]), demand
+def heating_branch(z, p):
+    """Liang-Rogers cosine branch from A_s to A_f in z = T - sigma/C_A: (xi, d xi/dz)."""
+    a = np.pi / (p["A_f"] - p["A_s"])
+    if z <= p["A_s"]:
+        return 1.0, 0.0
+    if z >= p["A_f"]:
+        return 0.0, 0.0
+    return 0.5 * (np.cos(a * (z - p["A_s"])) + 1), -0.5 * a * np.sin(a * (z - p["A_s"]))
 
 
-def standalone_rhs(theta_ref, tau_load, p):
-    """Eq 12-16 with the PI + feed-forward drive; state (T, xi, e_int, theta, omega)."""
+def cooling_branch(z, p):
+    a = np.pi / (p["M_s"] - p["M_f"])
+    if z <= p["M_f"]:
+        return 1.0, 0.0
+    if z >= p["M_s"]:
+        return 0.0, 0.0
+    return 0.5 * (np.cos(a * (z - p["M_f"])) + 1), -0.5 * a * np.sin(a * (z - p["M_f"]))
+
+
+def minor_slope(xi, a):
+    """d xi/dz inside the loop: the major branch's slope at the same xi (shifted branch)."""
+    return -a * np.sqrt(max(xi * (1 - xi), 1e-12))
+
+
+def wire_rates(T, xi, V, theta, omega, p):
+    """dT/dt and dxi/dt of the wire: Eq 16 with the latent heat, the stress-shifted kinetics
+    with minor loops, the stress-xi coupling solved as the linear equations they are."""
+    area = _area(p)
+    R = (xi * p["resistivity_M"] + (1 - xi) * p["resistivity_A"]) * p["l0"] / area
+    q = (V ** 2 / R - p["h_c"] * np.pi * p["d"] * p["l0"] * (T - p["T_inf"])) / (p["rho"] * area * p["l0"] * p["c_p"])
+    sigma = stress(T, xi, theta, p)
+    tension = sigma > 0
+    s_pos = sigma if tension else 0.0
+    de = -2 * p["r_p"] * omega / p["l0"]  # d epsilon / dt
+    z_A, z_M = T - s_pos / p["C_A"], T - s_pos / p["C_M"]
+    xi_h, dxi_h = heating_branch(z_A, p)
+    xi_c, dxi_c = cooling_branch(z_M, p)
+    a_A, a_M = np.pi / (p["A_f"] - p["A_s"]), np.pi / (p["M_s"] - p["M_f"])
+
+    def rates_for(C, slope):
+        # unknowns dT/dt, dxi/dt, dz/dt: dT = q + (L/c_p) dxi; dxi = slope dz;
+        # dz = dT - (D de + Omega dxi + Theta dT)/C while in tension (dz = dT if slack)
+        k = 1.0 / C if tension else 0.0
+        A = np.array([[1.0, -p["L"] / p["c_p"], 0.0],
+                      [0.0, 1.0, -slope],
+                      [-(1 - k * p["Theta"]), k * p["Omega"], 1.0]])
+        b = np.array([q, 0.0, -k * p["D"] * de])
+        return np.linalg.solve(A, b)
+
+    k_A = 1.0 / p["C_A"] if tension else 0.0
+    k_M = 1.0 / p["C_M"] if tension else 0.0
+    if (1 - k_A * p["Theta"]) * q - k_A * p["D"] * de > 0:  # transforming towards austenite
+        slope = 0.0 if xi <= 0 else (dxi_h if xi >= xi_h - p["xi_band"] else minor_slope(xi, a_A))
+        dT, dxi, _ = rates_for(p["C_A"], slope)
+    elif (1 - k_M * p["Theta"]) * q - k_M * p["D"] * de < 0:  # towards martensite
+        slope = 0.0 if xi >= 1 else (dxi_c if xi <= xi_c + p["xi_band"] else minor_slope(xi, a_M))
+        dT, dxi, _ = rates_for(p["C_M"], slope)
+    else:
+        dT, dxi = q, 0.0
+    target = xi_h if xi > xi_h else (xi_c if xi < xi_c else xi)
+    return dT, dxi + p["k_xi"] * (target - xi), R
+
+
+def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
+    """The drive: a target angle, Eq 15 solved for its xi, the branch temperature that reaches it,
+    Eq 16 solved for the power; limited by V_max and the temperature guard."""
+    area = _area(p)
+    sigma = stress(T, xi, theta, p)
+    s_pos = max(sigma, 0.0)
+    target = theta_ahead + p["K_p"] * (theta_ref - theta) + p["K_i"] * e_int
+    need = max(sigma, (p["k_s"] * (target - p["theta0"]) + p["tau_s0"] + tau_ahead) / (p["n"] * area * p["r_p"]))
+    xi_t = p["xi0"] + (need - p["sigma0"] - p["D"] * (strain(target, p) - p["epsilon_l"])
+                       - p["Theta"] * (T - p["T0"])) / p["Omega"]
+    xi_t = min(max(xi_t, 0.0), 1.0)
+    a_A, a_M = np.pi / (p["A_f"] - p["A_s"]), np.pi / (p["M_s"] - p["M_f"])
+    z_A, z_M = T - s_pos / p["C_A"], T - s_pos / p["C_M"]
+    phase = lambda x: np.arccos(min(max(2 * x - 1, -1.0), 1.0))  # noqa: E731  a (z - start) on a branch
+    if xi_t <= max(xi, 0.0):
+        origin = p["A_s"] if xi >= heating_branch(z_A, p)[0] - p["xi_band"] else z_A - phase(xi) / a_A
+        T_t = origin + phase(xi_t) / a_A + s_pos / p["C_A"]
+    else:
+        origin = p["M_f"] if xi <= cooling_branch(z_M, p)[0] + p["xi_band"] else z_M - phase(xi) / a_M
+        T_t = origin + phase(xi_t) / a_M + s_pos / p["C_M"]
+    T_aim = min(T_t, p["T_max"] - p["T_guard"])
+    mass = p["rho"] * area * p["l0"]
+    power = (p["h_c"] * np.pi * p["d"] * p["l0"] * (T_aim - p["T_inf"])
+             + mass * (p["c_p"] * (T_aim - T) + p["L"] * (xi - xi_t)) / p["tau_lead"])
+    R = (xi * p["resistivity_M"] + (1 - xi) * p["resistivity_A"]) * p["l0"] / area
+    limit = p["V_max"] * min(max((p["T_max"] - T) / p["T_guard"], 0.0), 1.0)
+    V = 0.0 if power <= 0 else min(np.sqrt(max(power * R, 1e-12)), limit)
+    return V, limit
+
+
+def standalone_rhs(reference, tau_load, p, preview=None):
+    """Eq 12-16 with the drive; state (T, xi, e_int, theta, omega).  ``reference(t)`` gives
+    theta_ref; the preview inputs are theta_ref(t + preview_time) and tau_load."""
+    preview = p["preview_time"] if preview is None else preview
 
     def rhs(t, x):
         T, xi, e_int, theta, omega = x
-        V, demand = drive_voltage(theta_ref, theta, e_int, p)
-        dT, dxi, _ = wire_rates(T, xi, V, p)
+        theta_ref = reference(t)
+        V, limit = drive_voltage(T, xi, theta, e_int, theta_ref, reference(t + preview), tau_load, p)
+        dT, dxi, _ = wire_rates(T, xi, V, theta, omega, p)
         sigma = stress(T, xi, theta, p)
         tau_w = np.pi / 4 * p["n"] * p["d"] ** 2 * max(sigma, 0.0) * p["r_p"]  # Eq 13
         tau_s = p["k_s"] * (theta - p["theta0"]) + p["tau_s0"]
-        saturated = (demand >= p["V_max"] and theta_ref > theta) or (demand <= 0 and theta_ref < theta)
+        saturated = (V >= limit and theta_ref > theta) or (V <= 0 and theta_ref < theta)
         de = 0.0 if saturated else theta_ref - theta
         domega = (tau_w - p["c_r"] * omega - tau_load - tau_s) / p["I_e"]  # Eq 12
         return [dT, dxi, de, omega, domega]

@@ -120,8 +120,10 @@ def test_libcosim_loads_and_steps_every_fmi2_build():
 
 # ---------------------------------------------------------------- against an independent solution
 
-HEAT_COOL = [(10.0, 5.0), (-10.0, 7.0)]  # (theta_ref, duration): the drive saturates at V_max, then at 0
-HEAT_COOL_SETTINGS = dict(K_p=1000.0, K_i=0.0, V_max=2.6, cs_max_step=2e-5)
+# (theta_ref, duration): heated past A_f, then reversals inside the major loop (cooling part way,
+# heating part way, cooling part way), then cooled below M_f
+HEAT_COOL = [(10.0, 2.0), (0.10, 1.5), (0.18, 1.0), (0.14, 1.0), (-10.0, 5.0)]
+HEAT_COOL_SETTINGS = dict(K_i=0.0, preview_time=0.0, cs_max_step=3e-6)  # fixed-step RK4 is first order across the model's switches
 OUTPUT_STEP = 0.01
 
 
@@ -132,8 +134,8 @@ def heat_cool_reference():
     rows = []
     for theta_ref, duration in HEAT_COOL:
         times = np.arange(1, int(round(duration / OUTPUT_STEP)) + 1) * OUTPUT_STEP
-        sol = solve_ivp(standalone_rhs(theta_ref, 0.0, p), (0, duration), x, method="DOP853", rtol=1e-12,
-                        atol=1e-12, t_eval=times, max_step=1e-3)
+        sol = solve_ivp(standalone_rhs(lambda t, r=theta_ref: r, 0.0, p), (0, duration), x, method="DOP853",
+                        rtol=1e-10, atol=1e-10, t_eval=times, max_step=1e-3)
         assert sol.success
         for T, xi, _, theta, _ in sol.y.T:
             rows.append([T, xi, stress(T, xi, theta, p), theta])
@@ -142,12 +144,13 @@ def heat_cool_reference():
 
 
 def run_heat_cool(path: Path, kind: str) -> np.ndarray:
-    inst = FmuInstance(open_fmu(path), "cycle", ["theta_ref", "tau_load"], ["T_out", "xi_out", "sigma_out", "theta"],
-                       HEAT_COOL_SETTINGS, kind=kind, max_step=HEAT_COOL_SETTINGS["cs_max_step"])
+    inst = FmuInstance(open_fmu(path), "cycle", ["theta_ref", "theta_ref_ahead", "tau_load"],
+                       ["T_out", "xi_out", "sigma_out", "theta"], HEAT_COOL_SETTINGS, kind=kind,
+                       max_step=HEAT_COOL_SETTINGS["cs_max_step"])
     inst.reset()
     rows = []
     for theta_ref, duration in HEAT_COOL:
-        inst.input_values[:] = [theta_ref, 0.0]
+        inst.input_values[:] = [theta_ref, theta_ref, 0.0]
         for _ in range(int(round(duration / OUTPUT_STEP))):
             inst.step(OUTPUT_STEP)
             rows.append(inst.outputs().copy())
@@ -157,13 +160,25 @@ def run_heat_cool(path: Path, kind: str) -> np.ndarray:
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_heating_cooling_cycle_matches_solve_ivp(heat_cool_reference, version):
+    # stress-shifted kinetics, minor loops, latent heat and the drive, against the equations
+    # written again in numpy (tests/sma_reference.py)
     fmu = run_heat_cool(STANDALONE[version], "cs")
     ref = heat_cool_reference
     # error relative to each variable's range over the cycle (T, xi, sigma, theta)
     error = np.max(np.abs(fmu - ref), axis=0) / np.ptp(ref, axis=0)
     assert np.all(error <= 1e-6), error
-    assert ref[:, 0].max() > 351.15 + 20 and ref[-1, 0] < 315.15  # past A_f, back below M_f
+    # fully austenite, then fully martensite again, held warm at the edge of the heating branch
+    # (A_s shifted by the stress: the drive's hold, ready to contract)
+    assert ref[:, 1].min() < 1e-6 and ref[-1, 1] > 1 - 1e-6
+    p = parameters_of(open_fmu(STANDALONE["2.0"]))
+    assert ref[-1, 0] == pytest.approx(p["A_s"] + ref[-1, 2] / p["C_A"], abs=0.01)
     assert ref[:, 3].max() > 0.2  # the recovered strain turned the joint
+    # the reversals happened inside the loop: at the ends of the three middle segments xi is
+    # partly transformed, and it moved up, down, up (cooling, heating, cooling part way)
+    ends = np.cumsum([int(round(d / OUTPUT_STEP)) for _, d in HEAT_COOL])[:4] - 1
+    xi = ref[ends, 1]
+    assert np.all((xi[1:] > 0.05) & (xi[1:] < 0.95)), xi
+    assert xi[1] > xi[0] and xi[2] < xi[1] and xi[3] > xi[2], xi
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -180,24 +195,38 @@ def test_model_exchange_integrated_by_the_master_equals_co_simulation(version):
     assert np.ptp(traces[0][:, 0]) > 0.05  # the joint moved
 
 
-def test_hysteresis_loop_shows_the_four_transformation_temperatures(heat_cool_reference):
-    T, xi = heat_cool_reference[:, 0], heat_cool_reference[:, 1]
-    heating = slice(0, int(round(HEAT_COOL[0][1] / OUTPUT_STEP)))
-    cooling = slice(heating.stop, None)
-    A_s, A_f, M_s, M_f = 341.15, 351.15, 325.15, 315.15
+def test_hysteresis_follows_the_stress_shifted_major_loop_and_shifted_minor_branches(heat_cool_reference):
+    T, xi, sigma = heat_cool_reference[:, 0], heat_cool_reference[:, 1], heat_cool_reference[:, 2]
+    p = parameters_of(open_fmu(STANDALONE["2.0"]))
+    A_s, A_f, M_s, M_f = p["A_s"], p["A_f"], p["M_s"], p["M_f"]
+    z_A, z_M = T - np.maximum(sigma, 0) / p["C_A"], T - np.maximum(sigma, 0) / p["C_M"]
+    n = np.cumsum([int(round(d / OUTPUT_STEP)) for _, d in HEAT_COOL])
+    heating, cooling, reheating = slice(0, n[0]), slice(n[0], n[1]), slice(n[1], n[2])
 
-    def crossing(T, xi, level):
+    def crossing(z, xi, level):
         k = np.flatnonzero(np.diff(np.sign(xi - level)))[0]
-        return np.interp(level, sorted([xi[k], xi[k + 1]]), [T[k], T[k + 1]] if xi[k] < xi[k + 1] else [T[k + 1], T[k]])
+        return np.interp(level, sorted([xi[k], xi[k + 1]]), [z[k], z[k + 1]] if xi[k] < xi[k + 1] else [z[k + 1], z[k]])
 
-    # cosine kinetics: xi = (cos(pi s) + 1)/2, so xi = 0.99 at s = 0.0638 and 0.01 at s = 0.9362
+    # the major loop: cosine kinetics in the stress-shifted temperature z = T - sigma/C (Liang and
+    # Rogers): xi = (cos(pi s) + 1)/2, so xi = 0.99 at s = 0.0638 and 0.01 at s = 0.9362
     s99 = np.arccos(0.98) / np.pi
     for level, s in ((0.99, s99), (0.5, 0.5), (0.01, 1 - s99)):
-        assert crossing(T[heating], xi[heating], level) == pytest.approx(A_s + s * (A_f - A_s), abs=0.3)
-        assert crossing(T[cooling], xi[cooling], level) == pytest.approx(M_f + s * (M_s - M_f), abs=0.3)
-    # no transformation outside the branches: martensite below A_s on heating, austenite above M_s on cooling
-    assert np.all(xi[heating][T[heating] < A_s - 0.1] == pytest.approx(1.0, abs=1e-9))
-    assert np.all(xi[cooling][T[cooling] > M_s + 0.1] == pytest.approx(0.0, abs=1e-6))
+        assert crossing(z_A[heating], xi[heating], level) == pytest.approx(A_s + s * (A_f - A_s), abs=0.3)
+    for level, s in ((0.01, 1 - s99), (0.5, 0.5)):  # the partial cooling starts on the major branch
+        assert crossing(z_M[cooling], xi[cooling], level) == pytest.approx(M_f + s * (M_s - M_f), abs=0.3)
+    # no transformation before the branch: martensite below the shifted A_s on heating from cold
+    assert np.all(xi[heating][z_A[heating] < A_s - 0.1] == pytest.approx(1.0, abs=1e-9))
+    # a reversal inside the loop starts the major branch translated through the reversal point: on
+    # it z_A - acos(2 xi - 1)/a_A keeps its value (the shifted-branch form of SMAWire)
+    # (the longest stretch of uninterrupted transformation towards austenite: each new reversal
+    # starts a branch of its own)
+    moving = np.gradient(xi[reheating]) < -1e-4
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(int), [0]])))
+    first, last = max(zip(edges[::2], edges[1::2]), key=lambda e: e[1] - e[0])
+    run = slice(n[1] + (first + last) // 2, n[1] + last)  # its second half: the reversal's samples excluded
+    offset = z_A[run] - np.arccos(2 * xi[run] - 1) / (np.pi / (A_f - A_s))
+    assert last - first > 10 and np.ptp(offset) < 0.05, (last - first, np.ptp(offset))
+    assert offset.mean() < A_s - 5  # well inside the loop: a small temperature change moves xi
 
 
 # ---------------------------------------------------------------- Eq 17 and several instances
@@ -214,8 +243,10 @@ def test_step_response_time_constant_is_eq17(diameter, expected):
     area = np.pi * diameter ** 2 / 4
     resistance = p["resistivity_M"] * p["l0"] / area
     volts = np.sqrt(p["h_c"] * np.pi * diameter * p["l0"] * rise * resistance)
-    inst = FmuInstance(interface, "step", ["theta_ref"], ["T_out"],
-                       dict(d=diameter, K_p=0.0, K_i=0.0, V_hold=volts))
+    # a reference far beyond the stroke saturates the drive at V_max: a constant voltage
+    inst = FmuInstance(interface, "step", ["theta_ref", "theta_ref_ahead"], ["T_out"],
+                       dict(d=diameter, K_i=0.0, V_max=volts))
+    inst.input_values[:] = [10.0, 10.0]
     inst.reset()
     h, times, temps = 1e-3, [0.0], [p["T_inf"]]
     for k in range(int(5 * expected / h)):

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sma_reference import drive_voltage, stress, wire_rates
 
 from cosim.fmubuild.frontend import ModelError, load_model
 
@@ -23,19 +24,20 @@ def params(model, **overrides):
     return p
 
 
-def reference_rates(p, T, xi, theta, omega, e_int, theta_ref, tau_load):
-    """Eq 12-16 and the drive law, from the paper and the model's documentation."""
+def reference_rates(p, T, xi, theta, omega, e_int, theta_ref, tau_load, theta_ahead, tau_ahead):
+    """Eq 12-16 with the stress-shifted kinetics, minor loops, latent heat and the drive, as
+    tests/sma_reference.py writes them from the documentation."""
+    V, _ = drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p)
+    T_rate, xi_rate, _ = wire_rates(T, xi, V, theta, omega, p)
     area = PI * p["d"] ** 2 / 4
-    R = (xi * p["resistivity_M"] + (1 - xi) * p["resistivity_A"]) * p["l0"] / area
-    v_demand = p["V_hold"] + p["K_p"] * (theta_ref - theta) + p["K_i"] * e_int
-    V = min(max(v_demand, 0.0), p["V_max"])
-    mass = p["rho"] * area * p["l0"]
-    T_rate = (V**2 / R - p["h_c"] * PI * p["d"] * p["l0"] * (T - p["T_inf"])) / (mass * p["c_p"])
-    eps = -2 * p["r_p"] * (theta - p["theta0"]) / p["l0"] + p["epsilon_l"]
-    sigma = p["sigma0"] + p["D"] * (eps - p["epsilon_l"]) + p["Omega"] * (xi - p["xi0"]) + p["Theta"] * (T - p["T0"])
-    tau_w = 0.25 * PI * p["n"] * p["d"] ** 2 * max(sigma, 0.0) * p["r_p"]
+    sigma = stress(T, xi, theta, p)
+    tau_w = p["n"] * area * max(sigma, 0.0) * p["r_p"]
     domega = (tau_w - p["c_r"] * omega - tau_load - (p["k_s"] * (theta - p["theta0"]) + p["tau_s0"])) / p["I_e"]
-    return T_rate, omega, domega
+    return T_rate, xi_rate, omega, domega
+
+
+def inputs_of(model, **values):
+    return [values[u.name] for u in model.inputs]
 
 
 def state_vector(model, **values):
@@ -56,11 +58,14 @@ def test_standalone_joint_rates_match_the_equations(standalone):
         p = params(m, l0=rng.uniform(0.05, 0.2), d=rng.uniform(50e-6, 150e-6), V_max=rng.uniform(1, 5))
         state = dict(T=rng.uniform(293, 360), xi=rng.uniform(0, 1), theta=rng.uniform(-0.3, 0.3),
                      omega=rng.uniform(-1, 1), e_int=rng.uniform(-0.01, 0.01))
-        theta_ref, tau_load = rng.uniform(-0.3, 0.3), rng.uniform(-0.05, 0.05)
-        got = rates(m, p, [theta_ref, tau_load], **state)
-        T_rate, dtheta, domega = reference_rates(p, state["T"], state["xi"], state["theta"], state["omega"],
-                                                 state["e_int"], theta_ref, tau_load)
-        assert got["T"] == pytest.approx(T_rate, rel=1e-12)
+        u = dict(theta_ref=rng.uniform(-0.3, 0.3), tau_load=rng.uniform(-0.05, 0.05),
+                 theta_ref_ahead=rng.uniform(-0.3, 0.3), tau_ref_ahead=rng.uniform(-0.05, 0.05))
+        got = rates(m, p, inputs_of(m, **u), **state)
+        T_rate, xi_rate, dtheta, domega = reference_rates(p, state["T"], state["xi"], state["theta"], state["omega"],
+                                                          state["e_int"], u["theta_ref"], u["tau_load"],
+                                                          u["theta_ref_ahead"], u["tau_ref_ahead"])
+        assert got["T"] == pytest.approx(T_rate, rel=1e-9)
+        assert got["xi"] == pytest.approx(xi_rate, rel=1e-9, abs=1e-12)
         assert got["theta"] == pytest.approx(dtheta, rel=1e-12)
         assert got["omega"] == pytest.approx(domega, rel=1e-9, abs=1e-9)
 
@@ -72,31 +77,54 @@ def test_cooling_time_constant_is_eq17(standalone, d_um, tau_paper):
     m = standalone
     p = params(m, d=d_um * 1e-6, V_max=0.0)
     eps = 1e-3
-    slope = rates(m, p, [0.0, 0.0], T=p["T_inf"] + eps, xi=1.0, theta=0.0, omega=0.0, e_int=0.0)["T"] / eps
+    u = inputs_of(m, theta_ref=0.0, tau_load=0.0, theta_ref_ahead=0.0, tau_ref_ahead=0.0)
+    slope = rates(m, p, u, T=p["T_inf"] + eps, xi=1.0, theta=0.0, omega=0.0, e_int=0.0)["T"] / eps
     tau = -1 / slope
     assert tau == pytest.approx(6500 * 837.36 * d_um * 1e-6 / (4 * 150), rel=1e-9)
     assert tau == pytest.approx(tau_paper, rel=0.01)
 
 
-def test_hysteresis_branches_hold_xi_between_them(standalone):
+def test_hysteresis_major_branch_and_minor_loop_slopes(standalone):
     m = standalone
-    p = params(m)
-    # heating through the A_s..A_f band on the heating branch: xi follows the cosine
-    T = 346.15  # halfway between A_s = 341.15 and A_f = 351.15
-    xi_branch = 0.5 * (np.cos(PI * 0.5) + 1)
-    # heating: a big angle error drives V_max
-    r = rates(m, p, [1.0, 0.0], T=T, xi=xi_branch, theta=0.0, omega=0.0, e_int=0.0)
+    p = params(m, L=0.0)  # no latent heat: dxi/dt is the branch slope times dT/dt
+    slack = 1.0  # rad past theta0: the wire is slack, so no stress shifts its temperatures
+    heat = inputs_of(m, theta_ref=5.0, theta_ref_ahead=5.0, tau_load=0.0, tau_ref_ahead=0.0)
+    cool = inputs_of(m, theta_ref=-5.0, theta_ref_ahead=-5.0, tau_load=0.0, tau_ref_ahead=0.0)
+    # on the major heating branch, halfway between A_s = 341.15 and A_f = 351.15: the cosine's slope
+    r = rates(m, p, heat, T=346.15, xi=0.5, theta=slack, omega=0.0, e_int=0.0)
     assert r["T"] > 0 and r["xi"] < 0
     assert r["xi"] == pytest.approx(-0.5 * PI / 10 * np.sin(PI * 0.5) * r["T"], rel=1e-9)
-    # inside the loop (no branch reached), cooling does not transform
-    r = rates(m, p, [-1.0, 0.0], T=330.0, xi=0.5, theta=0.0, omega=0.0, e_int=0.0)
-    assert r["T"] < 0 and r["xi"] == 0.0
+    # inside the loop (330 K, between the branches) cooling transforms at once (a minor loop), at
+    # the slope the major cooling branch has at the same xi, -a_M sqrt(xi (1 - xi))
+    r = rates(m, p, cool, T=330.0, xi=0.5, theta=slack, omega=0.0, e_int=0.0)
+    assert r["T"] < 0 and r["xi"] > 0
+    assert r["xi"] == pytest.approx(-PI / 10 * 0.5 * r["T"], rel=1e-9)
+    # fully martensite below A_s: heating does not transform
+    r = rates(m, p, heat, T=330.0, xi=1.0, theta=slack, omega=0.0, e_int=0.0)
+    assert r["T"] > 0 and r["xi"] == 0.0
+
+
+def test_latent_heat_slows_the_transformation_and_vanishes_at_zero(standalone):
+    m = standalone
+    heat = inputs_of(m, theta_ref=5.0, theta_ref_ahead=5.0, tau_load=0.0, tau_ref_ahead=0.0)
+    state = dict(T=346.15, xi=0.5, theta=1.0, omega=0.0, e_int=0.0)  # slack wire on the heating branch
+    # a low V_max: the drive saturates with or without the latent heat, so both see the same voltage
+    with_l, without = rates(m, params(m, V_max=2.0), heat, **state), rates(m, params(m, L=0.0, V_max=2.0), heat, **state)
+    p = params(m)
+    slope = -0.5 * PI / 10  # d xi / dT on the branch at its middle
+    # dT/dt = q + (L/c_p) dxi/dt and dxi/dt = slope dT/dt: dT/dt = q / (1 - L slope / c_p)
+    assert with_l["T"] == pytest.approx(without["T"] / (1 - p["L"] / p["c_p"] * slope), rel=1e-9)
+    assert 0 < with_l["T"] < 0.5 * without["T"]  # heating, slowed: 24 kJ/kg against the 10 K band's ~8 kJ/kg of sensible heat
+    # outside the transformation (below A_s) the latent heat changes nothing: Eq 17 holds there
+    cold = dict(state, T=320.0, xi=1.0)
+    assert rates(m, params(m, V_max=2.0), heat, **cold)["T"] == pytest.approx(
+        rates(m, params(m, L=0.0, V_max=2.0), heat, **cold)["T"], rel=1e-12)
 
 
 def test_every_actuator_shares_the_joint_interface():
     for name in ("SMAJointActuator", "FirstOrderLagJoint", "DCMotorJoint"):
         m = load_model(MODELICA, f"SMAActuators.{name}")
-        assert [v.name for v in m.inputs] == ["theta_ref", "theta", "omega"]
+        assert [v.name for v in m.inputs][:3] == ["theta_ref", "theta", "omega"]
         assert m.outputs[0].name == "tau"
 
 

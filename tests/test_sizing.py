@@ -36,10 +36,24 @@ def test_sizing_meets_the_voltage_limit_and_eq17():
     # Eq 14: the stroke is a strain change the wire recovers while still at sigma_max
     m = Material.default()
     assert 2 * 0.005 * js.angle_range / js.length == pytest.approx(-m.Omega / m.D - 172e6 / m.D)
-    # Eq 19 (Eq 16 at steady state): at that voltage, an austenite wire settles at A_f + 5 K
+    # Eq 19 (Eq 16 at steady state): at that voltage, an austenite wire settles at A_f + 5 K, A_f
+    # raised by the rated stress (sigma_max / C_A, 12.5 K at 172 MPa)
     R = m.resistivity_A * js.length / (math.pi * js.diameter ** 2 / 4)
     settles = m.T_inf + js.voltage ** 2 / R / (m.h_c * math.pi * js.diameter * js.length)
-    assert settles == pytest.approx(m.A_f + 5.0)
+    assert settles == pytest.approx(m.A_f + 172e6 / m.C_A + 5.0)
+    assert m.A_f + 172e6 / m.C_A + 5.0 == pytest.approx(368.61, abs=0.01)
+    # the drive's lead and preview are a quarter of Eq 17's time, its limit the stated maximum
+    params = js.fmu_parameters(m)
+    assert params["tau_lead"] == params["preview_time"] == pytest.approx(0.25 * js.response_time)
+    assert params["T_max"] == 393.15
+
+
+def test_sizing_refuses_a_temperature_limit_below_eq19s_hold():
+    t = np.linspace(0, 6, 601)
+    with pytest.raises(SizingError, match="knee_r: Eq 19 holds the wire at 368.6 K.*max_temperature = 370 K"):
+        size_joint("knee_r", 0.4 * np.sin(t) + 0.1, 0.5 + 0.4 * np.sin(t + 1), 3e-4, max_stress=172e6,
+                   pulley_radius=0.005, max_strain=0.08, diameters=[100e-6], max_wires=100, max_voltage=18.0,
+                   overdrive=3.0, max_temperature=370.0)
 
 
 def test_impossible_sizing_names_the_joint():

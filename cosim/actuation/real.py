@@ -14,15 +14,17 @@ from scipy.interpolate import CubicSpline
 
 from ..fmi.instance import FmuInstance
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
-from .spec import ActuatorSpec
+from .spec import PREVIEW_ROLES, ActuatorSpec
 
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
 
 
 def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
-                     theta_ref: np.ndarray, tau_load: np.ndarray, step: float, warmup: float) -> np.ndarray:
+                     theta_ref: np.ndarray, tau_load: np.ndarray, step: float, warmup: float,
+                     planned: np.ndarray | None = None) -> np.ndarray:
     """Real angle of one joint at ``time`` (the pattern's samples), its actuator under its load
-    ``tau_load`` (Eq 12's τ_g), with the sizing's start values ``sized``."""
+    ``tau_load`` (Eq 12's τ_g), with the sizing's start values ``sized``; ``planned``: the joint
+    torque the pattern needs, for a drive that previews it (default: ``tau_load``)."""
     model = spec.standalone or spec.interface
     t_comm = np.arange(0.0, time[-1] + step / 2, step)
     ref = np.interp(t_comm, time, theta_ref)
@@ -30,11 +32,20 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
     start = spec.real_parameters(sized, model)
     if _is_parameter(model, "cs_max_step"):
         start.setdefault("cs_max_step", min(step, 1e-3))
+    # a drive with preview inputs sees the pattern its preview_time ahead (held at the end)
+    later = t_comm + spec.preview_time(sized, model)
+    ahead = {"theta_ref_ahead": np.interp(later, time, theta_ref),
+             "tau_ref_ahead": np.interp(later, time, tau_load if planned is None else planned)}
     if spec.standalone is not None:
-        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]))
+        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead)
     else:
-        theta = _coupled(spec, start, inertia, ref, load, step)
+        theta = _coupled(spec, start, inertia, ref, load, step, ahead)
     return CubicSpline(t_comm, theta)(time)
+
+
+def _is_input(model, name: str) -> bool:
+    var = model.variables.get(name)
+    return var is not None and var.causality == "input"
 
 
 def _is_parameter(model, name: str) -> bool:
@@ -43,22 +54,26 @@ def _is_parameter(model, name: str) -> bool:
 
 
 def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-                step: float, warmup: float, theta0: float) -> np.ndarray:
+                step: float, warmup: float, theta0: float, ahead: np.ndarray) -> np.ndarray:
     """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
     if _is_parameter(model, "I_e"):
         start["I_e"] = inertia
     if model.variables["theta"].start is not None:  # a state (not a delayed output): the joint starts in its pose
         start["theta"] = theta0
-    inst = FmuInstance(model, "real", ["theta_ref", "tau_load"], ["theta"], start, kind=spec.kind,
-                       max_step=min(step, 1e-3))
+    previews = [r for r in PREVIEW_ROLES if _is_input(model, r)]
+    inputs = ["theta_ref", "tau_load"] + previews
+    inst = FmuInstance(model, "real", inputs, ["theta"], start, kind=spec.kind, max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)
     try:
         inst.reset()
-        inst.input_values[:] = [ref[0], load[0]]
-        for _ in range(int(round(warmup / step))):  # held in the start pose while the wire warms
+        # held in the start pose while the wire warms, the previews at the start's values
+        inst.input_values[:] = [ref[0], load[0]] + [ahead[r][0] if r == "tau_ref_ahead" else ref[0] for r in previews]
+        for _ in range(int(round(warmup / step))):
             inst.step(step)
         for k in range(len(ref)):
             inst.input_values[0], inst.input_values[1] = ref[k], load[k]
+            for i, r in enumerate(previews, start=2):
+                inst.input_values[i] = ahead[r][k]
             inst.set_inputs()
             theta[k] = inst.outputs()[0]
             inst.step(step, push_inputs=False)
@@ -68,17 +83,18 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
 
 
 def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-             step: float) -> np.ndarray:
+             step: float, ahead: dict[str, np.ndarray]) -> np.ndarray:
     """A joint-interface FMU coupled to Eq 12's one-joint load with the master's linearly
     implicit coupling (``plant/coupling.py``): at each communication point the torque τ0 and its
     K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, then the load integrated in 1 ms substeps with the
     linearised torque evaluated at the end of each (stable for any actuator stiffness)."""
     v = spec.variables
-    inst = FmuInstance(spec.interface, "real", [v["theta_ref"], v["theta"], v["omega"]], [v["tau"]], start,
+    previews = spec.roles[3:]
+    inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]], start,
                        kind=spec.kind, max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)
     try:
-        inst.input_values[:] = [ref[0], ref[0], 0.0]
+        inst.input_values[:] = [ref[0], ref[0], 0.0] + [ahead[r][0] for r in previews]
         inst.reset()
         q, w = float(ref[0]), 0.0
         # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
@@ -87,7 +103,9 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
         dt = step / substeps
         for k in range(len(ref)):
             theta[k] = q
-            inst.input_values[:] = [ref[k], q, w]
+            inst.input_values[:3] = [ref[k], q, w]
+            for i, r in enumerate(previews, start=3):
+                inst.input_values[i] = ahead[r][k]
             inst.set_inputs()
             tau0 = float(inst.outputs()[0])
             stiffness, rate = inst.derivative(0, 1), inst.derivative(0, 2)

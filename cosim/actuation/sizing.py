@@ -14,9 +14,12 @@ ideal-tracking torques tau(t) and the reference angle theta(t):
   stroke_strain = min(max_strain - eps_l, eps_L - sigma_max / D) (eps_L = -Omega/D, the
   transformation strain of Eq 15);
 * Eq 19: the voltage that holds the wire at A_f + 5 K against convection (Eq 16 at steady
-  state), V^2 = 4 rho_A h_c l0^2 (A_f + 5 - T_inf) / d; the drive may apply ``overdrive`` times
-  that, within the scenario's max_voltage;
-* Eq 17: the response time tau = rho c_p d / (4 h_c).
+  state), V^2 = 4 rho_A h_c l0^2 (A_f + 5 - T_inf) / d, with A_f raised by the rated stress
+  (sigma_max / C_A, the stress-shifted temperatures of the SMA model); the drive may apply
+  ``overdrive`` times that, within the scenario's max_voltage; that temperature must stay below
+  the wire's limit T_max (``actuation.max_temperature``) less the drive's guard band;
+* Eq 17: the response time tau = rho c_p d / (4 h_c); the drive's thermal lead and its preview
+  of the pattern are a quarter of it (``LEAD_FRACTION``, chosen by the tracking benchmark).
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ class Material:
     D: float
     Omega: float
     epsilon_l: float
+    C_A: float
 
     @classmethod
     def from_parameters(cls, start: dict[str, float]) -> "Material":
@@ -86,16 +90,15 @@ class JointSizing:
     angle_range: float       # rad
     inertia: float           # kg m^2, the joint's own load inertia (Eq 12's I_e)
     pulley_radius: float     # m
+    max_temperature: float   # K, the wire's limit T_max
 
     def fmu_parameters(self, material: Material) -> dict[str, float]:
-        """Start values of the SMA FMUs that realise this sizing (and a drive tuned to it)."""
-        hold = holding_voltage(self.diameter, self.length, material, material.A_s - 3.0 - material.T_inf)
-        # PI on the angle error: the transformation band is narrow (theta moves ~1 rad over 10 K),
-        # so a high gain makes the drive bang-bang; this gain reaches V_max at 1 rad of error
-        k_p = self.max_voltage / 1.0
+        """Start values of the SMA FMUs that realise this sizing, and of the drive: its thermal
+        lead and preview from Eq 17 (``LEAD_FRACTION``), the model's default feedback gains."""
+        lead = LEAD_FRACTION * self.response_time
         return {"d": self.diameter, "n": float(self.wires), "l0": self.length, "theta0": self.theta0,
                 "k_s": self.spring_stiffness, "tau_s0": self.spring_preload, "V_max": self.max_voltage,
-                "V_hold": min(hold, self.max_voltage), "K_p": k_p, "K_i": k_p, "I_e": self.inertia,
+                "tau_lead": lead, "preview_time": lead, "T_max": self.max_temperature, "I_e": self.inertia,
                 "c_r": self.joint_damping(material)}
 
     def wire_stiffness(self, material: Material, pulley_radius: float) -> float:
@@ -133,15 +136,24 @@ def eq17_response_time(diameter: float, material: Material | None = None) -> flo
     return material.rho * material.c_p * diameter / (4.0 * material.h_c)
 
 
+LEAD_FRACTION = 0.25  # the drive's thermal lead and preview, as a fraction of Eq 17's time constant
+GUARD_BAND = 5.0      # K below T_max where the drive's voltage limit falls to zero (SMADrive.T_guard)
+
+
+def hold_temperature(material: Material, stress: float) -> float:
+    """Eq 19's working temperature, A_f + 5 K, with A_f raised by the stress (sigma / C_A)."""
+    return material.A_f + max(stress, 0.0) / material.C_A + 5.0
+
+
 def holding_voltage(diameter: float, length: float, material: Material, rise: float) -> float:
     """Eq 16 at steady state, austenite resistance: V^2 = 4 rho_A h_c l0^2 rise / d."""
     return 2.0 * length * math.sqrt(material.resistivity_A * material.h_c * max(rise, 0.0) / diameter)
 
 
-def eq19_voltage(diameter: float, length: float, material: Material | None = None) -> float:
-    """Eq 19: the voltage that holds the wire at A_f + 5 K."""
+def eq19_voltage(diameter: float, length: float, material: Material | None = None, stress: float = 0.0) -> float:
+    """Eq 19: the voltage that holds the wire at A_f + 5 K (A_f shifted by ``stress``)."""
     material = material or Material.default()
-    return holding_voltage(diameter, length, material, material.A_f + 5.0 - material.T_inf)
+    return holding_voltage(diameter, length, material, hold_temperature(material, stress) - material.T_inf)
 
 
 def choose_wires(torque: float, diameters, max_stress: float, pulley_radius: float, max_wires: int) -> tuple[float, int]:
@@ -158,7 +170,7 @@ def choose_wires(torque: float, diameters, max_stress: float, pulley_radius: flo
 
 def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float, *, max_stress: float,
                pulley_radius: float, max_strain: float, diameters, max_wires: int, max_voltage: float,
-               overdrive: float, material: Material | None = None) -> JointSizing:
+               overdrive: float, max_temperature: float = 393.15, material: Material | None = None) -> JointSizing:
     """Sizing of one joint from its torque and angle over the pattern (arrays over time)."""
     material = material or Material.default()
     tau_min, tau_max = float(np.min(torque)), float(np.max(torque))
@@ -173,7 +185,12 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
     if stroke <= 0:
         raise SizingError(f"{joint}: the wire has no usable stroke (max_strain {max_strain} <= prestrain)")
     length = 2.0 * pulley_radius * angle_range / stroke
-    volts = eq19_voltage(d, length, material)
+    hot = hold_temperature(material, max_stress)
+    if hot > max_temperature - GUARD_BAND:
+        raise SizingError(f"{joint}: Eq 19 holds the wire at {hot:.1f} K (A_f + 5 K at {max_stress / 1e6:.0f} MPa), "
+                          f"above actuation.max_temperature = {max_temperature:g} K less the drive's "
+                          f"{GUARD_BAND:g} K guard band")
+    volts = eq19_voltage(d, length, material, max_stress)
     if volts > max_voltage:
         raise SizingError(f"{joint}: Eq 19 needs {volts:.1f} V to heat a {length * 100:.1f} cm wire, "
                           f"above actuation.max_voltage = {max_voltage:g} V")
@@ -181,7 +198,8 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
                        diameter=d, wires=n, length=length, voltage=volts,
                        max_voltage=min(max_voltage, overdrive * volts), response_time=eq17_response_time(d, material),
                        spring_preload=preload, spring_stiffness=stiffness, theta0=theta_min,
-                       angle_range=angle_range, inertia=inertia, pulley_radius=pulley_radius)
+                       angle_range=angle_range, inertia=inertia, pulley_radius=pulley_radius,
+                       max_temperature=max_temperature)
 
 
 @lru_cache(maxsize=1)
@@ -207,7 +225,7 @@ def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, Actuato
             joint, sustained_torque(table[f"tau_{joint}"], dt, settle=run_up(setup.gait)), table[f"{joint}_ref"],
             inertia[joint], max_stress=a["max_stress"], pulley_radius=a["pulley_radius"], max_strain=a["max_strain"],
             diameters=a["wire_diameters"], max_wires=a["max_wires"], max_voltage=a["max_voltage"],
-            overdrive=a["overdrive"], material=Material.from_parameters(params))
+            overdrive=a["overdrive"], max_temperature=a["max_temperature"], material=Material.from_parameters(params))
     return sizing
 
 

@@ -18,6 +18,10 @@ from ..fmi.fmu import FmuError, FmuInterface, open_fmu
 from ..model.body import JOINTS
 
 ROLES = ("theta_ref", "theta", "omega")  # the joint interface's inputs; its output is "tau"
+# inputs wired only where the FMU has them: the pattern's angle and the torque it needs, the
+# FMU's ``preview_time`` ahead (a drive that knows the pattern in advance starts early)
+PREVIEW_ROLES = ("theta_ref_ahead", "tau_ref_ahead")
+SIGNALS = ROLES + PREVIEW_ROLES  # every signal the master can send a joint-interface FMU
 STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"}
 # joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
 # beside them that computes the same joint's real trajectory faster
@@ -41,6 +45,22 @@ class ActuatorSpec:
     @property
     def fmu(self) -> Path:
         return self.interface.path
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        """The inputs the master wires for this joint: ROLES, and the previews the FMU has."""
+        return ROLES + tuple(r for r in PREVIEW_ROLES if r in self.variables)
+
+    def preview_time(self, sized: Mapping[str, float], model: FmuInterface | None = None) -> float:
+        """How far ahead ``model``'s preview inputs look (its ``preview_time`` parameter after the
+        sizing and the scenario), 0 if it has none."""
+        model = model or self.interface
+        if not any(model.variables.get(r) is not None and model.variables[r].causality == "input"
+                   for r in PREVIEW_ROLES):
+            return 0.0
+        start = model.variables.get("preview_time")
+        value = self.real_parameters(sized, model).get("preview_time", start.start if start is not None else 0.0)
+        return max(float(value or 0.0), 0.0)
 
     @property
     def wire_parameters(self) -> dict[str, float] | None:
@@ -79,6 +99,10 @@ def actuator_spec(joint: str, entry: dict) -> ActuatorSpec:
     for role in ROLES:
         interface.variable(variables[role], ("input",), f"{role} of joint {joint}, actuators.{joint}.variables.{role}")
     interface.variable(variables["tau"], ("output",), f"tau of joint {joint}, actuators.{joint}.variables.tau")
+    for role in PREVIEW_ROLES:  # optional: an FMU without a preview input gets none
+        ahead = interface.variables.get(variables.get(role, role))
+        if ahead is None or ahead.causality != "input":
+            variables.pop(role, None)
     return ActuatorSpec(joint=joint, interface=interface, variables=MappingProxyType(variables), kind=entry["kind"],
                         instance=entry.get("instance") or joint,
                         parameters=MappingProxyType(dict(entry.get("parameters") or {})),
@@ -95,7 +119,7 @@ def actuator_specs(entries: dict[str, dict]) -> dict[str, ActuatorSpec]:
             if spec.fmu != first.fmu or spec.kind != first.kind:
                 raise FmuError(f"actuators.{spec.joint}: shares instance '{spec.instance}' with {first.joint} "
                                "but names another FMU or kind")
-            for role in ROLES:
+            for role in spec.roles:
                 var = spec.variables[role]
                 if var in used:
                     raise FmuError(f"{spec.fmu}: variable '{var}' is mapped twice (actuators.{spec.joint}.variables.{role})")

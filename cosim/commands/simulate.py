@@ -34,28 +34,29 @@ def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = 
     sizing: dict[str, JointSizing] = {}
     with tempfile.TemporaryDirectory(prefix="cosim-sim-") as tmp:
         work = Path(tmp)
-        parameters, specs = None, None
+        parameters, specs, torques = None, None, None
         if p["mode"] == "fmu":
             specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
-            sizing, parameters = _sizing(s, pattern, specs)
+            sizing, parameters, torques = _sizing(s, pattern, specs)
         run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
-                               parameters=parameters, frames_every=frames_every)
+                               parameters=parameters, frames_every=frames_every, torques=torques)
         motion = trace_motion(s.body, run.table)
         summary = simulation_summary(s, pattern, run, motion, sizing)
         _write(out, s, pattern, xed, xsd, run, motion, sizing, summary, work / "biped.urdf")
     return summary
 
 
-def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], dict | None]:
-    """The wire actuators sized from the pattern's ideal-tracking torques (when any joint has one)."""
+def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], dict | None, dict | None]:
+    """The wire actuators sized from the pattern's ideal-tracking torques (when any joint has
+    one), and those torques (the drives' torque preview)."""
     if s.scenario["actuation"]["sizing"] != "auto" or not any(spec.wire_parameters for spec in specs.values()):
-        return {}, None
+        return {}, None, None
     result, torques = pattern_torques(s, pattern)
     if not result.completed:
         raise UserError(f"{s.scenario.source}: the pattern cannot be tracked to size the actuators: "
                         f"{result.describe()} at t = {result.time:.3f} s")
     sizing = size_actuators(s, torques, specs)
-    return sizing, sized_parameters(sizing, specs)
+    return sizing, sized_parameters(sizing, specs), torques
 
 
 def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizing: dict) -> dict:

@@ -192,7 +192,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
             run = simulate_pattern(s, pattern, ctx.specs, time_step=plant["time_step"],
                                    output_every=steps_per_sample(plant["output_rate"], plant["time_step"]),
-                                   work=Path(tmp), parameters=parameters, warmup=WARMUP)
+                                   work=Path(tmp), parameters=parameters, warmup=WARMUP, torques=table)
         detail.run = run
         if not run.result.completed:
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
@@ -211,7 +211,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         sustained = np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
         load = eq12_load_torque(sustained, inertia[j], pattern.columns[j], dt)
         real[j] = joint_trajectory(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
-                                   pattern.columns[j], load, f["standalone_step"], WARMUP)
+                                   pattern.columns[j], load, f["standalone_step"], WARMUP, planned=sustained)
     e = s.scenario["evaluation"]
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])

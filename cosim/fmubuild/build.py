@@ -104,12 +104,13 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
     # major), for fmi2/3GetDirectionalDerivative; a delayed value depends on no current input
     jac = ca.Function(f"{identifier}_jac", [x, u, p, d],
                       [ca.densify(ca.jacobian(e, v)) for e in (y, xdot) for v in (x, u)])
+    lim = ca.Function(f"{identifier}_lim", [p], list(model.ranges.expand()(p)))
     gen = ca.CodeGenerator(f"{identifier}_equations.c", {"with_header": False, "casadi_int": "long long int",
                                                            "casadi_real": "double"})
-    for f in (ode, out, dly, jac):
+    for f in (ode, out, dly, jac, lim):
         gen.add(f)
     gen.generate(str(folder) + os.sep)
-    sizes = {k: max(getattr(f, k)() for f in (ode, out, dly, jac)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
+    sizes = {k: max(getattr(f, k)() for f in (ode, out, dly, jac, lim)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     number = lambda v: repr(float(v.start))  # noqa: E731  (repr keeps all 17 digits)
     name = lambda v: _c_string(v.name)  # noqa: E731
     text = (
@@ -118,7 +119,8 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
         f"int {identifier}_ode(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
         f"int {identifier}_out(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
         f"int {identifier}_dly(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
-        f"int {identifier}_jac(const double** arg, double** res, model_int* iw, double* w, int mem);\n\n"
+        f"int {identifier}_jac(const double** arg, double** res, model_int* iw, double* w, int mem);\n"
+        f"int {identifier}_lim(const double** arg, double** res, model_int* iw, double* w, int mem);\n\n"
         + _c_array("const double", "x_start", [number(v) for v in model.states])
         + _c_array("const double", "u_start", [number(v) for v in model.inputs])
         + _c_array("const double", "p_start", [number(v) for v in model.parameters])
@@ -130,7 +132,7 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
         f"    {_c_string(identifier)}, {_c_string(token)},\n"
         f"    {nx}, {nu}, {len(model.outputs)}, {np_}, {nd},\n"
         "    x_start, u_start, p_start, x_names, u_names, y_names, p_names,\n"
-        f"    {identifier}_ode, {identifier}_out, {identifier}_dly, {identifier}_jac,\n"
+        f"    {identifier}_ode, {identifier}_out, {identifier}_dly, {identifier}_jac, {identifier}_lim,\n"
         f"    {sizes['sz_arg']}, {sizes['sz_res']}, {sizes['sz_iw']}, {sizes['sz_w']},\n"
         "};\n"
     )

@@ -31,6 +31,11 @@ def _patch_casadi() -> None:
         if not hasattr(cls, "__div__"):
             cls.__div__ = cls.__truediv__
             cls.__rdiv__ = cls.__rtruediv__
+        # pymoca looks Modelica's elementary functions up as methods of the expression; CasADi
+        # names the inverse trigonometric ones after numpy
+        for modelica, numpy_name in (("acos", "arccos"), ("asin", "arcsin"), ("atan", "arctan")):
+            if not hasattr(cls, modelica):
+                setattr(cls, modelica, getattr(cls, numpy_name))
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,8 @@ class Variable:
 @dataclass(frozen=True)
 class ExplicitModel:
     """A model in explicit form: ``ode(x, u, p, d) -> der(x)``, ``out(x, u, p, d) -> y``, with
-    ``d`` the delayed values and ``delays(x, u, p) -> (expr, delayTime)`` what they delay."""
+    ``d`` the delayed values and ``delays(x, u, p) -> (expr, delayTime)`` what they delay;
+    ``ranges(p) -> (lo, hi)`` the states' declared min and max (parameter expressions allowed)."""
 
     name: str
     states: tuple[Variable, ...]
@@ -54,6 +60,7 @@ class ExplicitModel:
     ode: ca.Function
     out: ca.Function
     delays: ca.Function
+    ranges: ca.Function
     number_of_delays: int = 0
 
 
@@ -100,6 +107,16 @@ def _split_parameters(parameters) -> tuple[list, list]:
         for v in calculated:
             v.value = _bind(v.value, syms, [w.value for w in calculated])
     return free, calculated
+
+
+def _bound(value, default: float):
+    """A state's min or max as pymoca gives it: a number, an expression, or None/NaN if unset."""
+    if value is None:
+        return default
+    if isinstance(value, (ca.MX, ca.SX)):
+        return value
+    value = float(value)
+    return default if value != value else value
 
 
 def _bind(expr, symbols: list, values: list) -> ca.MX:
@@ -195,6 +212,13 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
             raise ModelError(f"{name}: delay({e}, ...) of a delayed value is not supported")
     delays = ca.Function("delays", [x, u, p], [ca.vertcat(*exprs), ca.vertcat(*times)], ["x", "u", "p"],
                          ["expr", "delay_time"])
+    lo = [_bind(_bound(v.min, -ca.inf), *bound) for v in m.states]
+    hi = [_bind(_bound(v.max, ca.inf), *bound) for v in m.states]
+    for v, e in zip(m.states, lo + hi):
+        if any(ca.depends_on(e, w) for w in states + inputs + d_syms + algebraic):
+            raise ModelError(f"{name}: the min or max of {v.symbol.name()} must be a parameter expression")
+    ranges = ca.Function("ranges", [p], [ca.vertcat(*lo) if lo else ca.MX(0, 1), ca.vertcat(*hi) if hi else ca.MX(0, 1)],
+                         ["p"], ["lo", "hi"])
     comments = _comments(folder, name)
     describe = lambda v: replace(v, description=v.description or comments.get(v.name, ""))  # noqa: E731
     return ExplicitModel(
@@ -204,5 +228,5 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
         outputs=tuple(describe(_variable(by_name[o])) for o in m.outputs)
         + tuple(describe(_variable(v, 0.0)) for v in calculated),
         parameters=tuple(describe(_variable(v, v.value)) for v in free),
-        ode=ode, out=out, delays=delays, number_of_delays=len(d_syms),
+        ode=ode, out=out, delays=delays, ranges=ranges, number_of_delays=len(d_syms),
     )

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuation.spec import ROLES
+from ..actuation.spec import SIGNALS
 from ..model.body import JOINTS
 from ..plant.coupling import LinearTorque
 from .reference import Reference
@@ -76,17 +76,24 @@ class FmuDrive:
         # per actuator: where each FMU input comes from in the (role, joint) signal table, and
         # which outputs are whose torque -- fancy-index arrays, so a communication point is a few
         # numpy operations per instance
-        self._signals = np.zeros((len(ROLES), len(JOINTS)))
+        self._signals = np.zeros((len(SIGNALS), len(JOINTS)))
+        self._previews = np.zeros(len(JOINTS))
+        for a in actuators:
+            self._previews[a.joints] = a.previews
         self._wiring = [(a.instance,
-                         np.array([ROLES.index(r) * len(JOINTS) + j for j, r in a.input_roles], dtype=np.intp),
+                         np.array([SIGNALS.index(r) * len(JOINTS) + j for j, r in a.input_roles], dtype=np.intp),
                          list(zip(a.joints, a.tau_slots))) for a in actuators]
 
     def reset(self, time_step: float) -> None:
         """Initialise the instances with the robot in its start pose (a delay's history, say,
         starts from it), at rest."""
         self.h = time_step * self.ratio  # the communication step
+        # per joint, the reference sample its preview input reads, as an offset in physics steps
+        self._ahead = np.rint(self._previews / time_step).astype(np.intp)
+        self._columns = np.arange(len(JOINTS))
         q0 = self.reference.q[0]
-        self._signals[0], self._signals[1], self._signals[2] = q0, q0, 0.0
+        self._signals[0], self._signals[1], self._signals[2], self._signals[3] = q0, q0, 0.0, q0
+        self._signals[4] = self._tau(0)
         flat = self._signals.ravel()
         for instance, sources, _ in self._wiring:
             flat.take(sources, out=instance.input_values)
@@ -101,11 +108,28 @@ class FmuDrive:
                     longest = max(longest, float(value))
         return longest
 
-    def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float, linearise: bool = True) -> None:
+    def _rows(self, k: int) -> np.ndarray:
+        """The reference sample each joint's previews read at physics step k (the pattern's last
+        sample once the preview runs past its end)."""
+        return np.minimum(k + self._ahead, len(self.reference.q) - 1)
+
+    def ahead(self, k: int) -> np.ndarray:
+        return self.reference.q[self._rows(k), self._columns]
+
+    def _tau(self, k: int) -> np.ndarray:
+        tau = self.reference.tau
+        return np.zeros(len(JOINTS)) if tau is None else tau[self._rows(k), self._columns]
+
+    def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float, linearise: bool = True,
+                 q_ahead: np.ndarray | None = None, tau_ahead: np.ndarray | None = None) -> None:
         """One communication point: inputs in, outputs out (held), step the instances by h;
-        with the implicit coupling (and ``linearise``) each torque's K and D too."""
+        with the implicit coupling (and ``linearise``) each torque's K and D too.  The previews
+        default to the present reference and the start's torque."""
         signals = self._signals
-        signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in ROLES order
+        signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in SIGNALS order
+        signals[3] = q_ref if q_ahead is None else q_ahead
+        if tau_ahead is not None:
+            signals[4] = tau_ahead
         flat = signals.ravel()
         torque, linear = self.torque, self.linear
         for (instance, sources, pairs), probes in zip(self._wiring, self._probes):
@@ -124,7 +148,7 @@ class FmuDrive:
 
     def command(self, k: int, state) -> Command:
         if k % self.ratio == 0:
-            self.exchange(self.reference.q[k], state.q, state.qd, self.h)
+            self.exchange(self.reference.q[k], state.q, state.qd, self.h, q_ahead=self.ahead(k), tau_ahead=self._tau(k))
         return self._command
 
     def close(self) -> None:

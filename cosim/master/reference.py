@@ -16,9 +16,12 @@ class Reference:
     qd: np.ndarray         # (n, 6)
     base: np.ndarray       # (n, 3) hip x, hip y, trunk pitch
     base_rate: np.ndarray  # (n, 3)
+    tau: np.ndarray | None = None  # (n, 6): the joint torques the pattern needs, if known
 
     @classmethod
-    def from_pattern(cls, pattern, time_step: float) -> "Reference":
+    def from_pattern(cls, pattern, time_step: float, torques: dict[str, np.ndarray] | None = None) -> "Reference":
+        """``torques``: the ideal-tracking table (time, ``tau_<joint>``), averaged over 50 ms as
+        the sizing does (a wire cannot follow contact spikes) and resampled on the physics grid."""
         t_pattern = pattern.time
         steps = int(round(t_pattern[-1] / time_step))
         t = np.arange(steps + 1) * time_step
@@ -26,5 +29,12 @@ class Reference:
         q = np.stack([np.interp(t, t_pattern, cols[j]) for j in JOINTS], axis=1)
         base = np.stack([np.interp(t, t_pattern, cols["hip_x"]), np.interp(t, t_pattern, cols["hip_y"]),
                          np.zeros_like(t)], axis=1)
+        tau = None
+        if torques is not None:
+            from ..actuation.sizing import sustained_torque
+
+            dt = float(torques["time"][1] - torques["time"][0])
+            tau = np.stack([np.interp(t, torques["time"], sustained_torque(torques[f"tau_{j}"], dt, settle=0.0))
+                            for j in JOINTS], axis=1)
         return cls(time=t, q=q, qd=np.gradient(q, time_step, axis=0), base=base,
-                   base_rate=np.gradient(base, time_step, axis=0))
+                   base_rate=np.gradient(base, time_step, axis=0), tau=tau)

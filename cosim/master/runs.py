@@ -46,11 +46,13 @@ class Run:
 
 def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] | None, *, time_step: float,
                      output_every: int, work: Path, parameters: dict | None = None, frames_every: int = 0,
-                     communication_step: float | None = None, warmup: float = WARMUP) -> Run:
+                     communication_step: float | None = None, warmup: float = WARMUP,
+                     torques: dict[str, np.ndarray] | None = None) -> Run:
     """One run of ``pattern`` on the biped: driven by the actuators of ``specs`` (with the sizing's
-    start values ``parameters``), or ideally tracked when ``specs`` is None."""
+    start values ``parameters``, and the ideal-tracking ``torques`` for drives that preview the
+    torque), or ideally tracked when ``specs`` is None."""
     settings = plant_settings(s.scenario, time_step)
-    reference = Reference.from_pattern(pattern, time_step)
+    reference = Reference.from_pattern(pattern, time_step, torques)
     manipulators = []
     if specs is None:
         drive = IdealTracking(reference)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..actuation.spec import ROLES, ActuatorSpec, instance_groups
+from ..actuation.spec import ActuatorSpec, instance_groups
 from ..fmi.fmu import FmuError
 from ..fmi.instance import FmuInstance
 from ..model.body import JOINTS
@@ -20,6 +20,7 @@ class Actuator:
     input_roles: list[tuple[int, str]]  # per FMU input: (joint index, role)
     tau_slots: list[int]               # per joint: index of its tau among the instance's outputs
     record_names: list[str]            # trace column of each output: "<instance>.<variable>"
+    previews: list[float]              # per joint: how far ahead its preview input looks, s (0: none)
 
 
 def build_actuators(specs: dict[str, ActuatorSpec], parameters: dict[str, dict[str, float]] | None = None,
@@ -32,7 +33,7 @@ def build_actuators(specs: dict[str, ActuatorSpec], parameters: dict[str, dict[s
         interface = group[0].interface
         inputs, roles = [], []
         for spec in group:
-            for role in ROLES:
+            for role in spec.roles:
                 inputs.append(spec.variables[role])
                 roles.append((JOINTS.index(spec.joint), role))
         outputs = interface.names("output")
@@ -46,7 +47,8 @@ def build_actuators(specs: dict[str, ActuatorSpec], parameters: dict[str, dict[s
             start.update(spec.parameters)
         instance = FmuInstance(interface, name, inputs, outputs, start, kind=group[0].kind, max_step=max_step)
         actuators.append(Actuator(instance=instance, joints=[JOINTS.index(s.joint) for s in group], input_roles=roles,
-                                  tau_slots=taus, record_names=[f"{name}.{o}" for o in outputs]))
+                                  tau_slots=taus, record_names=[f"{name}.{o}" for o in outputs],
+                                  previews=[spec.preview_time(parameters.get(spec.joint, {})) for spec in group]))
     return actuators
 
 

@@ -102,6 +102,9 @@ Core* core_new(const char* instance_name, const char* token, int co_simulation, 
     c->jfu = zeros(MODEL.nx * MODEL.nu, sizeof(double));
     c->e_now = zeros(MODEL.nd, sizeof(double));
     c->T_now = zeros(MODEL.nd, sizeof(double));
+    c->x_lo = zeros(MODEL.nx, sizeof(double));
+    c->x_hi = zeros(MODEL.nx, sizeof(double));
+    c->outside = zeros(MODEL.nx, sizeof(int));
     core_reset(c);
     return c;
 }
@@ -125,6 +128,7 @@ void core_free(Core* c) {
     free(c->k1); free(c->k2); free(c->k3); free(c->k4); free(c->xtmp);
     free(c->d); free(c->e_now); free(c->T_now); free(c->ht); free(c->hv);
     free(c->jyx); free(c->jyu); free(c->jfx); free(c->jfu);
+    free(c->x_lo); free(c->x_hi); free(c->outside);
     free(c->name);
     free(c);
 }
@@ -211,12 +215,40 @@ static int record_history(Core* c, double t, const double* x) {
     return CORE_OK;
 }
 
+/* a state that leaves the range its Modelica declaration gives (e.g. the wire's temperature
+ * limit) is not an error of the model: the importer or the inputs forced it there.  It is logged
+ * as a warning once per excursion. */
+static void check_ranges(Core* c) {
+    for (size_t i = 0; i < MODEL.nx; i++) {
+        const int out = c->x[i] < c->x_lo[i] || c->x[i] > c->x_hi[i];
+        if (out && !c->outside[i]) {
+            const int high = c->x[i] > c->x_hi[i];
+            core_log(c, CORE_WARNING, "logStatusWarning", "%s: state %s = %g is %s its declared %s %g at t = %g s",
+                     MODEL.identifier, MODEL.x_names[i], c->x[i], high ? "above" : "below", high ? "max" : "min",
+                     high ? c->x_hi[i] : c->x_lo[i], c->time);
+        }
+        c->outside[i] = out;
+    }
+}
+
 int core_initialized(Core* c) {
     c->hn = 0;
+    c->arg[0] = c->p;
+    c->res[0] = c->x_lo;
+    c->res[1] = c->x_hi;
+    if (MODEL.nx && MODEL.lim(c->arg, c->res, c->iw, c->w, 0)) {
+        core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the states' ranges failed", MODEL.identifier);
+        return CORE_ERROR;
+    }
+    memset(c->outside, 0, MODEL.nx * sizeof(int));
+    check_ranges(c);
     return record_history(c, c->time, c->x);
 }
 
-int core_completed_step(Core* c) { return record_history(c, c->time, c->x); }
+int core_completed_step(Core* c) {
+    check_ranges(c);
+    return record_history(c, c->time, c->x);
+}
 
 /* ---- evaluation of the generated functions ---- */
 
@@ -461,6 +493,7 @@ int core_do_step(Core* c, double t, double h) {
             return CORE_ERROR;
         }
     }
+    check_ranges(c);
     return CORE_OK;
 failed:
     core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed at t = %g s",

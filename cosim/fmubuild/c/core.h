@@ -56,6 +56,11 @@ typedef struct {
     /* Jacobians for directional derivatives: dy/dx, dy/du, dxdot/dx, dxdot/du (column major) */
     double *jyx, *jyu, *jfx, *jfu;
 
+    /* the states' declared ranges (Modelica min, max), and which state is outside its own: a
+     * warning is logged once each time a state leaves its range */
+    double *x_lo, *x_hi;
+    int* outside;
+
     /* work of the CasADi functions and of RK4 */
     const double** arg;
     double** res;

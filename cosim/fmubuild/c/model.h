@@ -4,7 +4,8 @@
  * below.  Everything FMI-specific (fmi2.c, fmi3.c) and the integrator (core.c) is generic and
  * only sees this description: sizes, start values, names and three functions,
  *     der(x) = ode(x, u, p, d),    y = out(x, u, p, d)    and    (e, T) = dly(x, u, p),
- * all produced by CasADi's C code generation.  d holds the model's delay(e, T) values: each
+ * all produced by CasADi's C code generation (with jac, their Jacobians, and lim, the states'
+ * declared ranges).  d holds the model's delay(e, T) values: each
  * expression e as it was a delay time T ago, which the core looks up in the history of e it
  * records (core.c); a model without delay() has nd = 0.
  */
@@ -34,6 +35,7 @@ typedef struct {
     model_function out;
     model_function dly;
     model_function jac;         /* (x, u, p, d) -> dy/dx, dy/du, dxdot/dx, dxdot/du, dense, column major */
+    model_function lim;         /* (p) -> lowest, highest value of each state (its Modelica min, max) */
     size_t sz_arg, sz_res, sz_iw, sz_w;  /* the largest of the functions' work sizes */
 } ModelDescription;
 
