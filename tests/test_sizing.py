@@ -52,8 +52,8 @@ def test_sizing_refuses_a_temperature_limit_below_eq19s_hold():
     t = np.linspace(0, 6, 601)
     with pytest.raises(SizingError, match="knee_r: Eq 19 holds the wire at 368.6 K.*max_temperature = 370 K"):
         size_joint("knee_r", 0.4 * np.sin(t) + 0.1, 0.5 + 0.4 * np.sin(t + 1), 3e-4, max_stress=172e6,
-                   pulley_radius=0.005, max_strain=0.08, diameters=[100e-6], max_wires=100, max_voltage=18.0,
-                   overdrive=3.0, max_temperature=370.0)
+                   pulley_radius=0.005, max_strain=0.08, diameters=[50e-6, 100e-6, 150e-6], max_wires=100,
+                   max_voltage=18.0, overdrive=3.0, max_temperature=370.0)
 
 
 def test_impossible_sizing_names_the_joint():
