@@ -132,6 +132,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real K_i(unit = "1/s") = 0.5 "integral of the angle error added to the target angle";
     parameter Real tau_lead(unit = "s") = 0.2 "time in which the drive asks the wire to reach its target temperature";
     parameter Real T_guard(unit = "K") = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
+    parameter Real sigma_taut(unit = "Pa") = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
     parameter Real preview_time(unit = "s") = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
     input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
     input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
@@ -155,18 +156,19 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     theta_target = theta_ref_ahead + K_p * (theta_ref - theta) + K_i * e_int;
     // The stress the wire must carry at the target: the present stress (the plant's load acting
     // through the joint), but at least what balances the bias spring and the torque the pattern
-    // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load)
-    sigma_need = max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p));
+    // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load), and at
+    // least sigma_taut: a taut wire makes the joint about 40 times stiffer than the spring alone
+    sigma_need = max(max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p)), sigma_taut);
     // Eq 15 solved for xi at the target's strain (Eq 14), that stress and the present temperature
     xi_target = min(max(xi0 + (sigma_need - sigma0 - D * (-2 * r_p * (theta_target - theta0) / l0) - Theta * (T - T0)) / Omega, 0), 1);
     // The temperature at which xi reaches xi_target on the branch through the present state
     // (the minor-loop form of SMAWire): the major branch if the wire is on it, else that branch
-    // translated through (z, xi); plus the stress shift.  (xi may sit a round-off below 0: the
+    // translated through (z, xi); plus the shift of the stress the wire will carry there.  (xi may sit a round-off below 0: the
     // target 0 then holds, it does not turn to cooling.)
     T_target = if xi_target <= max(xi, 0) then
-        (if xi >= xi_heating - xi_band then A_s else z_A - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (A_f - A_s))) + acos(2 * xi_target - 1) / (3.141592653589793 / (A_f - A_s)) + stressed * sigma / C_A
+        (if xi >= xi_heating - xi_band then A_s else z_A - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (A_f - A_s))) + acos(2 * xi_target - 1) / (3.141592653589793 / (A_f - A_s)) + max(sigma_need, 0) / C_A
       else
-        (if xi <= xi_cooling + xi_band then M_f else z_M - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (M_s - M_f))) + acos(2 * xi_target - 1) / (3.141592653589793 / (M_s - M_f)) + stressed * sigma / C_M;
+        (if xi <= xi_cooling + xi_band then M_f else z_M - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (M_s - M_f))) + acos(2 * xi_target - 1) / (3.141592653589793 / (M_s - M_f)) + max(sigma_need, 0) / C_M;
     T_aim = min(T_target, T_max - T_guard);
     // Eq 16 inverted: the power that holds T_aim against convection, plus the power that closes
     // the gap T_aim - T in tau_lead, plus the latent heat of the transformation that takes

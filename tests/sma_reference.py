@@ -97,7 +97,8 @@ def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
     sigma = stress(T, xi, theta, p)
     s_pos = max(sigma, 0.0)
     target = theta_ahead + p["K_p"] * (theta_ref - theta) + p["K_i"] * e_int
-    need = max(sigma, (p["k_s"] * (target - p["theta0"]) + p["tau_s0"] + tau_ahead) / (p["n"] * area * p["r_p"]))
+    need = max(sigma, (p["k_s"] * (target - p["theta0"]) + p["tau_s0"] + tau_ahead) / (p["n"] * area * p["r_p"]),
+               p["sigma_taut"])
     xi_t = p["xi0"] + (need - p["sigma0"] - p["D"] * (strain(target, p) - p["epsilon_l"])
                        - p["Theta"] * (T - p["T0"])) / p["Omega"]
     xi_t = min(max(xi_t, 0.0), 1.0)
@@ -106,10 +107,10 @@ def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
     phase = lambda x: np.arccos(min(max(2 * x - 1, -1.0), 1.0))  # noqa: E731  a (z - start) on a branch
     if xi_t <= max(xi, 0.0):
         origin = p["A_s"] if xi >= heating_branch(z_A, p)[0] - p["xi_band"] else z_A - phase(xi) / a_A
-        T_t = origin + phase(xi_t) / a_A + s_pos / p["C_A"]
+        T_t = origin + phase(xi_t) / a_A + max(need, 0.0) / p["C_A"]
     else:
         origin = p["M_f"] if xi <= cooling_branch(z_M, p)[0] + p["xi_band"] else z_M - phase(xi) / a_M
-        T_t = origin + phase(xi_t) / a_M + s_pos / p["C_M"]
+        T_t = origin + phase(xi_t) / a_M + max(need, 0.0) / p["C_M"]
     T_aim = min(T_t, p["T_max"] - p["T_guard"])
     mass = p["rho"] * area * p["l0"]
     power = (p["h_c"] * np.pi * p["d"] * p["l0"] * (T_aim - p["T_inf"])

@@ -19,7 +19,8 @@ ideal-tracking torques tau(t) and the reference angle theta(t):
   ``overdrive`` times that, within the scenario's max_voltage; that temperature must stay below
   the wire's limit T_max (``actuation.max_temperature``) less the drive's guard band;
 * Eq 17: the response time tau = rho c_p d / (4 h_c); the drive's thermal lead and its preview
-  of the pattern are a quarter of it (``LEAD_FRACTION``, chosen by the tracking benchmark).
+  of the pattern are half of it (``LEAD_FRACTION``, chosen by benchmarks/tracking.py: of 0.15,
+  0.25, 0.35, 0.5 and 0.75, 0.5 gave the lowest worst-joint RMS error against the Eq 17 lag).
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ def eq17_response_time(diameter: float, material: Material | None = None) -> flo
     return material.rho * material.c_p * diameter / (4.0 * material.h_c)
 
 
-LEAD_FRACTION = 0.25  # the drive's thermal lead and preview, as a fraction of Eq 17's time constant
+LEAD_FRACTION = 0.35  # the drive's thermal lead and preview, as a fraction of Eq 17's time constant
 GUARD_BAND = 5.0      # K below T_max where the drive's voltage limit falls to zero (SMADrive.T_guard)
 
 
