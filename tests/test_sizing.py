@@ -42,9 +42,10 @@ def test_sizing_meets_the_voltage_limit_and_eq17():
     settles = m.T_inf + js.voltage ** 2 / R / (m.h_c * math.pi * js.diameter * js.length)
     assert settles == pytest.approx(m.A_f + 172e6 / m.C_A + 5.0)
     assert m.A_f + 172e6 / m.C_A + 5.0 == pytest.approx(368.61, abs=0.01)
-    # the drive's lead and preview are half of Eq 17's time, its limit the stated maximum
+    # the drive's lead and preview are 0.35 of Eq 17's time (the tracking benchmark's choice), its
+    # limit the stated maximum
     params = js.fmu_parameters(m)
-    assert params["tau_lead"] == params["preview_time"] == pytest.approx(0.5 * js.response_time)
+    assert params["tau_lead"] == params["preview_time"] == pytest.approx(0.35 * js.response_time)
     assert params["T_max"] == 393.15
 
 

@@ -19,8 +19,8 @@ ideal-tracking torques tau(t) and the reference angle theta(t):
   ``overdrive`` times that, within the scenario's max_voltage; that temperature must stay below
   the wire's limit T_max (``actuation.max_temperature``) less the drive's guard band;
 * Eq 17: the response time tau = rho c_p d / (4 h_c); the drive's thermal lead and its preview
-  of the pattern are half of it (``LEAD_FRACTION``, chosen by benchmarks/tracking.py: of 0.15,
-  0.25, 0.35, 0.5 and 0.75, 0.5 gave the lowest worst-joint RMS error against the Eq 17 lag).
+  of the pattern are 0.35 of it (``LEAD_FRACTION``, chosen by benchmarks/tracking.py: of 0.35,
+  0.5, 0.75 and 1.0, 0.35 gave the lowest worst-joint RMS error relative to the Eq 17 lag's).
 """
 
 from __future__ import annotations
