@@ -132,6 +132,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real K_i(unit = "1/s") = 0.5 "integral of the angle error added to the target angle";
     parameter Real tau_lead(unit = "s") = 0.2 "time in which the drive asks the wire to reach its target temperature";
     parameter Real T_guard(unit = "K") = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
+    parameter Real sigma_max(unit = "Pa") = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
     parameter Real sigma_taut(unit = "Pa") = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
     parameter Real preview_time(unit = "s") = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
     input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
@@ -157,8 +158,9 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     // The stress the wire must carry at the target: the present stress (the plant's load acting
     // through the joint), but at least what balances the bias spring and the torque the pattern
     // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load), and at
-    // least sigma_taut: a taut wire makes the joint about 40 times stiffer than the spring alone
-    sigma_need = max(max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p)), sigma_taut);
+    // least sigma_taut (a taut wire makes the joint about 40 times stiffer than the spring alone),
+    // at most sigma_max (the rated stress: the drive never asks the wire for more)
+    sigma_need = min(max(max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p)), sigma_taut), sigma_max);
     // Eq 15 solved for xi at the target's strain (Eq 14), that stress and the present temperature
     xi_target = min(max(xi0 + (sigma_need - sigma0 - D * (-2 * r_p * (theta_target - theta0) / l0) - Theta * (T - T0)) / Omega, 0), 1);
     // The temperature at which xi reaches xi_target on the branch through the present state

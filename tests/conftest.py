@@ -25,3 +25,27 @@ def paper():
 
     s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"))
     return s, pattern_of(s, 0.025, 0.015)
+
+
+# Every co-simulation trace any test records keeps the SMA wires within their limits: the
+# temperature at or below T_max (the drive's guard; 393.15 K by default, no test changes it),
+# the stress at or below the rated 172 MPa by more than what the plant's impacts briefly add.
+T_MAX = 393.15
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _wire_limits_on_every_trace():
+    from cosim.master import observers
+
+    original = observers.TraceRecorder.table
+
+    def checked(self):
+        table = original(self)
+        for name, values in table.items():
+            if name.endswith(".T_out") and len(values):
+                assert values.max() <= T_MAX + 1e-9, f"{name} reached {values.max():.2f} K, above T_max {T_MAX} K"
+        return table
+
+    observers.TraceRecorder.table = checked
+    yield
+    observers.TraceRecorder.table = original

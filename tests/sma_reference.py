@@ -97,8 +97,8 @@ def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
     sigma = stress(T, xi, theta, p)
     s_pos = max(sigma, 0.0)
     target = theta_ahead + p["K_p"] * (theta_ref - theta) + p["K_i"] * e_int
-    need = max(sigma, (p["k_s"] * (target - p["theta0"]) + p["tau_s0"] + tau_ahead) / (p["n"] * area * p["r_p"]),
-               p["sigma_taut"])
+    need = min(max(sigma, (p["k_s"] * (target - p["theta0"]) + p["tau_s0"] + tau_ahead) / (p["n"] * area * p["r_p"]),
+                   p["sigma_taut"]), p["sigma_max"])
     xi_t = p["xi0"] + (need - p["sigma0"] - p["D"] * (strain(target, p) - p["epsilon_l"])
                        - p["Theta"] * (T - p["T0"])) / p["Omega"]
     xi_t = min(max(xi_t, 0.0), 1.0)

@@ -534,3 +534,34 @@ def test_directional_derivatives_match_finite_differences_and_the_declared_depen
                 assert value == 0.0 and abs(fd[unknowns.index(u)]) < 1e-6, f"{u.name} moves with {v.name}"
     fmu.terminate()
     fmu.freeInstance()
+
+
+# ---------------------------------------------------------------- the wire's limits
+
+def test_the_drive_never_heats_past_the_temperature_limit_and_the_fmu_warns_if_forced():
+    interface = open_fmu(STANDALONE["2.0"])
+    p = parameters_of(interface)
+    # a drive asked for everything with a voltage that could heat the wire far past the limit and
+    # a lead of 1 ms, from cold and from 1 K below the limit (still martensite: heating wanted)
+    for start in ({}, {"T": p["T_max"] - 1.0}):
+        inst = FmuInstance(interface, "hot", ["theta_ref", "theta_ref_ahead"], ["T_out", "V_out"],
+                           {"V_max": 18.0, "tau_lead": 1e-3, **start})
+        inst.reset()
+        inst.input_values[:] = [10.0, 10.0]
+        rows = []
+        for _ in range(2000):
+            inst.step(1e-3)
+            rows.append(inst.outputs().copy())
+        temps, volts = np.array(rows).T
+        assert temps.max() <= p["T_max"], temps.max()
+        assert volts.max() > 10  # the drive did use its voltage
+        assert not any("above its declared max" in m for m in inst.log)
+        inst.close()
+    # started past the limit (nothing the drive did): one warning naming the state and the limit
+    inst = FmuInstance(interface, "forced", ["theta_ref"], ["T_out"], {"T": p["T_max"] + 10})
+    inst.reset()
+    for _ in range(5):
+        inst.step(1e-3)
+    warnings = [m for m in inst.log if "above its declared max" in m]
+    assert len(warnings) == 1 and "state T = 403.15" in warnings[0] and "max 393.15" in warnings[0], list(inst.log)
+    inst.close()

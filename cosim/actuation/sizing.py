@@ -92,6 +92,7 @@ class JointSizing:
     inertia: float           # kg m^2, the joint's own load inertia (Eq 12's I_e)
     pulley_radius: float     # m
     max_temperature: float   # K, the wire's limit T_max
+    max_stress: float        # Pa, the rated stress sigma_max of Eq 18
 
     def fmu_parameters(self, material: Material) -> dict[str, float]:
         """Start values of the SMA FMUs that realise this sizing, and of the drive: its thermal
@@ -99,7 +100,8 @@ class JointSizing:
         lead = LEAD_FRACTION * self.response_time
         return {"d": self.diameter, "n": float(self.wires), "l0": self.length, "theta0": self.theta0,
                 "k_s": self.spring_stiffness, "tau_s0": self.spring_preload, "V_max": self.max_voltage,
-                "tau_lead": lead, "preview_time": lead, "T_max": self.max_temperature, "I_e": self.inertia,
+                "tau_lead": lead, "preview_time": lead, "T_max": self.max_temperature,
+                "sigma_max": self.max_stress, "I_e": self.inertia,
                 "c_r": self.joint_damping(material)}
 
     def wire_stiffness(self, material: Material, pulley_radius: float) -> float:
@@ -200,7 +202,7 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
                        max_voltage=min(max_voltage, overdrive * volts), response_time=eq17_response_time(d, material),
                        spring_preload=preload, spring_stiffness=stiffness, theta0=theta_min,
                        angle_range=angle_range, inertia=inertia, pulley_radius=pulley_radius,
-                       max_temperature=max_temperature)
+                       max_temperature=max_temperature, max_stress=max_stress)
 
 
 @lru_cache(maxsize=1)
