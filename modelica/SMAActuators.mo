@@ -291,5 +291,27 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   <p>Material data: the paper's appendix (h_c = 150 W/m2K, c_p = 0.2 kcal/kg.C = 837.36 J/kg.K,
   rho = 6.5 g/cm3, T_inf = 20 C) and the Dynalloy Flexinol technical data sheet (resistivity
   80 microohm.cm martensite, 100 microohm.cm austenite; LT alloy: A_s 68 C, A_f 78 C, M_s 52 C,
-  M_f 42 C; rated stress 172 MPa; moduli 28 GPa martensite, 83 GPa austenite).</p></html>"));
+  M_f 42 C; rated stress 172 MPa; moduli 28 GPa martensite, 83 GPa austenite; latent heat
+  5.78 cal/g = 24.2 kJ/kg).</p>
+  <p>SMAWire adds to the paper's Eq 13-16: (1) stress-dependent transformation temperatures, each
+  raised by sigma/C with the Clausius-Clapeyron slopes C_A = 13.8 MPa/K and C_M = 8 MPa/K of
+  C. Liang and C. A. Rogers, J. Intell. Mater. Syst. Struct. 1 (1990) 207-234, as used by
+  L. C. Brinson, J. Intell. Mater. Syst. Struct. 4 (1993) 229-242; the kinetics are the
+  stress-free cosine branches in z = T - sigma/C, and the coupling of xi and sigma through Eq 15 is
+  solved in closed form. (2) Minor loops in a memoryless differential (Duhem-type) form, the
+  'shifted branch': inside the major loop xi moves at the slope the major branch has at the same
+  xi, so a reversal follows the major branch translated in temperature through the reversal point
+  (differential hysteresis models of SMA wire actuators of this family: S. M. Dutta and
+  F. H. Ghorbel, IEEE/ASME Trans. Mechatronics 10 (2005) 189-197). (3) The latent heat of the
+  transformation in Eq 16 (Dynalloy's Flexinol data), solved together with the transformation rate.
+  (4) A wire temperature limit T_max, the project's choice (120 C): the drive never heats past
+  it, and the FMU logs a warning when a state leaves its declared min/max.</p>
+  <p>SMADrive is the project's own (the paper gives no drive): the target angle is the pattern's
+  reference a preview time ahead plus PI feedback; Eq 15 is solved for the martensite fraction
+  that puts the joint there under the stress it must carry (the plant's, the bias spring's and the
+  pattern's torque previewed, within sigma_taut..sigma_max); the branch through the present state
+  gives the temperature, and Eq 16 solved for the voltage reaches it in tau_lead, latent heat
+  included. Model-based feed-forward of this kind is the literature's answer to the limit cycles
+  of plain PID on SMA (M. H. Elahinia and H. Ashrafiuon, J. Vib. Acoust. 124 (2002) 566-575, who
+  use sliding-mode control instead).</p></html>"));
 end SMAActuators;
