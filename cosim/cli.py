@@ -35,7 +35,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=Path, help="output folder")
     run.add_argument("--plant", action="store_true", help="real trajectories from the full co-simulation (slow)")
     run.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
-    run.add_argument("--executor", choices=("process", "dask"), default="process")
+    run.add_argument("--executor", choices=("process", "pool", "serial", "dask"), default="process",
+                     help="process: watched worker processes (an FMU crash or hang ends only its candidate); "
+                          "pool: a plain process pool; serial: this process; dask: a Dask cluster")
     run.add_argument("--workers", type=int, help="local processes (default: all cores)")
     run.add_argument("--scheduler", help="Dask scheduler address for --executor dask")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -68,8 +70,20 @@ def _load(args, extra: list[str] = ()):
     return load(args.scenario, list(args.overrides) + list(extra))
 
 
+class Terminated(BaseException):
+    """SIGTERM, turned into an exception so that every ``finally`` runs (temporary folders, the
+    output lock, the workers) before the process ends."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         if getattr(args, "out", None) is not None:
             from .outputs.files import output_folder
@@ -86,10 +100,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:  # output piped into `head`
         return 0
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:
         hint = " (finished candidates are saved: run again with --resume)" if args.command == "run" else ""
-        print(f"cosim: interrupted{hint}", file=sys.stderr)
-        return 130
+        print(f"cosim: {'terminated' if isinstance(exc, Terminated) else 'interrupted'}{hint}", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
 
 
 def _command(args) -> int:
@@ -103,15 +117,21 @@ def _command(args) -> int:
               f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
         return 0
     if args.command == "simulate":
-        from .commands.simulate import simulate
+        from .commands.simulate import simulate_watched
 
-        summary = simulate(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
-                           args.xsd)["simulation"]
+        summary = simulate_watched(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
+                                   args.xsd)["simulation"]
+        if summary["status"] in ("fmu_crash", "fmu_timeout"):
+            print(f"cosim: {summary['status']}: {summary['reason']}; the trace up to t = {summary['end_time_s']:.3f} s "
+                  f"is in {args.out}", file=sys.stderr)
+            return 4
         margin = summary["min_margin_m"]
         margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
+        # an FMU's failure is an error message (stderr); a walk, fallen or not, is a result (stdout)
         print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "
               f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
-              f"min ZMP margin {margin_text}; outputs in {args.out}")
+              f"min ZMP margin {margin_text}; outputs in {args.out}",
+              file=sys.stderr if summary["status"].startswith("fmu error") else sys.stdout)
         return 0 if summary["status"] == "ok" else 4
     if args.command in ("run", "speed-limit"):
         from .commands.run import main as run_main

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..fmi.instance import FmuInstance
+from ..fmi.instance import FmuInstance, FmuRunError
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
 from .spec import PREVIEW_ROLES, ActuatorSpec
 
@@ -40,6 +40,10 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
         theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead)
     else:
         theta = _coupled(spec, start, inertia, ref, load, step, ahead)
+    bad = np.flatnonzero(~np.isfinite(theta))
+    if len(bad):  # a NaN or an infinity from the FMU: say which, not where the spline chokes on it
+        raise FmuRunError(f"{model.path} (instance real): the joint angle of {spec.joint} is not finite "
+                          f"({theta[bad[0]]}) at t = {t_comm[bad[0]]:.6g} s")
     return CubicSpline(t_comm, theta)(time)
 
 

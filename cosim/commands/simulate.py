@@ -122,3 +122,38 @@ def _write_gif(path: Path, frames: list, fps: float) -> None:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
 
     files.atomic_write(path, save)
+
+
+# ---------------------------------------------------------------- watched
+
+def simulate_watched(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
+    """``simulate`` in a child process this one watches (``filter/isolation.py``): a crash or a
+    hang of FMU code ends the run with status ``fmu_crash`` or ``fmu_timeout`` (naming the FMU,
+    the instance, the last call and the time), and the trace recorded up to that point is written
+    to ``simulation.csv`` with a ``summary.json`` that says so.  The time limit is
+    ``filter.candidate_timeout`` (default: 60 s plus 2 s per simulated second)."""
+    from ..filter.isolation import call_watched, candidate_timeout
+
+    with tempfile.TemporaryDirectory(prefix="cosim-watch-") as tmp:
+        spill = Path(tmp) / "trace.csv"
+        watched = call_watched(_simulate_spilling, (scenario, out, xed, xsd, spill), candidate_timeout(scenario.data))
+        if watched.error is not None:
+            raise watched.error
+        if watched.status is None:
+            return watched.value
+        frame = pd.read_csv(spill) if spill.exists() else pd.DataFrame()
+    out.mkdir(parents=True, exist_ok=True)
+    files.write_csv(out / "simulation.csv", frame)
+    end = float(frame["time"].iloc[-1]) if len(frame) else 0.0
+    summary = {"simulation": {"mode": scenario["plant"]["mode"], "contact": scenario["plant"]["contact"],
+                              "status": watched.status.value, "reason": watched.reason, "fallen": False,
+                              "end_time_s": end, "recorded_rows": int(len(frame))}}
+    files.write_json(out / "summary.json", summary)
+    return summary
+
+
+def _simulate_spilling(scenario, out: Path, xed, xsd, spill: Path) -> dict:
+    from ..master.observers import TraceRecorder
+
+    TraceRecorder.spill = spill  # this (child) process only
+    return simulate(scenario, out, xed, xsd)

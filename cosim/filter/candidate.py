@@ -50,6 +50,8 @@ class Status(str, Enum):
     SIZING_FAILED = "sizing_failed"
     FALLEN = "fallen"
     FMU_ERROR = "fmu_error"
+    FMU_CRASH = "fmu_crash"      # the candidate's worker died in FMU code (filter/isolation.py)
+    FMU_TIMEOUT = "fmu_timeout"  # no result within filter.candidate_timeout
     ERROR = "error"
 
 

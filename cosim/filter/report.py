@@ -41,7 +41,7 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     counts = {status.value: int((surface["status"] == status.value).sum()) for status in Status}
     timing = {k: float(sum(r.timing.get(k, 0.0) for r in results)) for k in STAGES}
     judged = sum(counts[s.value] for s in (Status.UNSTABLE_REAL, Status.FALLEN, Status.UNSTABLE_PATTERN))
-    failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.ERROR))
+    failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.FMU_CRASH, Status.FMU_TIMEOUT, Status.ERROR))
     verdict = "ok" if best else ("failed" if failed and not sum(counts[s.value] for s in (Status.UNSTABLE_REAL,
                                                                                           Status.FALLEN)) else "too_fast")
     summary = {"scenario": scenario.data, "candidates": len(results), "counts": counts, "cpu_time_s": timing,
@@ -49,7 +49,8 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     if best is None:
         if verdict == "failed":
             summary["message"] = (f"no candidate that reached the actuators could be evaluated: {failed} failed "
-                                  f"({counts['fmu_error']} fmu_error, {counts['error']} error), "
+                                  f"({counts['fmu_error']} fmu_error, {counts['fmu_crash']} fmu_crash, "
+                                  f"{counts['fmu_timeout']} fmu_timeout, {counts['error']} error), "
                                   f"{judged} judged before them")
         else:
             summary["message"] = (f"no stable pattern: the cycle time Tc = {scenario['gait']['cycle_time']:g} s is "

@@ -1,5 +1,10 @@
-"""Evaluating many candidates: one interface over three executors (in this process, a local
-process pool, a Dask cluster), each yielding results as they finish."""
+"""Evaluating many candidates: one interface over three executors (in this process, local worker
+processes watched by this one, a Dask cluster), each yielding results as they finish.
+
+``cosim run`` uses the watched workers (``isolation.py``) whatever their number: FMU code that
+crashes or hangs ends its candidate, not the sweep.  ``serial`` (in this process, no isolation)
+and the plain process pool remain for comparison: ``benchmarks/bench_filter.py`` measures what
+the isolation costs against them."""
 
 from __future__ import annotations
 
@@ -75,10 +80,18 @@ def dask_cluster(scheduler: str | None):
 
 
 def executor_for(executor: str = "process", workers: int | None = None, scheduler: str | None = None):
+    """``process``: watched workers (isolated); ``pool``: a plain process pool (a crashing FMU
+    breaks it); ``serial``: this process; ``dask``: a Dask cluster."""
+    from .isolation import watched_pool
+
     if executor == "dask":
         return dask_cluster(scheduler)
     workers = workers or os.cpu_count() or 1
-    return serial if workers == 1 else process_pool(workers)
+    if executor == "serial":
+        return serial
+    if executor == "pool":
+        return process_pool(workers)
+    return watched_pool(workers)
 
 
 def absolute_fmus(data: dict) -> dict:

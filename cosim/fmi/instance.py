@@ -42,6 +42,48 @@ class FmuRunError(RuntimeError):
     """An FMU returned an error or discarded a step; the message carries the FMU's own log."""
 
 
+class Trail:
+    """Where FMU code was last entered: which instance, which call, at what simulation time.  In a
+    watched worker (``filter/isolation.py``) it lives in shared memory, so that the parent can
+    still read it after FMU code has crashed the worker or hung it.  Writes are a few shared
+    scalars per call (an instance's label is written once, when it is instantiated)."""
+
+    CALLS = ("instantiation", "initialisation", "doStep")
+    SLOTS, WIDTH = 64, 240
+
+    def __init__(self):
+        import multiprocessing as mp
+
+        self._labels = mp.RawArray(ctypes.c_char, self.SLOTS * self.WIDTH)
+        self._count = mp.RawValue(ctypes.c_int, 0)
+        self._index = mp.RawValue(ctypes.c_int, -1)
+        self._call = mp.RawValue(ctypes.c_int, 0)
+        self._time = mp.RawValue(ctypes.c_double, 0.0)
+
+    def clear(self) -> None:
+        self._count.value, self._index.value = 0, -1
+
+    def register(self, label: str) -> int:
+        i = self._count.value % self.SLOTS
+        data = label.encode("utf-8", "replace")[:self.WIDTH - 1] + b"\0"
+        self._labels[i * self.WIDTH:i * self.WIDTH + len(data)] = data
+        self._count.value += 1
+        return i
+
+    def at(self, index: int, call: int, time: float) -> None:
+        self._index.value, self._call.value, self._time.value = index, call, time
+
+    def describe(self) -> str:
+        i = self._index.value
+        if i < 0:
+            return "no FMU call yet"
+        raw = bytes(self._labels[i * self.WIDTH:(i + 1) * self.WIDTH]).split(b"\0", 1)[0].decode("utf-8", "replace")
+        return f"{raw}, last call {self.CALLS[self._call.value]} at t = {self._time.value:.6g} s"
+
+
+TRAIL: Trail | None = None  # set in watched workers only
+
+
 class FmuInstance:
     """An instance of ``interface`` with named inputs/outputs and start parameters."""
 
@@ -96,6 +138,9 @@ class FmuInstance:
 
         self._derivative_calls.clear()  # they are bound to the instance they were made for
 
+        self._trail = TRAIL.register(f"{self.interface.path} (instance {self.name})") if TRAIL is not None else -1
+        if TRAIL is not None:
+            TRAIL.at(self._trail, 0, self.time)
         folder = _extracted(self.interface.path, self.interface.sha256)
         common = dict(guid=self.interface.token, unzipDirectory=folder, modelIdentifier=self.identifier,
                       instanceName=self.name)
@@ -113,6 +158,7 @@ class FmuInstance:
                 self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
                 self._fmu.instantiate(callbacks=self._callbacks)
         except Exception as exc:  # noqa: BLE001  (fmpy raises plain Exceptions)
+            self._fmu = None  # no instance: nothing to terminate or free (a NULL component)
             raise self._fail("instantiation", exc) from None
         f = self._fmu
         if self.fmi3:
@@ -138,6 +184,8 @@ class FmuInstance:
             else:
                 self._fmu.reset()
             f = self._fmu
+            if TRAIL is not None:
+                TRAIL.at(self._trail, 1, start_time)
             for name, (var, value) in self.parameters.items():
                 if var.is_real:
                     (f.setFloat64 if self.fmi3 else f.setReal)([var.value_reference], [value])
@@ -180,6 +228,8 @@ class FmuInstance:
 
     def step(self, h: float, push_inputs: bool = True) -> None:
         """Advance by ``h`` with the current ``input_values`` held over the step."""
+        if TRAIL is not None:
+            TRAIL.at(self._trail, 2, self.time)
         try:
             if push_inputs:
                 self._set(self._in_vr, len(self.input_vars), self._in_ptr)

@@ -141,9 +141,9 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
     return [folder / f"{identifier}_equations.c", model_c]
 
 
-def compile_library(sources: list[Path], fmi_version: str, target: Path) -> None:
+def compile_library(sources: list[Path], fmi_version: str, target: Path, defines: tuple[str, ...] = ()) -> None:
     layer = C_DIR / ("fmi2.c" if fmi_version == "2.0" else "fmi3.c")
-    cmd = ["gcc", *CFLAGS, f"-I{C_DIR}", f"-I{C_DIR / 'include'}", *map(str, sources), str(C_DIR / "core.c"),
+    cmd = ["gcc", *CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{C_DIR / 'include'}", *map(str, sources), str(C_DIR / "core.c"),
            str(layer), "-o", str(target), "-lm"]
     try:
         run = subprocess.run(cmd, capture_output=True, text=True)
@@ -168,7 +168,7 @@ def _zip(target: Path, members: dict[str, bytes]) -> None:
 
 
 def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[str, str],
-                work: Path) -> list[dict]:
+                work: Path, defines: tuple[str, ...] = (), versions: tuple[str, ...] = FMI_VERSIONS) -> list[dict]:
     model = load_model(modelica, f"{PACKAGE}.{name}")
     token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"cosim:{name}:{digest}")) + "}"
     folder = work / name
@@ -181,7 +181,7 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
     def one(fmi_version: str) -> dict:
         library = folder / f"fmi{fmi_version[0]}" / f"{name}.so"
         library.parent.mkdir()
-        compile_library(sources, fmi_version, library)
+        compile_library(sources, fmi_version, library, defines)
         target = fmu_path(fmus, name, fmi_version)
         _zip(target, {
             "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool),
@@ -191,9 +191,23 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
         return {"file": str(target.relative_to(fmus)), "model": model.name, "fmi_version": fmi_version,
                 "source_sha256": digest, "fmu_sha256": file_hash(target)}
 
-    with ThreadPoolExecutor(max_workers=len(FMI_VERSIONS)) as pool:
-        records = list(pool.map(one, FMI_VERSIONS))
+    with ThreadPoolExecutor(max_workers=len(versions)) as pool:
+        records = list(pool.map(one, versions))
     return records
+
+
+HOSTILE_MODES = {"abort": 1, "segfault": 2, "hang": 3, "nan": 4, "instantiate": 5, "step_error": 6}
+
+
+def build_hostile(modelica: Path, folder: Path, name: str, mode: str, at_time: float = 0.05) -> Path:
+    """An FMI 2.0 FMU of ``name`` built with ``-DCOSIM_HOSTILE`` (core.c): it aborts, segfaults,
+    hangs, outputs NaN, refuses instantiation or fails a doStep (``mode``) once its time reaches
+    ``at_time``.  For the test suite only; written to ``folder/<name>.fmu``."""
+    with tempfile.TemporaryDirectory(prefix="cosim-hostile-") as tmp:
+        build_model(modelica, Path(folder), name, f"hostile-{mode}", tool_versions(), Path(tmp),
+                    defines=(f"COSIM_HOSTILE={HOSTILE_MODES[mode]}", f"COSIM_HOSTILE_TIME={at_time!r}"),
+                    versions=("2.0",))
+    return fmu_path(Path(folder), name, "2.0")
 
 
 def build(modelica: Path, fmus: Path) -> dict:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..actuation.spec import SIGNALS
+from ..fmi.instance import FmuRunError
 from ..model.body import JOINTS
 from ..plant.coupling import LinearTorque
 from .reference import Reference
@@ -143,6 +144,11 @@ class FmuDrive:
                     linear.stiffness[joint] = instance.derivative(slot, theta_in)
                     linear.damping[joint] = instance.derivative(slot, omega_in)
             instance.step(h, push_inputs=False)
+        if not np.isfinite(torque).all():  # one check per communication point, for every instance
+            joint = int(np.flatnonzero(~np.isfinite(torque))[0])
+            a = next(a for a in self.actuators if joint in a.joints)
+            raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "
+                              f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")
         if self.implicit:
             linear.theta0[:], linear.omega0[:] = q, qd
 

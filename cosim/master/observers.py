@@ -4,6 +4,8 @@ state, and samples what it needs on the steps it records."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..model.body import JOINTS, SEGMENT_NAMES
@@ -49,10 +51,16 @@ class TraceRecorder(Observer):
     """Every ``every``-th physics step, and the last one: reference, plant, torques, FMU outputs,
     contact."""
 
+    # a file the rows are also appended to as they come (every SPILL_EVERY rows), so that what
+    # was recorded survives a crash of FMU code in this process (``cosim simulate``'s watcher)
+    spill: Path | None = None
+    SPILL_EVERY = 4
+
     def __init__(self, every: int):
         self.every = max(1, int(every))
         self.rows: list[np.ndarray] = []
         self.names: list[str] = []
+        self._spilled = 0
 
     def start(self, view):
         self.names = (["time"] + [f"{j}_ref" for j in JOINTS] + list(JOINTS) + [f"{j}_rate" for j in JOINTS]
@@ -69,8 +77,21 @@ class TraceRecorder(Observer):
                               state.base, *view.actuator_outputs, forces.ravel(), [cop], view.segment_coms().ravel(),
                               [1.0 if state.fallen else 0.0]])
         self.rows.append(row)
+        if self.spill is not None and (len(self.rows) - self._spilled >= self.SPILL_EVERY or state.fallen):
+            self._spill()
+
+    def _spill(self) -> None:
+        with open(self.spill, "a") as f:
+            if self._spilled == 0:
+                f.write(",".join(self.names) + "\n")
+            np.savetxt(f, np.array(self.rows[self._spilled:]), delimiter=",", fmt="%.10g")
+        self._spilled = len(self.rows)
 
     def table(self) -> dict[str, np.ndarray]:
+        """The trace by column; a run that failed before its walk began (in the warm-up, say) has
+        an empty one with at least a time column."""
+        if not self.names:
+            return {"time": np.zeros(0)}
         data = np.array(self.rows) if self.rows else np.zeros((0, len(self.names)))
         return {name: data[:, i] for i, name in enumerate(self.names)}
 

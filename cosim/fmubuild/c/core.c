@@ -58,6 +58,37 @@ void core_log(Core* c, int status, const char* category, const char* fmt, ...) {
     c->logger(c->logger_env, c->name, status, category, message);
 }
 
+/* ---- misbehaviour for the test suite ----
+ * Compiled in only with -DCOSIM_HOSTILE=<mode> (never in the shipped FMUs): the FMUs a hostile
+ * or broken importer-side world can produce, so that the tests can check what the master and the
+ * filter make of them.  Modes act at instantiation (5) or at the first doStep past
+ * COSIM_HOSTILE_TIME seconds (default 0.05). */
+#define HOSTILE_ABORT 1
+#define HOSTILE_SEGFAULT 2
+#define HOSTILE_HANG 3
+#define HOSTILE_NAN 4
+#define HOSTILE_INSTANTIATE 5
+#define HOSTILE_STEP_ERROR 6
+#ifndef COSIM_HOSTILE_TIME
+#define COSIM_HOSTILE_TIME 0.05
+#endif
+
+#ifdef COSIM_HOSTILE
+static int hostile_step(Core* c) {
+    if (c->time < COSIM_HOSTILE_TIME) return CORE_OK;
+    switch (COSIM_HOSTILE) {
+    case HOSTILE_ABORT: abort();
+    case HOSTILE_SEGFAULT: { volatile int* nowhere = NULL; *nowhere = 1; break; }
+    case HOSTILE_HANG: for (volatile int spin = 1; spin;) {} break;
+    case HOSTILE_STEP_ERROR:
+        core_log(c, CORE_ERROR, "logStatusError", "%s: hostile build: doStep fails at t = %g s", MODEL.identifier, c->time);
+        return CORE_ERROR;
+    default: break;
+    }
+    return CORE_OK;
+}
+#endif
+
 /* ---- life cycle ---- */
 
 static void* zeros(size_t n, size_t size) { return calloc(n ? n : 1, size); }
@@ -73,6 +104,12 @@ Core* core_new(const char* instance_name, const char* token, int co_simulation, 
     c->name = malloc(strlen(name) + 1);
     if (c->name) memcpy(c->name, name, strlen(name) + 1);
     c->co_simulation = co_simulation;
+#if defined(COSIM_HOSTILE) && COSIM_HOSTILE == HOSTILE_INSTANTIATE
+    core_log(c, CORE_ERROR, "logStatusError", "%s: hostile build: instantiation refused", MODEL.identifier);
+    free(c->name);
+    free(c);
+    return NULL;
+#endif
     if (token && strcmp(token, MODEL.token) != 0) {
         core_log(c, CORE_ERROR, "logStatusError",
                  "%s: instantiation token %s does not match this binary's %s (modelDescription and binary from different builds)",
@@ -274,7 +311,14 @@ static int update(Core* c, model_function f, double* buffer, int* valid, const c
     return CORE_OK;
 }
 
-static int update_outputs(Core* c) { return update(c, MODEL.out, c->y, &c->y_valid, "outputs"); }
+static int update_outputs(Core* c) {
+    int status = update(c, MODEL.out, c->y, &c->y_valid, "outputs");
+#if defined(COSIM_HOSTILE) && COSIM_HOSTILE == HOSTILE_NAN
+    if (c->time >= COSIM_HOSTILE_TIME)
+        for (size_t i = 0; i < MODEL.ny; i++) c->y[i] = NAN;
+#endif
+    return status;
+}
 static int update_derivatives(Core* c) { return update(c, MODEL.ode, c->dx, &c->dx_valid, "derivatives"); }
 
 static void invalidate(Core* c) { c->y_valid = c->dx_valid = 0; }
@@ -458,6 +502,9 @@ int core_get_states(Core* c, double x[], size_t n) {
  * by classical RK4 in max(cs_substeps, ceil(h / cs_max_step)) equal substeps. */
 int core_do_step(Core* c, double t, double h) {
     const size_t nx = MODEL.nx;
+#ifdef COSIM_HOSTILE
+    if (hostile_step(c)) return CORE_ERROR;
+#endif
     if (h < 0) {
         core_log(c, CORE_ERROR, "logStatusError", "%s: negative communication step %g", MODEL.identifier, h);
         return CORE_ERROR;

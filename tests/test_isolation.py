@@ -1,0 +1,149 @@
+"""A sweep survives its FMUs: hostile builds of DCMotorJoint (the project's C layer compiled with
+-DCOSIM_HOSTILE) abort, segfault, hang, output NaN, refuse instantiation or fail a doStep once
+their time reaches 50 ms.  Each runs through `cosim run` on a small grid with 2 workers: the sweep
+finishes, the candidates that reached the actuators carry the status and a reason naming the FMU,
+the instance and the last call, and the verdict is `failed` (exit 5)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from cosim.fmubuild.build import HOSTILE_MODES, build_hostile
+
+ROOT = Path(__file__).resolve().parents[1]
+DC = ROOT / "scenarios" / "paper_dc.yaml"
+GRID = ["--set", "filter.resolution=0.02"]  # 4 x 4 candidates, 2 of which reach the actuators
+
+EXPECTED = {  # mode -> (status, words of the reason)
+    "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = 0.05"]),
+    "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance real", "last call doStep at t = 0.05"]),
+    "hang": ("fmu_timeout", ["no result after 3 s", "instance real", "last call doStep at t = 0.05"]),
+    "nan": ("fmu_error", ["joint angle of knee_r is not finite (nan)"]),
+    "instantiate": ("fmu_error", ["instantiation failed", "instantiation refused"]),
+    "step_error": ("fmu_error", ["the step failed", "doStep fails"]),
+}
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("hostile")
+    return {mode: build_hostile(ROOT / "modelica", folder / mode, "DCMotorJoint", mode) for mode in HOSTILE_MODES}
+
+
+def cosim(*args):
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+
+
+@pytest.mark.parametrize("mode", sorted(EXPECTED))
+def test_a_hostile_fmu_ends_its_candidates_not_the_sweep(hostile, tmp_path, mode):
+    out = tmp_path / "run"
+    r = cosim("run", DC, *GRID, "--set", f"actuators.knee_r.fmu={hostile[mode]}", "--set",
+              "filter.candidate_timeout=3", "--workers", "2", "--out", out)
+    status, words = EXPECTED[mode]
+    assert r.returncode == 5, r.stderr
+    message = [line for line in r.stdout.splitlines() + r.stderr.splitlines() if line.startswith("FAILED")]
+    assert len(message) == 1 and f"2 {status}" in message[0], r.stdout + r.stderr
+    surface = pd.read_csv(out / "surface.csv")
+    assert len(surface) == 16  # the sweep finished
+    hit = surface[surface.status == status]
+    assert len(hit) == 2 and set(surface.status) <= {status, "unstable_pattern", "unreachable"}
+    for reason in hit.reason:
+        assert str(hostile[mode]) in reason or mode == "nan" and "DCMotorJoint.fmu" in reason, reason
+        for w in words:
+            assert w in reason, reason
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["verdict"] == "failed" and summary["counts"][status] == 2
+
+
+def test_resume_records_the_crash_and_never_runs_it_again(hostile, tmp_path):
+    out = tmp_path / "run"
+    args = ["run", DC, *GRID, "--set", f"actuators.knee_r.fmu={hostile['abort']}", "--workers", "2", "--out", out]
+    assert cosim(*args).returncode == 5
+    journal = (out / "candidates.jsonl").read_text().splitlines()
+    before = pd.read_csv(out / "surface.csv")
+    r = cosim(*args, "--resume")
+    assert r.returncode == 5, r.stderr
+    assert (out / "candidates.jsonl").read_text().splitlines() == journal  # nothing evaluated again
+    pd.testing.assert_frame_equal(pd.read_csv(out / "surface.csv"), before)
+
+
+def test_the_isolated_sweep_equals_the_plain_pool(tmp_path):
+    # the watched workers compute what a plain process pool computes (same rows, same numbers)
+    a, b = tmp_path / "watched", tmp_path / "pool"
+    for out, executor in ((a, "process"), (b, "pool")):
+        r = cosim("run", DC, *GRID, "--executor", executor, "--workers", "2", "--out", out)
+        assert r.returncode in (0, 3), r.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(a / "surface.csv"), pd.read_csv(b / "surface.csv"))
+
+
+@pytest.fixture(scope="module")
+def hostile_late(tmp_path_factory):
+    # misbehaving at 2.2 s of FMU time: 0.2 s into the walk, after the 2 s warm-up
+    folder = tmp_path_factory.mktemp("hostile_late")
+    return {mode: build_hostile(ROOT / "modelica", folder / mode, "DCMotorJoint", mode, at_time=2.2)
+            for mode in ("abort", "segfault", "hang", "nan", "step_error")}
+
+
+SIMULATE = {  # mode -> (late build?, first words of the one stderr line, words it holds)
+    "abort": (True, "cosim: fmu_crash: ", ["died (SIGABRT)", "instance knee_r", "doStep at t = 2.2 s"]),
+    "segfault": (True, "cosim: fmu_crash: ", ["died (SIGSEGV)", "instance knee_r", "doStep at t = 2.2 s"]),
+    "hang": (True, "cosim: fmu_timeout: ", ["no result after 8 s", "instance knee_r", "doStep at t = 2.2 s"]),
+    "nan": (True, "fmu error: ", ["the torque of knee_r is not finite (nan)"]),
+    "step_error": (True, "fmu error: ", ["doStep fails at t = 2.2"]),
+    "instantiate": (False, "fmu error: ", ["instantiation refused", "at t = 0.000 s"]),
+}
+
+
+@pytest.mark.parametrize("mode", sorted(SIMULATE))
+def test_simulate_survives_a_hostile_fmu_with_the_trace_so_far(hostile, hostile_late, tmp_path, mode):
+    late, first, words = SIMULATE[mode]
+    fmu = (hostile_late if late else hostile)[mode]
+    out = tmp_path / "sim"
+    r = cosim("simulate", DC, "--set", f"actuators.knee_r.fmu={fmu}", "--set", "plant.gif=false",
+              "--set", "filter.candidate_timeout=8", "--out", out)
+    assert r.returncode == 4, r.stderr
+    lines = [line for line in r.stderr.splitlines() if not line.startswith("pybullet build time")]
+    assert len(lines) == 1 and lines[0].startswith(first), r.stderr
+    assert str(fmu) in lines[0] and all(w in lines[0] for w in words), lines[0]
+    trace = pd.read_csv(out / "simulation.csv") if late else None
+    summary = json.loads((out / "summary.json").read_text())["simulation"]
+    if late:  # recorded up to the failure, 0.2 s into the walk (crashes: 4-row spills at 200 Hz)
+        assert 0.15 <= trace["time"].iloc[-1] <= 0.2 + 1e-9
+        assert summary["end_time_s"] == pytest.approx(trace["time"].iloc[-1], abs=5e-3)
+    else:
+        assert summary["end_time_s"] == 0.0
+
+
+def test_no_temporary_folder_survives_a_crash_or_a_sigterm(hostile, tmp_path):
+    import os
+    import signal
+    import time
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = dict(os.environ, TMPDIR=str(temp))
+    # a sweep whose workers crash (they clean up nothing themselves)
+    r = subprocess.run([sys.executable, "-m", "cosim", "run", str(DC), *GRID, "--set",
+                        f"actuators.knee_r.fmu={hostile['abort']}", "--workers", "2", "--out", str(tmp_path / "a")],
+                       capture_output=True, text=True, cwd=ROOT, env=env)
+    assert r.returncode == 5, r.stderr
+    assert not [p.name for p in temp.iterdir() if p.name.startswith("cosim-")]
+    # a sweep stopped by SIGTERM while its workers hang in an FMU
+    p = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(DC), *GRID, "--set",
+                          f"actuators.knee_r.fmu={hostile['hang']}", "--set", "filter.candidate_timeout=60",
+                          "--workers", "2", "--out", str(tmp_path / "b")], cwd=ROOT, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(q.name.startswith("cosim-run-") for q in temp.iterdir()):
+        time.sleep(0.2)
+    time.sleep(3.0)  # the workers are inside the hanging doStep by now
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143 and "cosim: terminated" in err, err
+    assert not [q.name for q in temp.iterdir() if q.name.startswith("cosim-")]
