@@ -1,3 +1,10 @@
-"""cosim: the walking-pattern filter of Tarkesh Esfahani & Elahinia for SMA-actuated bipeds."""
+"""cosim: the walking-pattern filter of Tarkesh Esfahani & Elahinia for SMA-actuated bipeds.
+
+The Python interface (``cosim/api.py``): ``load_scenario``, ``pattern``, ``simulate``,
+``run_filter``; see the README's "From Python"."""
 
 __version__ = "0.1.0"
+
+from .api import FilterResult, SimulationResult, load_scenario, pattern, run_filter, simulate  # noqa: E402
+
+__all__ = ["FilterResult", "SimulationResult", "load_scenario", "pattern", "run_filter", "simulate", "__version__"]

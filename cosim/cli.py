@@ -24,6 +24,11 @@ def parser() -> argparse.ArgumentParser:
     pat.add_argument("--xed", type=float, help="hip ahead of the rear ankle as double support starts, m (default: the scenario's)")
     pat.add_argument("--xsd", type=float, help="hip behind the front ankle as double support ends, m (default: the scenario's)")
     pat.add_argument("--out", required=True, type=Path, help="output folder")
+    scen = sub.add_parser("scenarios", help="list the shipped scenarios, or copy one out to edit it")
+    scen_sub = scen.add_subparsers(dest="action")
+    copy = scen_sub.add_parser("copy", help="copy a shipped scenario to a file of your own")
+    copy.add_argument("name", help="a shipped scenario's name (see `cosim scenarios`)")
+    copy.add_argument("target", type=Path, help="the file to write (refused if it exists)")
     sim = sub.add_parser("simulate", help="simulate one pattern on the PyBullet biped with the actuator FMUs")
     _scenario_args(sim)
     sim.add_argument("--xed", type=float, help="as for pattern")
@@ -53,8 +58,10 @@ def parser() -> argparse.ArgumentParser:
     for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),
                        ("check", "fail if an FMU in fmus/ is stale against modelica/ and the build")):
         f = fsub.add_parser(name, help=text)
-        f.add_argument("--modelica", type=Path, default=Path("modelica"), help="Modelica sources (default: modelica)")
-        f.add_argument("--fmus", type=Path, default=Path("fmus"), help="FMU folder (default: fmus)")
+        f.add_argument("--modelica", type=Path, default=None,
+                       help="Modelica sources (default: the project's, in the checkout or the installed package)")
+        f.add_argument("--fmus", type=Path, default=None,
+                       help="FMU folder (default: the project's; `build` writes to ~/.cache/cosim/fmus if it is read-only)")
     info = fsub.add_parser("info", help="print an FMU's interface")
     info.add_argument("fmu", type=Path)
     sub.add_parser("schema", help="print the scenario JSON Schema")
@@ -106,6 +113,27 @@ def main(argv: list[str] | None = None) -> int:
         return 143 if isinstance(exc, Terminated) else 130
 
 
+def _scenarios(args) -> int:
+    """``cosim scenarios``: the shipped scenarios with their first comment line; ``copy``: one of
+    them to a file of the user's (its FMU paths name the project's FMUs, found from anywhere)."""
+    from .fmi.bundled import shipped_scenarios
+
+    shipped = shipped_scenarios()
+    if args.action == "copy":
+        if args.name not in shipped:
+            raise UserError(f"no shipped scenario '{args.name}' (there are: {', '.join(shipped)})")
+        if args.target.exists():
+            raise UserError(f"{args.target}: exists already (choose a new file)")
+        args.target.write_text(shipped[args.name].read_text())
+        print(f"{args.target}: a copy of the shipped scenario {args.name}; run it with `cosim run {args.target} --out DIR`")
+        return 0
+    for name, path in shipped.items():
+        about = next((line.lstrip("# ").strip() for line in path.read_text().splitlines()
+                      if line.startswith("#") and "schema" not in line), "")
+        print(f"{name:12s} {about}")
+    return 0
+
+
 def _command(args) -> int:
     """Run the parsed command; its return value is the exit code."""
     if args.command == "pattern":
@@ -146,6 +174,8 @@ def _command(args) -> int:
         from .commands.fmus import main as fmus_main
 
         return fmus_main(args)
+    if args.command == "scenarios":
+        return _scenarios(args)
     if args.command == "schema":
         from .scenario import schema
 

@@ -229,12 +229,19 @@ def _sizes(data: dict):
 
 
 def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
-    """Read, override, validate.  Only ``yaml.safe_load`` is used: no tags, no code."""
+    """Read, override, validate.  Only ``yaml.safe_load`` is used: no tags, no code.  ``path`` is a
+    file, or the name of a shipped scenario (``paper``, see ``cosim scenarios``)."""
+    from .fmi.bundled import shipped_scenarios
+
     path = Path(path)
+    shipped = shipped_scenarios()
+    if not path.exists() and len(path.parts) == 1 and path.suffix == "" and path.name in shipped:
+        path = shipped[path.name]
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found") from None
+        raise ScenarioError(f"{path}: scenario file not found (shipped scenarios, by name: "
+                            f"{', '.join(shipped) or 'none'})") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario ({exc.strerror})") from None
     try:
@@ -258,4 +265,27 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
             parts, value = parse_override(text_override)
             apply_override(data, parts, value)
             overridden.add(tuple(parts))
-    return validate(data, str(path), lines, frozenset(overridden))
+    scenario = validate(data, str(path), lines, frozenset(overridden))
+    resolve_fmus(scenario.data, path.resolve().parent, overridden, str(path), lines)
+    return scenario
+
+
+def resolve_fmus(data: dict, folder: Path, overridden: set, source: str, lines: dict) -> None:
+    """Every FMU path of the scenario made absolute (``fmi/bundled.py``'s rule: relative to the
+    scenario file, ``--set`` values relative to the working directory, the project's own FMUs by
+    name); a path found nowhere is an error naming the key and every place tried."""
+    from .fmi.bundled import resolve_fmu
+
+    for joint, entry in data.get("actuators", {}).items():
+        for key in ("fmu", "standalone_fmu"):
+            value = entry.get(key)
+            if not value:
+                continue
+            where = ("actuators", joint, key)
+            base = None if where in overridden else folder
+            resolved, tried = resolve_fmu(value, base)
+            if not resolved.is_file():
+                prefix = f"--set {'.'.join(where)}" if where in overridden else (
+                    f"{source}:{lines[where]}" if where in lines else source) + f": {'.'.join(where)}"
+                raise ScenarioError(f"{prefix}: {value}: no such FMU (tried {', '.join(map(str, tried))})")
+            entry[key] = str(resolved)

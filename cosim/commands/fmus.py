@@ -11,8 +11,20 @@ def main(args) -> int:
 
         print(describe(open_fmu(args.fmu)))
         return 0
+    import os
+    from pathlib import Path
+
+    from ..fmi.bundled import FMU_DIR, MODELICA_DIR
     from ..fmubuild import build as fmubuild
 
+    args.modelica = args.modelica or MODELICA_DIR
+    if args.fmus is None:
+        args.fmus = FMU_DIR
+        if args.fmus_command == "build" and not os.access(FMU_DIR, os.W_OK):
+            # an installed package's folder may be read-only: build into the user's cache instead
+            args.fmus = Path.home() / ".cache" / "cosim" / "fmus"
+            print(f"{FMU_DIR} is read-only: building into {args.fmus} (name those FMUs by path in a scenario)",
+                  file=sys.stderr)
     if args.fmus_command == "build":
         import time
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,26 +25,53 @@ from ..outputs import figures, files
 from ..outputs.pattern import write_pattern_outputs
 
 
-def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
-    """Everything ``cosim pattern`` writes, plus the simulation's trace, figures, URDF and GIF."""
+@dataclass
+class Simulated:
+    """One simulation, before anything is written: what ``simulate`` writes and the API returns."""
+
+    setup: Setup
+    pattern: Pattern
+    xed: float
+    xsd: float
+    run: Run
+    motion: dict
+    sizing: dict[str, JointSizing]
+    summary: dict
+
+    def frame(self) -> pd.DataFrame:
+        """simulation.csv's table: the trace and the motion computed from it."""
+        table = dict(self.run.table)
+        table.update(self.motion)
+        return pd.DataFrame(table)
+
+
+def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | None = None,
+                   frames: bool = True) -> Simulated:
+    """The simulation of one pattern, with its work files (the URDF) in ``work``."""
     s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
     p = scenario["plant"]
     h = p["time_step"]
     every = steps_per_sample(p["output_rate"], h)
-    frames_every = steps_per_sample(p["gif_fps"], h) if p["gif"] else 0
+    frames_every = steps_per_sample(p["gif_fps"], h) if p["gif"] and frames else 0
     sizing: dict[str, JointSizing] = {}
+    parameters, specs, torques = None, None, None
+    if p["mode"] == "fmu":
+        specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
+        sizing, parameters, torques = _sizing(s, pattern, specs)
+    run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
+                           parameters=parameters, frames_every=frames_every, torques=torques)
+    motion = trace_motion(s.body, run.table)
+    return Simulated(s, pattern, xed, xsd, run, motion, sizing, simulation_summary(s, pattern, run, motion, sizing))
+
+
+def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
+    """Everything ``cosim pattern`` writes, plus the simulation's trace, figures, URDF and GIF."""
     with tempfile.TemporaryDirectory(prefix="cosim-sim-") as tmp:
         work = Path(tmp)
-        parameters, specs, torques = None, None, None
-        if p["mode"] == "fmu":
-            specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
-            sizing, parameters, torques = _sizing(s, pattern, specs)
-        run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
-                               parameters=parameters, frames_every=frames_every, torques=torques)
-        motion = trace_motion(s.body, run.table)
-        summary = simulation_summary(s, pattern, run, motion, sizing)
-        _write(out, s, pattern, xed, xsd, run, motion, sizing, summary, work / "biped.urdf")
-    return summary
+        sim = run_simulation(scenario, work, xed, xsd)
+        _write(out, sim.setup, sim.pattern, sim.xed, sim.xsd, sim.run, sim.motion, sim.sizing, sim.summary,
+               work / "biped.urdf")
+    return sim.summary
 
 
 def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], dict | None, dict | None]:
