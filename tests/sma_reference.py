@@ -27,23 +27,24 @@ def stress(T, xi, theta, p):
             + p["Theta"] * (T - p["T0"]))
 
 
-def heating_branch(z, p):
-    """Liang-Rogers cosine branch from A_s to A_f in z = T - sigma/C_A: (xi, d xi/dz)."""
-    a = np.pi / (p["A_f"] - p["A_s"])
-    if z <= p["A_s"]:
+def cosine_branch(z, start, finish):
+    """A Liang-Rogers cosine branch from ``start`` (xi = 1) to ``finish`` (xi = 0) in the
+    stress-shifted temperature z: (xi, d xi/dz).  Heating: A_s..A_f in z = T - sigma/C_A;
+    cooling: M_f..M_s in z = T - sigma/C_M."""
+    a = np.pi / (finish - start)
+    if z <= start:
         return 1.0, 0.0
-    if z >= p["A_f"]:
+    if z >= finish:
         return 0.0, 0.0
-    return 0.5 * (np.cos(a * (z - p["A_s"])) + 1), -0.5 * a * np.sin(a * (z - p["A_s"]))
+    return 0.5 * (np.cos(a * (z - start)) + 1), -0.5 * a * np.sin(a * (z - start))
+
+
+def heating_branch(z, p):
+    return cosine_branch(z, p["A_s"], p["A_f"])
 
 
 def cooling_branch(z, p):
-    a = np.pi / (p["M_s"] - p["M_f"])
-    if z <= p["M_f"]:
-        return 1.0, 0.0
-    if z >= p["M_s"]:
-        return 0.0, 0.0
-    return 0.5 * (np.cos(a * (z - p["M_f"])) + 1), -0.5 * a * np.sin(a * (z - p["M_f"]))
+    return cosine_branch(z, p["M_f"], p["M_s"])
 
 
 def minor_slope(xi, a):

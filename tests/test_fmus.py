@@ -186,7 +186,7 @@ def test_model_exchange_integrated_by_the_master_equals_co_simulation(version):
     traces = []
     for kind in ("cs", "me"):
         inst = FmuInstance(open_fmu(STANDALONE[version]), kind, ["theta_ref", "tau_load"], ["theta", "T_out", "xi_out"],
-                           kind=kind)
+                           {"cs_max_step": 1e-3}, kind=kind, max_step=1e-3)
         inst.reset()
         traces.append(drive(inst, steps=600))
         inst.close()
@@ -565,3 +565,26 @@ def test_the_drive_never_heats_past_the_temperature_limit_and_the_fmu_warns_if_f
     warnings = [m for m in inst.log if "above its declared max" in m]
     assert len(warnings) == 1 and "state T = 403.15" in warnings[0] and "max 393.15" in warnings[0], list(inst.log)
     inst.close()
+
+
+@pytest.mark.parametrize("pieces", [(0.01,), (0.003, 0.007), (0.0004, 0.0096)],
+                         ids=["10ms", "3+7ms", "0.4+9.6ms"])
+def test_the_default_co_simulation_step_is_converged(heat_cool_reference, pieces):
+    # the FMU's default internal step (cs_max_step, 0.1 ms) over the heating, reversal and cooling
+    # cycle stays within 0.1 % of each variable's range of the converged solution (solve_ivp of
+    # the same equations), with fixed or variable communication steps
+    settings = dict(K_i=0.0, preview_time=0.0)  # the cycle's drive settings; cs_max_step left at its default
+    inst = FmuInstance(open_fmu(STANDALONE["2.0"]), "default", ["theta_ref", "theta_ref_ahead", "tau_load"],
+                       ["T_out", "xi_out", "sigma_out", "theta"], settings)
+    assert float(inst.interface.variables["cs_max_step"].start) == 1e-4
+    inst.reset()
+    rows = []
+    for theta_ref, duration in HEAT_COOL:
+        inst.input_values[:] = [theta_ref, theta_ref, 0.0]
+        for _ in range(int(round(duration / OUTPUT_STEP))):
+            for h in pieces:
+                inst.step(h)
+            rows.append(inst.outputs().copy())
+    inst.close()
+    error = np.max(np.abs(np.array(rows) - heat_cool_reference), axis=0) / np.ptp(heat_cool_reference, axis=0)
+    assert np.all(error <= 1e-3), error

@@ -77,3 +77,13 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
         "print(len(plan), sim.summary['status'], result.verdict, len(result.surface))\n")
     r = subprocess.run([str(py), "-c", example], capture_output=True, text=True, cwd=elsewhere, env=env)
     assert r.returncode == 0 and r.stdout.split()[-3:] == ["ok", "too_fast", "9"], r.stdout + r.stderr
+
+
+def test_pybullets_build_banner_is_silenced(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "cosim", "simulate", "paper", "--mode", "ideal", "--set", "plant.gif=false",
+                        "--set", "gait.cycles=1", "--out", str(tmp_path / "sim")], capture_output=True, text=True)
+    assert r.returncode in (0, 4), r.stderr
+    assert "pybullet build time" not in r.stderr + r.stdout and r.stderr == "", r.stderr

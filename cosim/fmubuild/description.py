@@ -10,7 +10,7 @@ import casadi as ca
 
 from .frontend import ExplicitModel
 
-DEFAULT_STEP = 1e-3  # s, the integrator's default longest substep
+DEFAULT_STEP = 1e-4  # s, the integrator's default longest substep (converged: tests/test_fmus.py)
 
 
 # ---------------------------------------------------------------- value references

@@ -40,6 +40,10 @@ def build_actuators(specs: dict[str, ActuatorSpec], parameters: dict[str, dict[s
         taus = [outputs.index(spec.variables["tau"]) for spec in group]
         start = {}
         settable = set(interface.names("parameter"))
+        if group[0].kind == "cs" and "cs_max_step" in settable:
+            # our FMUs' converged default substep is 0.1 ms; in lockstep the master's physics step
+            # (at most 1 ms) bounds the error instead, so one substep per communication step
+            start["cs_max_step"] = max_step
         for spec in group:
             # computed parameters (the sizing) go to the FMUs that have them; the scenario's own
             # parameters must all exist (FmuInstance reports any that does not)

@@ -10,6 +10,8 @@ pressure, and whether the robot has fallen.
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +24,29 @@ from .coupling import LinearTorque, constrained_inverse, implicit_torque
 from .urdf import BASE_JOINTS, biped_urdf
 
 CONTACT_MODELS = ("pybullet", "paper")
+
+
+def _pybullet():
+    """PyBullet, imported with its build banner silenced: its C code prints the banner on stderr
+    (file descriptor 2, buffered by C's stdio) when the module loads, where Python's own
+    redirection cannot reach, so fd 2 points to /dev/null around the import and the C buffers
+    are flushed there."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    import ctypes
+
+    sys.stderr.flush()
+    saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 2)
+    try:
+        import pybullet
+
+        ctypes.CDLL(None).fflush(None)
+    finally:
+        os.dup2(saved, 2)
+        os.close(null)
+        os.close(saved)
+    return pybullet
 
 
 @dataclass(frozen=True)
@@ -56,7 +81,7 @@ class BipedPlant:
     """A planar biped of ``body`` in a PyBullet DIRECT (headless) world."""
 
     def __init__(self, body: BodyModel, settings: PlantSettings, urdf_path: Path):
-        import pybullet as pb
+        pb = _pybullet()
 
         if settings.contact not in CONTACT_MODELS:
             raise ValueError(f"contact model must be one of {CONTACT_MODELS}, not {settings.contact!r}")

@@ -152,7 +152,7 @@ void core_reset(Core* c) {
     memcpy(c->x, MODEL.x_start, MODEL.nx * sizeof(double));
     memcpy(c->u, MODEL.u_start, MODEL.nu * sizeof(double));
     memcpy(c->p, MODEL.p_start, MODEL.np * sizeof(double));
-    c->max_step = 1e-3;
+    c->max_step = 1e-4;  /* description.py's DEFAULT_STEP: within 0.1 % of the converged solution */
     c->substeps = 1;
     c->y_valid = c->dx_valid = 0;
     c->hn = 0;
