@@ -95,3 +95,33 @@ def test_unreachable_pattern_is_a_clear_error(tmp_path):
     r = cosim("pattern", PAPER, "--set", "gait.human.hip_height_min=0.25", "--set",
               "gait.human.hip_height_max=0.26", "--out", tmp_path / "o")
     assert r.returncode == 2 and "cannot reach" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def _every_csv_has_its_columns_described(folder: Path) -> int:
+    csvs = sorted(folder.rglob("*.csv"))
+    for csv in csvs:
+        header = csv.read_text().splitlines()[0].split(",")
+        sidecar = json.loads(csv.with_name(csv.stem + ".columns.json").read_text())
+        assert sidecar["file"] == csv.name and list(sidecar["columns"]) == header, csv
+        for name, info in sidecar["columns"].items():
+            assert info["unit"] and info["description"] and info["source"], (csv, name, info)
+    return len(csvs)
+
+
+def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
+    # pattern, simulation (SMA FMUs: their outputs' units come from the modelDescription) and a
+    # filter run with a stable best (the delay model at Tc = 5.95 s: best/ has real.csv)
+    assert cosim("pattern", PAPER, "--out", tmp_path / "p").returncode == 0
+    r = cosim("simulate", PAPER, "--set", "plant.gif=false", "--set", "gait.cycles=1", "--out", tmp_path / "s")
+    assert r.returncode in (0, 4), r.stderr
+    delay = ROOT / "scenarios" / "paper_delay.yaml"
+    r = cosim("run", delay, "--set", "gait.cycle_time=5.95", "--set", "filter.resolution=0.025", "--quiet",
+              "--out", tmp_path / "r")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (tmp_path / "r" / "best" / "real.csv").is_file()
+    counts = [_every_csv_has_its_columns_described(tmp_path / k) for k in ("p", "s", "r")]
+    assert counts[0] == 2 and counts[1] >= 4 and counts[2] >= 5, counts
+    sim = json.loads((tmp_path / "s" / "simulation.columns.json").read_text())["columns"]
+    assert sim["knee_r.T_out"] == {"unit": "K", "description": "wire temperature",
+                                   "source": "FMU SMAJointActuator.fmu (SMAActuators.SMAJointActuator)"}
+    assert sim["tau_knee_r"]["unit"] == "N.m" and sim["time"]["unit"] == "s" and sim["contact_r"]["unit"] == "1"

@@ -588,3 +588,34 @@ def test_the_default_co_simulation_step_is_converged(heat_cool_reference, pieces
     inst.close()
     error = np.max(np.abs(np.array(rows) - heat_cool_reference), axis=0) / np.ptp(heat_cool_reference, axis=0)
     assert np.all(error <= 1e-3), error
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_units_have_base_units_and_dimensionless_variables_say_1(version):
+    from xml.etree import ElementTree as ET
+    import zipfile
+
+    from cosim.fmubuild.description import base_unit
+
+    root = ET.fromstring(zipfile.ZipFile(STANDALONE[version]).read("modelDescription.xml"))
+    units = {u.get("name"): {k: int(v) for k, v in u.find("BaseUnit").attrib.items()} for u in root.iter("Unit")}
+    assert units["J/(kg.K)"] == {"m": 2, "s": -2, "K": -1} and units["1"] == {} and units["N.m"] == {"kg": 1, "m": 2, "s": -2}
+    for name, exponents in units.items():
+        assert exponents == base_unit(name), name
+    used = set()
+    for v in root.iter("ScalarVariable" if version == "2.0" else "Float64"):
+        real = v.find("Real") if version == "2.0" else v
+        if real is None:  # cs_substeps, an Integer
+            continue
+        unit = real.get("unit")
+        assert unit in units, v.get("name")  # every Real variable has a defined unit, "1" if dimensionless
+        used.add((v.get("name"), unit))
+    assert ("xi_out", "1") in used and ("der(T)", "K/s") in used and ("der(xi)", "1/s") in used
+
+
+def test_the_fmu_carries_its_documentation():
+    import zipfile
+
+    page = zipfile.ZipFile(STANDALONE["2.0"]).read("documentation/index.html").decode()
+    assert "<h1>SMAActuators.SMAJointStandalone</h1>" in page and "Clausius-Clapeyron" in page  # the annotation
+    assert "<td>T_max</td><td>parameter</td><td>K</td>" in page  # this model's variables

@@ -22,6 +22,7 @@ from ..model.motion import cop_zmp_rms, run_up, trace_motion
 from ..model.pattern import Pattern
 from ..model.setup import Setup, requested_pattern
 from ..outputs import figures, files
+from ..outputs.columns import fmu_columns_of
 from ..outputs.pattern import write_pattern_outputs
 
 
@@ -37,6 +38,7 @@ class Simulated:
     motion: dict
     sizing: dict[str, JointSizing]
     summary: dict
+    fmu_columns: dict  # <instance>.<output> -> unit, description, source (the FMUs' own)
 
     def frame(self) -> pd.DataFrame:
         """simulation.csv's table: the trace and the motion computed from it."""
@@ -61,7 +63,8 @@ def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | 
     run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
                            parameters=parameters, frames_every=frames_every, torques=torques)
     motion = trace_motion(s.body, run.table)
-    return Simulated(s, pattern, xed, xsd, run, motion, sizing, simulation_summary(s, pattern, run, motion, sizing))
+    return Simulated(s, pattern, xed, xsd, run, motion, sizing, simulation_summary(s, pattern, run, motion, sizing),
+                     fmu_columns_of(specs) if specs else {})
 
 
 def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:
@@ -70,7 +73,7 @@ def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = 
         work = Path(tmp)
         sim = run_simulation(scenario, work, xed, xsd)
         _write(out, sim.setup, sim.pattern, sim.xed, sim.xsd, sim.run, sim.motion, sim.sizing, sim.summary,
-               work / "biped.urdf")
+               work / "biped.urdf", sim.fmu_columns)
     return sim.summary
 
 
@@ -110,14 +113,14 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
 
 
 def _write(out: Path, s: Setup, pattern, xed, xsd, run: Run, motion: dict, sizing: dict, summary: dict,
-           urdf: Path) -> None:
+           urdf: Path, fmu_columns: dict) -> None:
     table = dict(run.table)
     table.update({k: v for k, v in motion.items()})
     frame = pd.DataFrame(table)
     title = f"{s.scenario['name']}: xed = {xed * 100:.2f} cm, xsd = {xsd * 100:.2f} cm, {summary['simulation']['mode']}"
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(urdf, out / "biped.urdf")
-    files.write_csv(out / "simulation.csv", frame)
+    files.write_csv(out / "simulation.csv", frame, fmu_columns)
     if sizing:
         files.write_csv(out / "actuators.csv", pd.DataFrame([v.as_row() for v in sizing.values()]))
     if len(frame) and motion:  # a run ended before three samples has no motion to draw
@@ -171,7 +174,8 @@ def simulate_watched(scenario, out: Path, xed: float | None = None, xsd: float |
             return watched.value
         frame = pd.read_csv(spill) if spill.exists() else pd.DataFrame()
     out.mkdir(parents=True, exist_ok=True)
-    files.write_csv(out / "simulation.csv", frame)
+    specs = actuator_specs(scenario["actuators"]) if scenario["plant"]["mode"] == "fmu" else {}
+    files.write_csv(out / "simulation.csv", frame, fmu_columns_of(specs))
     end = float(frame["time"].iloc[-1]) if len(frame) else 0.0
     summary = {"simulation": {"mode": scenario["plant"]["mode"], "contact": scenario["plant"]["contact"],
                               "status": watched.status.value, "reason": watched.reason, "fallen": False,

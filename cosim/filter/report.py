@@ -91,6 +91,10 @@ def _write_best(folder: Path, s, best: CandidateResult, d: CandidateDetail, summ
         files.write_figure(folder / "joints.png", figures.angles_figure(table, JOINTS, title + " (real vs reference)"))
         files.write_figure(folder / "zmp_real.png", figures.zmp_figure(motion, title + " (real motion)"))
     elif d.run is not None:
-        files.write_csv(folder / "simulation.csv", pd.DataFrame(d.run.table))
+        from ..actuation.spec import actuator_specs
+        from ..outputs.columns import fmu_columns_of
+
+        files.write_csv(folder / "simulation.csv", pd.DataFrame(d.run.table),
+                        fmu_columns_of(actuator_specs(s.scenario["actuators"])))
     files.write_figure(folder / "torques.png", figures.torques_figure(torques, JOINTS, title + " (ideal tracking)"))
     write_pattern_outputs(folder, s, pattern, xed, xsd, {"filter": summary["best"]})

@@ -167,6 +167,28 @@ def _zip(target: Path, members: dict[str, bytes]) -> None:
     os.replace(tmp, target)
 
 
+def documentation_html(model: ExplicitModel, modelica_text: str) -> bytes:
+    """documentation/index.html: the package's Modelica Documentation annotation (its sources and
+    data), then this model's variables with their units and descriptions."""
+    import html
+    import re
+
+    infos = re.findall(r'Documentation\(info\s*=\s*"(.*?)"\)', modelica_text, flags=re.S)
+    body = infos[-1] if infos else "<p>(no documentation)</p>"
+    body = re.sub(r"^\s*<html>|</html>\s*$", "", body.strip())
+    rows = []
+    for kind, group in (("state", model.states), ("input", model.inputs), ("output", model.outputs),
+                        ("parameter", model.parameters)):
+        for v in group:
+            rows.append(f"<tr><td>{html.escape(v.name)}</td><td>{kind}</td><td>{html.escape(v.unit or '1')}</td>"
+                        f"<td>{html.escape(repr(v.start))}</td><td>{html.escape(v.description)}</td></tr>")
+    page = (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(model.name)}</title></head><body>\n"
+            f"<h1>{html.escape(model.name)}</h1>\n<h2>The package</h2>\n{body}\n<h2>Variables</h2>\n"
+            "<table><tr><th>name</th><th>kind</th><th>unit</th><th>start</th><th>description</th></tr>\n"
+            + "\n".join(rows) + "\n</table>\n</body></html>\n")
+    return page.encode("utf-8")
+
+
 def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[str, str],
                 work: Path, defines: tuple[str, ...] = (), versions: tuple[str, ...] = FMI_VERSIONS) -> list[dict]:
     model = load_model(modelica, f"{PACKAGE}.{name}")
@@ -187,6 +209,7 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
             "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool),
             f"binaries/{PLATFORM_DIR[fmi_version]}/{name}.so": library.read_bytes(),
             f"documentation/{PACKAGE}.mo": documentation,
+            "documentation/index.html": documentation_html(model, documentation.decode("utf-8")),
         })
         return {"file": str(target.relative_to(fmus)), "model": model.name, "fmi_version": fmi_version,
                 "source_sha256": digest, "fmu_sha256": file_hash(target)}

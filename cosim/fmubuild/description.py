@@ -3,6 +3,7 @@ core lays them out, units, variables, and the ModelStructure with its dependenci
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
@@ -60,11 +61,56 @@ def dependencies(model: ExplicitModel) -> tuple[list[list[tuple[str, int]]], lis
 def _units(model: ExplicitModel) -> list[str]:
     seen = []
     for v in (*model.states, *model.inputs, *model.outputs, *model.parameters):
-        if v.unit and v.unit not in seen:
-            seen.append(v.unit)
-    if "s" not in seen:
-        seen.append("s")
+        if (v.unit or "1") not in seen:
+            seen.append(v.unit or "1")
+    for unit in ("s", "1"):
+        if unit not in seen:
+            seen.append(unit)
     return seen
+
+
+# SI base units (FMI's BaseUnit attributes) of the symbols the Modelica package uses
+_BASE = {"1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1}, "mol": {"mol": 1},
+         "cd": {"cd": 1}, "rad": {"rad": 1},
+         "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
+         "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
+         "Pa": {"kg": 1, "m": -1, "s": -2}}
+
+
+def base_unit(unit: str) -> dict[str, int]:
+    """The SI base exponents of a Modelica unit string (``"J/(kg.K)"`` -> m2 s-2 K-1): symbols
+    with an optional integer exponent (``m2``), joined by ``.`` (times) and ``/`` (divided by, left
+    to right), grouped by parentheses.  An unknown symbol is a ValueError naming it."""
+    tokens = re.findall(r"\(|\)|\.|/|[A-Za-z]+-?\d*|\d+", unit)
+    if "".join(tokens) != unit.replace(" ", ""):
+        raise ValueError(f"unit {unit!r}: cannot read it")
+    pos = 0
+
+    def factor() -> dict[str, int]:
+        nonlocal pos
+        tok = tokens[pos]
+        pos += 1
+        if tok == "(":
+            value = product()
+            pos += 1  # the closing parenthesis
+            return value
+        m = re.fullmatch(r"([A-Za-z]+|1)(-?\d*)", tok)
+        if not m or m.group(1) not in _BASE:
+            raise ValueError(f"unit {unit!r}: unknown symbol {tok!r}")
+        power = int(m.group(2)) if m.group(2) else 1
+        return {k: v * power for k, v in _BASE[m.group(1)].items()}
+
+    def product() -> dict[str, int]:
+        nonlocal pos
+        total = dict(factor())
+        while pos < len(tokens) and tokens[pos] in (".", "/"):
+            sign = 1 if tokens[pos] == "." else -1
+            pos += 1
+            for k, v in factor().items():
+                total[k] = total.get(k, 0) + sign * v
+        return {k: v for k, v in total.items() if v}
+
+    return product()
 
 
 def _attrs(**kw) -> dict[str, str]:
@@ -99,8 +145,13 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier,
                                          "canHandleVariableCommunicationStepSize": "true", **state_flags})
     units = ET.SubElement(root, "UnitDefinitions")
+
+    def define(unit: str) -> None:
+        element = ET.SubElement(units, "Unit", {"name": unit})
+        ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in sorted(base_unit(unit).items())})
+
     for unit in _units(model):
-        ET.SubElement(units, "Unit", {"name": unit})
+        define(unit)
     ET.SubElement(root, "DefaultExperiment", {"startTime": "0", "stopTime": "1", "stepSize": _number(DEFAULT_STEP)})
     variables = ET.SubElement(root, "ModelVariables")
     index: dict[int, int] = {}  # value reference -> 1-based position in ModelVariables (FMI 2)
@@ -109,6 +160,8 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     def add(name, vr, causality, variability, description="", unit="", start=None, initial=None,
             derivative_of=None, kind="Real"):
         index[vr] = len(variables) + 1
+        if kind == "Real" and not unit:
+            unit = "1"  # dimensionless, said so
         if fmi3:
             tag = "Float64" if kind == "Real" else "Int32"
             derivative = None if derivative_of is None else derivative_of
@@ -133,7 +186,7 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
             v.description, v.unit, start=v.start, initial="exact")
     for i, v in enumerate(model.states):
         add(f"der({v.name})", lay.derivative(i), "local", "continuous", f"time derivative of {v.name}",
-            f"{v.unit}/s" if v.unit else "", derivative_of=lay.state(i), initial="calculated")
+            f"{v.unit or '1'}/s", derivative_of=lay.state(i), initial="calculated")
     for i, v in enumerate(model.inputs):
         add(v.name, lay.input(i), "input", "continuous", v.description, v.unit, start=v.start)
     state_vr = {v.name: lay.state(i) for i, v in enumerate(model.states)}
@@ -151,8 +204,8 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     add("cs_substeps", lay.substeps, "parameter", "fixed",
         "co-simulation: fewest RK4 substeps per doStep", start=1, initial="exact", kind="Integer")
     # the unit strings of derivatives need definitions too
-    for unit in sorted({f"{v.unit}/s" for v in model.states if v.unit} - set(_units(model))):
-        ET.SubElement(units, "Unit", {"name": unit})
+    for unit in sorted({f"{v.unit or '1'}/s" for v in model.states} - set(_units(model))):
+        define(unit)
 
     structure = ET.SubElement(root, "ModelStructure")
     derivative_vrs = [lay.derivative(i) for i in range(len(model.states))]

@@ -57,9 +57,16 @@ def write_json(path: Path, data: dict) -> Path:
     return write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
 
 
-def write_csv(path: Path, frame: pd.DataFrame) -> Path:
-    # full double precision so that other toolchains read back exactly what was computed
-    return atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
+def write_csv(path: Path, frame: pd.DataFrame, fmu_columns: dict[str, dict] | None = None) -> Path:
+    """The CSV (full double precision, so that other toolchains read back exactly what was
+    computed) and, beside it, ``<name>.columns.json``: each column's unit, description and source
+    (``outputs/columns.py``; FMU outputs from ``fmu_columns``, their modelDescriptions')."""
+    from .columns import describe
+
+    sidecar = {"file": Path(path).name, "columns": describe(frame.columns, fmu_columns)}
+    written = atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
+    write_json(Path(path).with_name(Path(path).stem + ".columns.json"), sidecar)
+    return written
 
 
 def write_figure(path: Path, figure) -> Path:
