@@ -134,8 +134,7 @@ def run_filter(scenario: Scenario | str | Path | Mapping, overrides: Overrides =
     from .filter.run import run_filter as run
 
     extra = {"filter.real_trajectory": "plant", "plant.gif": False} if plant else {}
-    scenario = _scenario(scenario, {**dict(_mapping(overrides)), **extra}) if (overrides or extra) else \
-        _scenario(scenario, ())
+    scenario = _scenario(scenario, {**_mapping(overrides), **extra})
 
     def result(folder: Path) -> FilterResult:
         summary = run(scenario, folder, workers=workers, progress=progress)

@@ -118,6 +118,7 @@ class FmuInstance:
         self._out_ptr = self.output_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.log: deque[str] = deque(maxlen=20)
         self.time = 0.0
+        self._trail = -1  # this instance's slot in a watched worker's Trail, once instantiated
         self._fmu = None
         self._derivative_calls: dict = {}  # (output, input) -> a call on preallocated arrays
 
