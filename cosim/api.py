@@ -134,7 +134,7 @@ def run_filter(scenario: Scenario | str | Path | Mapping, overrides: Overrides =
     from .filter.run import run_filter as run
 
     extra = {"filter.real_trajectory": "plant", "plant.gif": False} if plant else {}
-    scenario = _scenario(scenario, {**_mapping(overrides), **extra})
+    scenario = _scenario(scenario, _override_texts(overrides) + _override_texts(extra))
 
     def result(folder: Path) -> FilterResult:
         summary = run(scenario, folder, workers=workers, progress=progress)
@@ -144,9 +144,3 @@ def run_filter(scenario: Scenario | str | Path | Mapping, overrides: Overrides =
         return result(Path(out))
     with tempfile.TemporaryDirectory(prefix="cosim-api-") as tmp:
         return result(Path(tmp) / "run")
-
-
-def _mapping(overrides: Overrides) -> Mapping[str, Any]:
-    if isinstance(overrides, Mapping):
-        return overrides
-    return {".".join(parts): value for parts, value in _override_items(overrides)}

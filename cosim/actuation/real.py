@@ -14,7 +14,7 @@ from scipy.interpolate import CubicSpline
 
 from ..fmi.instance import FmuInstance, FmuRunError
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
-from .spec import PREVIEW_ROLES, ActuatorSpec
+from .spec import ActuatorSpec, preview_inputs
 
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
 
@@ -47,24 +47,19 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
     return CubicSpline(t_comm, theta)(time)
 
 
-def _is_input(model, name: str) -> bool:
-    var = model.variables.get(name)
-    return var is not None and var.causality == "input"
-
-
 def _is_parameter(model, name: str) -> bool:
     var = model.variables.get(name)
     return var is not None and var.causality == "parameter"
 
 
 def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-                step: float, warmup: float, theta0: float, ahead: np.ndarray) -> np.ndarray:
+                step: float, warmup: float, theta0: float, ahead: dict[str, np.ndarray]) -> np.ndarray:
     """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
     if _is_parameter(model, "I_e"):
         start["I_e"] = inertia
     if model.variables["theta"].start is not None:  # a state (not a delayed output): the joint starts in its pose
         start["theta"] = theta0
-    previews = [r for r in PREVIEW_ROLES if _is_input(model, r)]
+    previews = preview_inputs(model)
     inputs = ["theta_ref", "tau_load"] + previews
     inst = FmuInstance(model, "real", inputs, ["theta"], start, kind=spec.kind, max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)

@@ -30,6 +30,11 @@ STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
                       "SMAActuators.TransportDelayJoint": "TransportDelayStandalone.fmu"}
 
 
+def preview_inputs(model: FmuInterface) -> list[str]:
+    """The preview roles ``model`` has as inputs (by their own names), in PREVIEW_ROLES order."""
+    return [r for r in PREVIEW_ROLES if model.variables.get(r) is not None and model.variables[r].causality == "input"]
+
+
 @dataclass(frozen=True)
 class ActuatorSpec:
     """What drives one joint."""
@@ -55,8 +60,7 @@ class ActuatorSpec:
         """How far ahead ``model``'s preview inputs look (its ``preview_time`` parameter after the
         sizing and the scenario), 0 if it has none."""
         model = model or self.interface
-        if not any(model.variables.get(r) is not None and model.variables[r].causality == "input"
-                   for r in PREVIEW_ROLES):
+        if not preview_inputs(model):
             return 0.0
         start = model.variables.get("preview_time")
         value = self.real_parameters(sized, model).get("preview_time", start.start if start is not None else 0.0)

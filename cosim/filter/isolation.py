@@ -57,7 +57,10 @@ def _temp_root():
         shutil.rmtree(root, ignore_errors=True)
 
 
-def _worker_start(temp_root: str | None = None) -> None:
+def worker_start(temp_root: str | None = None) -> None:
+    """A worker's start (watched or a plain pool's): Ctrl-C is the parent's to handle, SIGTERM
+    ends it, and it dies with its parent (Linux's PR_SET_PDEATHSIG), so a killed sweep leaves no
+    worker behind; ``temp_root``: where its temporary files go."""
     if temp_root:
         tempfile.tempdir = temp_root  # this child's temporary files go under the parent's root
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -73,7 +76,7 @@ def _worker_start(temp_root: str | None = None) -> None:
 def _worker(conn, trail, temp_root) -> None:
     from ..fmi import instance
 
-    _worker_start(temp_root)
+    worker_start(temp_root)
     instance.TRAIL = trail
     while True:
         try:
@@ -213,7 +216,7 @@ class Watched:
 def _call_child(conn, trail, target, args, temp_root) -> None:
     from ..fmi import instance
 
-    _worker_start(temp_root)
+    worker_start(temp_root)
     instance.TRAIL = trail
     try:
         conn.send(("value", target(*args)))

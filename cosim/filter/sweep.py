@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -23,18 +22,6 @@ from .candidate import CandidateResult, evaluate_candidate
 Candidates = list[tuple[float, float]]
 
 
-def _ignore_sigint() -> None:
-    """A pool worker's start: Ctrl-C is the parent's to handle, and the worker dies with its
-    parent (Linux's PR_SET_PDEATHSIG), so a killed sweep leaves no worker behind."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the pool's own shutdown still ends them
-        pass
-
-
 def serial(data: dict, source: str, candidates: Candidates, keep_detail: bool) -> Iterator[CandidateResult]:
     for a, b in candidates:
         yield evaluate_candidate(data, source, a, b, keep_detail)
@@ -42,7 +29,9 @@ def serial(data: dict, source: str, candidates: Candidates, keep_detail: bool) -
 
 def process_pool(workers: int):
     def run(data: dict, source: str, candidates: Candidates, keep_detail: bool) -> Iterator[CandidateResult]:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+        from .isolation import worker_start
+
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_start)
         try:
             pending = {pool.submit(evaluate_candidate, data, source, a, b, keep_detail) for a, b in candidates}
             while pending:
