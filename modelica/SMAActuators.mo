@@ -8,44 +8,44 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   end JointActuator;
 
   partial model WireMaterial "The SMA wire's diameter and thermal data, declared once for every model that needs them"
-    parameter Real d(unit = "m") = 100e-6 "wire diameter d";
-    parameter Real rho(unit = "kg/m3") = 6500 "density (paper appendix)";
-    parameter Real c_p(unit = "J/(kg.K)") = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
-    parameter Real h_c(unit = "W/(m2.K)") = 150 "convection coefficient (paper appendix)";
+    parameter Real d(unit = "m", min = 0) = 100e-6 "wire diameter d";
+    parameter Real rho(unit = "kg/m3", min = 0) = 6500 "density (paper appendix)";
+    parameter Real c_p(unit = "J/(kg.K)", min = 0) = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
+    parameter Real h_c(unit = "W/(m2.K)", min = 0) = 150 "convection coefficient (paper appendix)";
   end WireMaterial;
 
   partial model Eq17TimeConstant "Eq 17: the wire's lumped thermal time constant, tau = rho c_p d / (4 h_c)"
     extends WireMaterial;
-    final parameter Real time_constant(unit = "s") = rho * c_p * d / (4 * h_c) "Eq 17";
+    final parameter Real time_constant(unit = "s", min = 0) = rho * c_p * d / (4 * h_c) "Eq 17";
   end Eq17TimeConstant;
 
   partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection, with stress-shifted hysteresis, minor loops and latent heat"
     extends WireMaterial;
-    parameter Real n = 1 "number of wires n, pulling in parallel";
-    parameter Real l0(unit = "m") = 0.1 "wire length l0";
-    parameter Real r_p(unit = "m") = 0.005 "pulley radius r_p";
+    parameter Real n(min = 1) = 1 "number of wires n, pulling in parallel";
+    parameter Real l0(unit = "m", min = 0) = 0.1 "wire length l0";
+    parameter Real r_p(unit = "m", min = 0) = 0.005 "pulley radius r_p";
     parameter Real theta0(unit = "rad") = 0 "joint angle at which the wire has its prestrain";
-    parameter Real epsilon_l = 0.04 "prestrain (Eq 14), within the 8 % maximum strain";
-    parameter Real T_inf(unit = "K") = 293.15 "ambient temperature, 20 C (paper appendix)";
-    parameter Real resistivity_M(unit = "Ohm.m") = 80e-8 "martensite (Flexinol)";
-    parameter Real resistivity_A(unit = "Ohm.m") = 100e-8 "austenite (Flexinol)";
-    parameter Real A_s(unit = "K") = 341.15 "austenite start at zero stress, 68 C (Flexinol LT)";
-    parameter Real A_f(unit = "K") = 351.15 "austenite finish at zero stress, 78 C";
-    parameter Real M_s(unit = "K") = 325.15 "martensite start at zero stress, 52 C";
-    parameter Real M_f(unit = "K") = 315.15 "martensite finish at zero stress, 42 C";
-    parameter Real C_A(unit = "Pa/K") = 13.8e6 "Clausius-Clapeyron slope of A_s and A_f: they rise by sigma/C_A (Liang and Rogers; Brinson)";
-    parameter Real C_M(unit = "Pa/K") = 8e6 "Clausius-Clapeyron slope of M_s and M_f: they rise by sigma/C_M (Liang and Rogers; Brinson)";
-    parameter Real D(unit = "Pa") = 28e9 "elastic modulus (Eq 15), martensite (Flexinol)";
+    parameter Real epsilon_l(min = 0, max = 0.08) = 0.04 "prestrain (Eq 14), within the 8 % maximum strain";
+    parameter Real T_inf(unit = "K", min = 0) = 293.15 "ambient temperature, 20 C (paper appendix)";
+    parameter Real resistivity_M(unit = "Ohm.m", min = 0) = 80e-8 "martensite (Flexinol)";
+    parameter Real resistivity_A(unit = "Ohm.m", min = 0) = 100e-8 "austenite (Flexinol)";
+    parameter Real A_s(unit = "K", min = 0) = 341.15 "austenite start at zero stress, 68 C (Flexinol LT)";
+    parameter Real A_f(unit = "K", min = 0) = 351.15 "austenite finish at zero stress, 78 C";
+    parameter Real M_s(unit = "K", min = 0) = 325.15 "martensite start at zero stress, 52 C";
+    parameter Real M_f(unit = "K", min = 0) = 315.15 "martensite finish at zero stress, 42 C";
+    parameter Real C_A(unit = "Pa/K", min = 0) = 13.8e6 "Clausius-Clapeyron slope of A_s and A_f: they rise by sigma/C_A (Liang and Rogers; Brinson)";
+    parameter Real C_M(unit = "Pa/K", min = 0) = 8e6 "Clausius-Clapeyron slope of M_s and M_f: they rise by sigma/C_M (Liang and Rogers; Brinson)";
+    parameter Real D(unit = "Pa", min = 0) = 28e9 "elastic modulus (Eq 15), martensite (Flexinol)";
     parameter Real Theta(unit = "Pa/K") = 0.55e6 "thermoelastic tensor (Eq 15), Liang and Rogers";
     parameter Real Omega(unit = "Pa") = -1.12e9 "transformation tensor (Eq 15): -D times 4 % recoverable strain";
-    parameter Real L(unit = "J/kg") = 24.2e3 "latent heat of transformation, 5.78 cal/g (Flexinol); 0 gives Eq 16 as the paper writes it";
-    parameter Real T_max(unit = "K") = 393.15 "wire temperature limit, 120 C (the project's choice, 40 K above A_f): the drive never heats past it, the FMU warns if anything else does";
+    parameter Real L(unit = "J/kg", min = 0) = 24.2e3 "latent heat of transformation, 5.78 cal/g (Flexinol); 0 gives Eq 16 as the paper writes it";
+    parameter Real T_max(unit = "K", min = 0) = 393.15 "wire temperature limit, 120 C (the project's choice, 40 K above A_f): the drive never heats past it, the FMU warns if anything else does";
     parameter Real sigma0(unit = "Pa") = 0 "stress in the reference state";
-    parameter Real xi0 = 1 "martensite fraction in the reference state";
-    parameter Real T0(unit = "K") = 293.15 "temperature of the reference state";
-    parameter Real k_xi(unit = "1/s") = 200 "rate that keeps xi inside the major loop (drift correction)";
-    parameter Real xi_band = 1e-6 "tolerance within which xi counts as being on a major branch";
-    Real T(unit = "K", start = 293.15, fixed = true, max = T_max) "wire temperature";
+    parameter Real xi0(min = 0, max = 1) = 1 "martensite fraction in the reference state";
+    parameter Real T0(unit = "K", min = 0) = 293.15 "temperature of the reference state";
+    parameter Real k_xi(unit = "1/s", min = 0) = 200 "rate that keeps xi inside the major loop (drift correction)";
+    parameter Real xi_band(min = 0) = 1e-6 "tolerance within which xi counts as being on a major branch";
+    Real T(unit = "K", start = 293.15, fixed = true, min = 0, max = T_max) "wire temperature";
     Real xi(start = 1, fixed = true, min = 0, max = 1) "martensite fraction";
     Real V(unit = "V") "voltage across each wire";
     Real epsilon "wire strain (Eq 14)";
@@ -125,16 +125,16 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     // and omega as states); inherited equations are instantiated in that model, where the names
     // resolve.
     extends SMAWire;
-    parameter Real k_s(unit = "N.m/rad") = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
+    parameter Real k_s(unit = "N.m/rad", min = 0) = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
     parameter Real tau_s0(unit = "N.m") = 0.002 "bias spring preload torque (about 50 MPa on the default wire: it stays taut)";
-    parameter Real V_max(unit = "V") = 4 "drive voltage limit (Eq 19 with overdrive)";
-    parameter Real K_p = 1 "angle error added to the drive's target angle, per rad of error";
-    parameter Real K_i(unit = "1/s") = 0.5 "integral of the angle error added to the target angle";
-    parameter Real tau_lead(unit = "s") = 0.2 "time in which the drive asks the wire to reach its target temperature";
-    parameter Real T_guard(unit = "K") = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
-    parameter Real sigma_max(unit = "Pa") = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
-    parameter Real sigma_taut(unit = "Pa") = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
-    parameter Real preview_time(unit = "s") = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
+    parameter Real V_max(unit = "V", min = 0) = 4 "drive voltage limit (Eq 19 with overdrive)";
+    parameter Real K_p(min = 0) = 1 "angle error added to the drive's target angle, per rad of error";
+    parameter Real K_i(unit = "1/s", min = 0) = 0.5 "integral of the angle error added to the target angle";
+    parameter Real tau_lead(unit = "s", min = 0) = 0.2 "time in which the drive asks the wire to reach its target temperature";
+    parameter Real T_guard(unit = "K", min = 0) = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
+    parameter Real sigma_max(unit = "Pa", min = 0) = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
+    parameter Real sigma_taut(unit = "Pa", min = 0) = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
+    parameter Real preview_time(unit = "s", min = 0) = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
     input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
     input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
     Real e_int(unit = "rad.s", start = 0, fixed = true) "integrated tracking error (conditionally integrated: no wind-up)";
@@ -188,28 +188,28 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   model SMAJointActuator "The paper's Fig 4: pulley, SMA wire, bias spring, with its drive electronics"
     extends JointActuator;
     extends SMADrive;
-    output Real T_out(unit = "K") = T "wire temperature";
-    output Real xi_out = xi "martensite fraction";
+    output Real T_out(unit = "K", min = 0) = T "wire temperature";
+    output Real xi_out(min = 0, max = 1) = xi "martensite fraction";
     output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
-    output Real V_out(unit = "V") = V "drive voltage across each wire";
-    output Real current_out(unit = "A") = current "total current of the n wires";
+    output Real V_out(unit = "V", min = 0) = V "drive voltage across each wire";
+    output Real current_out(unit = "A", min = 0) = current "total current of the n wires";
   equation
     tau = tau_w - tau_s;
   end SMAJointActuator;
 
   model SMAJointStandalone "The SMA joint actuator driving its own joint load (Eq 12)"
     extends SMADrive;
-    parameter Real I_e(unit = "kg.m2") = 1e-4 "inertia about the joint";
-    parameter Real c_r(unit = "N.m.s/rad") = 1e-3 "rotational damping";
+    parameter Real I_e(unit = "kg.m2", min = 0) = 1e-4 "inertia about the joint";
+    parameter Real c_r(unit = "N.m.s/rad", min = 0) = 1e-3 "rotational damping";
     input Real theta_ref(unit = "rad") "reference joint angle";
     input Real tau_load(unit = "N.m") "torque the joint must carry (tau_g of Eq 12)";
     output Real theta(unit = "rad", start = 0, fixed = true) "joint angle";
     Real omega(unit = "rad/s", start = 0, fixed = true) "joint angular velocity";
     output Real tau_w_out(unit = "N.m") = tau_w "wire torque on the pulley (Eq 13)";
-    output Real T_out(unit = "K") = T "wire temperature";
-    output Real xi_out = xi "martensite fraction";
+    output Real T_out(unit = "K", min = 0) = T "wire temperature";
+    output Real xi_out(min = 0, max = 1) = xi "martensite fraction";
     output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
-    output Real V_out(unit = "V") = V "drive voltage across each wire";
+    output Real V_out(unit = "V", min = 0) = V "drive voltage across each wire";
   equation
     der(theta) = omega;
     // Eq 12: I_e theta'' + c_r theta' + tau_g + tau_s = tau_w
@@ -219,8 +219,8 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   model FirstOrderLagJoint "The paper's simplification: the joint follows its reference with the lag of Eq 17"
     extends JointActuator;
     extends Eq17TimeConstant;
-    parameter Real K_p(unit = "N.m/rad") = 1.0 "stiffness of the position loop that holds the lagged angle";
-    parameter Real K_d(unit = "N.m.s/rad") = 0.05 "damping of that loop";
+    parameter Real K_p(unit = "N.m/rad", min = 0) = 1.0 "stiffness of the position loop that holds the lagged angle";
+    parameter Real K_d(unit = "N.m.s/rad", min = 0) = 0.05 "damping of that loop";
     Real theta_lag(unit = "rad", start = 0, fixed = true) "reference after the actuator's lag";
   equation
     der(theta_lag) = (theta_ref - theta_lag) / time_constant;
@@ -239,8 +239,8 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   model TransportDelayJoint "The paper's own actuator model: the joint follows its reference after a pure delay of Eq 17's time"
     extends JointActuator;
     extends Eq17TimeConstant;
-    parameter Real K_p(unit = "N.m/rad") = 1.0 "stiffness of the position loop that holds the delayed angle";
-    parameter Real K_d(unit = "N.m.s/rad") = 0.05 "damping of that loop";
+    parameter Real K_p(unit = "N.m/rad", min = 0) = 1.0 "stiffness of the position loop that holds the delayed angle";
+    parameter Real K_d(unit = "N.m.s/rad", min = 0) = 0.05 "damping of that loop";
     output Real theta_delayed(unit = "rad") = delay(theta_ref, time_constant) "the reference a delay time ago";
   equation
     tau = K_p * (theta_delayed - theta) - K_d * omega;
@@ -255,18 +255,18 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
 
   model DCMotorJoint "A DC-motor joint: torque source with a PD position loop and a torque limit"
     extends JointActuator;
-    parameter Real K_p(unit = "N.m/rad") = 5.0 "position gain";
-    parameter Real K_d(unit = "N.m.s/rad") = 0.1 "damping gain";
-    parameter Real tau_max(unit = "N.m") = 1.0 "stall torque after the gearbox";
+    parameter Real K_p(unit = "N.m/rad", min = 0) = 5.0 "position gain";
+    parameter Real K_d(unit = "N.m.s/rad", min = 0) = 0.1 "damping gain";
+    parameter Real tau_max(unit = "N.m", min = 0) = 1.0 "stall torque after the gearbox";
     Real tau_demand(unit = "N.m") "PD torque before the limit";
   equation
     tau_demand = K_p * (theta_ref - theta) - K_d * omega;
     tau = if tau_demand > tau_max then tau_max else if tau_demand < -tau_max then -tau_max else tau_demand;
   end DCMotorJoint;
   model DCMotorLeg "One FMU serving three joints (hip, knee, ankle of a leg) with names of its own: the mapping example"
-    parameter Real K_p(unit = "N.m/rad") = 5.0 "position gain of each joint";
-    parameter Real K_d(unit = "N.m.s/rad") = 0.1 "damping gain of each joint";
-    parameter Real tau_max(unit = "N.m") = 1.0 "torque limit of each joint";
+    parameter Real K_p(unit = "N.m/rad", min = 0) = 5.0 "position gain of each joint";
+    parameter Real K_d(unit = "N.m.s/rad", min = 0) = 0.1 "damping gain of each joint";
+    parameter Real tau_max(unit = "N.m", min = 0) = 1.0 "torque limit of each joint";
     input Real q_set_hip(unit = "rad") "hip reference";
     input Real q_hip(unit = "rad") "hip angle";
     input Real w_hip(unit = "rad/s") "hip rate";

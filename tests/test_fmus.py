@@ -619,3 +619,61 @@ def test_the_fmu_carries_its_documentation():
     page = zipfile.ZipFile(STANDALONE["2.0"]).read("documentation/index.html").decode()
     assert "<h1>SMAActuators.SMAJointStandalone</h1>" in page and "Clausius-Clapeyron" in page  # the annotation
     assert "<td>T_max</td><td>parameter</td><td>K</td>" in page  # this model's variables
+
+
+def _variables(path: Path) -> dict[str, dict[str, str]]:
+    """Every variable of a modelDescription, FMI 2 or 3, as its attributes (the type element's too)."""
+    from xml.etree import ElementTree as ET
+
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    if root.get("fmiVersion") == "2.0":
+        return {v.get("name"): {**v.attrib, **v[0].attrib} for v in root.iter("ScalarVariable")}
+    return {v.get("name"): dict(v.attrib) for v in root.find("ModelVariables")}
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_min_and_max_come_from_the_modelica_attributes(version):
+    v = _variables(STANDALONE[version])
+    assert (v["xi"]["min"], v["xi"]["max"]) == ("0.0", "1.0")  # a state
+    assert (v["xi_out"]["min"], v["xi_out"]["max"]) == ("0.0", "1.0")  # an output
+    assert (v["epsilon_l"]["min"], v["epsilon_l"]["max"]) == ("0.0", "0.08")  # a parameter
+    assert v["n"]["min"] == "1.0" and v["V_out"]["min"] == "0.0" and "max" not in v["V_out"]
+    # T <= T_max is a parameter expression: the C layer checks it at run time, the XML cannot say it
+    assert v["T"]["min"] == "0.0" and "max" not in v["T"]
+    assert "min" not in v["theta"] and "min" not in v["theta_ref"]  # an angle has no physical bound
+    for path in ALL_FMUS if version == "2.0" else []:  # every start within its bounds
+        for name, a in _variables(path).items():
+            if "start" in a:
+                assert float(a.get("min", "-inf")) <= float(a["start"]) <= float(a.get("max", "inf")), (path.name, name)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_eq17s_time_constant_is_a_calculated_parameter_read_after_initialisation(version):
+    path = fmubuild.fmu_path(FMUS, "FirstOrderLagJoint", version)
+    v = _variables(path)["time_constant"]
+    assert (v["causality"], v["variability"], v["initial"]) == ("calculatedParameter", "fixed", "calculated")
+    from xml.etree import ElementTree as ET
+
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    index = {n: str(i + 1) for i, n in enumerate(_variables(path))}
+    vr = v["valueReference"]
+    if version == "2.0":  # not an output, but an initial unknown
+        assert index["time_constant"] not in [u.get("index") for u in root.iter("Unknown") if u in root.find("ModelStructure/Outputs")]
+        assert index["time_constant"] in [u.get("index") for u in root.find("ModelStructure/InitialUnknowns")]
+    else:
+        assert vr not in [o.get("valueReference") for o in root.iter("Output")]
+        assert vr in [o.get("valueReference") for o in root.iter("InitialUnknown")]
+    inst = FmuInstance(open_fmu(path), "lag", ["theta_ref"], ["tau", "time_constant"], {"d": 126e-6})
+    inst.reset()
+    tau = float(inst.outputs()[1])
+    inst.close()
+    assert tau == pytest.approx(eq17_time_constant(126e-6), rel=1e-12)
+
+
+def test_a_parameter_outside_its_declared_bounds_is_refused_naming_the_fmu_and_the_bound():
+    interface = open_fmu(STANDALONE["2.0"])
+    with pytest.raises(FmuError, match=r"SMAJointStandalone.fmu: parameter 'n' of instance knee: 0.5 is below its min 1.0"):
+        FmuInstance(interface, "knee", ["theta_ref"], ["theta"], {"n": 0.5})
+    with pytest.raises(FmuError, match=r"parameter 'epsilon_l' of instance knee: 0.1 is above its max 0.08"):
+        FmuInstance(interface, "knee", ["theta_ref"], ["theta"], {"epsilon_l": 0.1})
+    FmuInstance(interface, "knee", ["theta_ref"], ["theta"], {"n": 1.0, "epsilon_l": 0.08})  # the bounds themselves

@@ -191,3 +191,12 @@ def test_the_size_override_lets_a_large_scenario_through():
 
     scenario = load(PAPER, ["filter.resolution=1e-4", "limits.allow_large=true"])
     assert scenario["limits"]["allow_large"] is True
+
+
+def test_an_actuator_parameter_outside_the_fmus_bounds_is_one_line_and_no_output(tmp_path):
+    run = cosim("simulate", "scenarios/paper_dc.yaml", "--set", "actuators.knee_r.parameters.K_p=-5",
+                "--out", str(tmp_path / "out"))
+    assert run.returncode == 2
+    assert run.stderr.strip().count("\n") == 0
+    assert "DCMotorJoint.fmu: parameter 'K_p' of instance knee_r: -5.0 is below its min 0.0" in run.stderr
+    assert not (tmp_path / "out").exists()

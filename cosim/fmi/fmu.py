@@ -10,6 +10,7 @@ variable's names.
 from __future__ import annotations
 
 import hashlib
+import math
 import platform
 import zipfile
 from dataclasses import dataclass
@@ -34,10 +35,31 @@ class FmuVariable:
     start: object
     unit: str
     description: str
+    min: float = -math.inf  # the modelDescription's bounds (-inf, inf where it states none)
+    max: float = math.inf
 
     @property
     def is_real(self) -> bool:
         return self.type in ("Real", "Float64", "Float32")
+
+    def out_of_range(self, value: float) -> str:
+        """Why ``value`` is outside the declared min/max, or "" if it is inside."""
+        if value < self.min:
+            return f"{value!r} is below its min {self.min!r}"
+        if value > self.max:
+            return f"{value!r} is above its max {self.max!r}"
+        return ""
+
+
+def _bound(v, which: str, default: float) -> float:
+    """A variable's min or max, its declared type's if it has none itself (FMPy keeps them as text)."""
+    text = getattr(v, which, None)
+    if text is None:
+        text = getattr(v.declaredType, which, None) if getattr(v, "declaredType", None) else None
+    try:
+        return default if text is None else float(text)
+    except (TypeError, ValueError):
+        return default
 
 
 def binary_dir(fmi_version: str) -> str:
@@ -80,6 +102,11 @@ class FmuInterface:
 
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality == causality]
+
+    def recorded(self) -> list[str]:
+        """What a run reads back and records of this FMU: its outputs, then its calculated
+        parameters (Eq 17's time constant, say), which are fixed once it is initialised."""
+        return self.names("output") + self.names("calculatedParameter")
 
     def identifier(self, kind: str) -> str:
         """The model identifier for ``kind`` ("cs" or "me"); an FmuError if the FMU lacks that interface
@@ -147,7 +174,8 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
         v.name: FmuVariable(name=v.name, value_reference=int(v.valueReference), type=v.type,
                             causality=v.causality, variability=v.variability, start=v.start,
                             unit=v.unit or getattr(v.declaredType, "unit", None) or "",
-                            description=v.description or "")
+                            description=v.description or "", min=_bound(v, "min", -math.inf),
+                            max=_bound(v, "max", math.inf))
         for v in md.modelVariables
     }
     token = getattr(md, "instantiationToken", None) or md.guid
@@ -174,7 +202,7 @@ def describe(interface: FmuInterface) -> str:
     kinds = [k for k, i in (("Co-Simulation", interface.co_simulation), ("Model Exchange", interface.model_exchange)) if i]
     lines = [f"{interface.path}", f"  model        {interface.model_name}", f"  FMI          {interface.fmi_version}",
              f"  interfaces   {', '.join(kinds)}", f"  states       {interface.number_of_states}"]
-    for causality in ("input", "output", "parameter"):
+    for causality in ("input", "output", "parameter", "calculatedParameter"):
         group = [v for v in interface.variables.values() if v.causality == causality]
         if not group:
             continue

@@ -96,7 +96,7 @@ class FmuInstance:
         self.max_step = max_step
         self.identifier = interface.identifier(kind)
         self.input_vars = [interface.variable(n, ("input",), f"input of instance {name}") for n in inputs]
-        self.output_vars = [interface.variable(n, ("output", "local"), f"output of instance {name}") for n in outputs]
+        self.output_vars = [interface.variable(n, ("output", "local", "calculatedParameter"), f"output of instance {name}") for n in outputs]
         self.parameters = {}
         for key, value in (parameters or {}).items():
             var = interface.variables.get(key)
@@ -110,6 +110,9 @@ class FmuInstance:
             except (TypeError, ValueError):
                 raise FmuError(f"{interface.path}: parameter '{key}' of instance {name} needs a number, "
                                f"not {value!r}") from None
+            why = var.out_of_range(self.parameters[key][1])
+            if why:  # the FMU would take it (FMI leaves the check to the importer) and compute nonsense
+                raise FmuError(f"{interface.path}: parameter '{key}' of instance {name}: {why}")
         self._in_vr = (ctypes.c_uint32 * len(inputs))(*[v.value_reference for v in self.input_vars])
         self._out_vr = (ctypes.c_uint32 * len(outputs))(*[v.value_reference for v in self.output_vars])
         self.input_values = np.zeros(len(inputs))

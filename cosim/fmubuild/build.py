@@ -141,10 +141,39 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
     return [folder / f"{identifier}_equations.c", model_c]
 
 
+def layer_sources(fmi_version: str) -> tuple[list[Path], list[Path]]:
+    """The generic C of one FMI version: the files to compile, and the headers they include."""
+    major = fmi_version[0]
+    compiled = [C_DIR / "core.c", C_DIR / f"fmi{major}.c"]
+    headers = [C_DIR / "core.h", C_DIR / "model.h", *sorted((C_DIR / "include").glob(f"fmi{major}*.h"))]
+    return compiled, headers
+
+
+def source_members(generated: list[Path], fmi_version: str) -> dict[str, bytes]:
+    """``sources/`` of an FMU: everything its binary is compiled from, in one flat folder, so
+    that any C99 compiler builds it with that folder on the include path and ``-lm``."""
+    compiled, headers = layer_sources(fmi_version)
+    return {f"sources/{f.name}": f.read_bytes() for f in [*generated, *compiled, *headers]}
+
+
+def build_description(identifier: str, files: list[str]) -> bytes:
+    """FMI 3.0's ``sources/buildDescription.xml`` (FMI 3.0 section 2.5.1)."""
+    from xml.etree import ElementTree as ET
+
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": identifier})
+    fileset = ET.SubElement(config, "SourceFileSet", {"language": "C99"})
+    for name in files:
+        ET.SubElement(fileset, "SourceFile", {"name": name})
+    ET.SubElement(config, "Library", {"name": "m", "description": "the C maths library (libm)"})
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
 def compile_library(sources: list[Path], fmi_version: str, target: Path, defines: tuple[str, ...] = ()) -> None:
-    layer = C_DIR / ("fmi2.c" if fmi_version == "2.0" else "fmi3.c")
-    cmd = ["gcc", *CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{C_DIR / 'include'}", *map(str, sources), str(C_DIR / "core.c"),
-           str(layer), "-o", str(target), "-lm"]
+    compiled, _ = layer_sources(fmi_version)
+    cmd = ["gcc", *CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{C_DIR / 'include'}", *map(str, sources),
+           *map(str, compiled), "-o", str(target), "-lm"]
     try:
         run = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
@@ -205,11 +234,18 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
         library.parent.mkdir()
         compile_library(sources, fmi_version, library, defines)
         target = fmu_path(fmus, name, fmi_version)
+        # the sources travel with the binary (a hostile build's would not say what it is)
+        members = {} if defines else source_members(sources, fmi_version)
+        compiled = [f.name for f in [*sources, *layer_sources(fmi_version)[0]]] if members else []
+        if compiled and fmi_version == "3.0":
+            members["sources/buildDescription.xml"] = build_description(name, compiled)
         _zip(target, {
-            "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool),
+            "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool,
+                                                      source_files=compiled),
             f"binaries/{PLATFORM_DIR[fmi_version]}/{name}.so": library.read_bytes(),
             f"documentation/{PACKAGE}.mo": documentation,
             "documentation/index.html": documentation_html(model, documentation.decode("utf-8")),
+            **members,
         })
         return {"file": str(target.relative_to(fmus)), "model": model.name, "fmi_version": fmi_version,
                 "source_sha256": digest, "fmu_sha256": file_hash(target)}

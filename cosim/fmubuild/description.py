@@ -122,7 +122,7 @@ def _number(value: float) -> str:
 
 
 def model_description(model: ExplicitModel, identifier: str, token: str, fmi_version: str,
-                      generation_tool: str) -> bytes:
+                      generation_tool: str, source_files: list[str] = ()) -> bytes:
     """The modelDescription.xml of one FMU, FMI 2.0 or 3.0, with the core's value references.
 
     Long on purpose: it writes the XML top to bottom in the standard's element order, and the
@@ -141,9 +141,14 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     if not fmi3:
         state_flags["canNotUseMemoryManagementFunctions"] = "true"
     state_flags["providesDirectionalDerivatives" if fmi3 else "providesDirectionalDerivative"] = "true"
-    ET.SubElement(root, "ModelExchange", {"modelIdentifier": identifier, **state_flags})
-    ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier,
-                                         "canHandleVariableCommunicationStepSize": "true", **state_flags})
+    kinds = [ET.SubElement(root, "ModelExchange", {"modelIdentifier": identifier, **state_flags}),
+             ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier,
+                                                  "canHandleVariableCommunicationStepSize": "true", **state_flags})]
+    if source_files and not fmi3:  # FMI 2 lists the sources per interface; FMI 3 in buildDescription.xml
+        for kind in kinds:
+            files = ET.SubElement(kind, "SourceFiles")
+            for name in source_files:
+                ET.SubElement(files, "File", {"name": name})
     units = ET.SubElement(root, "UnitDefinitions")
 
     def define(unit: str) -> None:
@@ -158,16 +163,20 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     output_names = {v.name for v in model.outputs}
 
     def add(name, vr, causality, variability, description="", unit="", start=None, initial=None,
-            derivative_of=None, kind="Real"):
+            derivative_of=None, kind="Real", bounds=None):
         index[vr] = len(variables) + 1
         if kind == "Real" and not unit:
             unit = "1"  # dimensionless, said so
+        # the Modelica min/max where they are numbers (a bound that is a parameter expression,
+        # the wire's T <= T_max, is checked by the C layer at run time instead)
+        low, high = (None, None) if bounds is None else (bounds.min, bounds.max)
+        limits = {"min": None if low is None else _number(low), "max": None if high is None else _number(high)}
         if fmi3:
             tag = "Float64" if kind == "Real" else "Int32"
             derivative = None if derivative_of is None else derivative_of
             ET.SubElement(variables, tag, _attrs(
                 name=name, valueReference=vr, description=description, causality=causality,
-                variability=variability, initial=initial, derivative=derivative, unit=unit,
+                variability=variability, initial=initial, derivative=derivative, unit=unit, **limits,
                 start=None if start is None else (_number(start) if kind == "Real" else int(start))))
         else:
             sv = ET.SubElement(variables, "ScalarVariable", _attrs(
@@ -175,7 +184,7 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
                 variability=variability, initial=initial))
             derivative = None if derivative_of is None else index[derivative_of]
             ET.SubElement(sv, kind, _attrs(
-                unit=unit, derivative=derivative,
+                unit=unit, derivative=derivative, **limits,
                 start=None if start is None else (_number(start) if kind == "Real" else int(start))))
 
     if fmi3:  # FMI 3 requires the independent variable; FMI 2 makes it optional (and FMI Library rejects it)
@@ -183,22 +192,30 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
     # a state that is also an output (theta of the standalone joint) is one variable, an output
     for i, v in enumerate(model.states):
         add(v.name, lay.state(i), "output" if v.name in output_names else "local", "continuous",
-            v.description, v.unit, start=v.start, initial="exact")
+            v.description, v.unit, start=v.start, initial="exact", bounds=v)
     for i, v in enumerate(model.states):
         add(f"der({v.name})", lay.derivative(i), "local", "continuous", f"time derivative of {v.name}",
             f"{v.unit or '1'}/s", derivative_of=lay.state(i), initial="calculated")
     for i, v in enumerate(model.inputs):
-        add(v.name, lay.input(i), "input", "continuous", v.description, v.unit, start=v.start)
+        add(v.name, lay.input(i), "input", "continuous", v.description, v.unit, start=v.start, bounds=v)
     state_vr = {v.name: lay.state(i) for i, v in enumerate(model.states)}
-    output_vrs = []
+    output_vrs, calculated_vrs = [], []
+    output_rows = {}  # value reference of an output -> its row of the output function
     for i, v in enumerate(model.outputs):
         if v.name in state_vr:
             output_vrs.append(state_vr[v.name])
-            continue
-        add(v.name, lay.output(i), "output", "continuous", v.description, v.unit, initial="calculated")
-        output_vrs.append(lay.output(i))
+            output_rows[state_vr[v.name]] = i
+        elif v.name in model.calculated:  # computed in an output slot, but fixed: a parameter of the parameters
+            add(v.name, lay.output(i), "calculatedParameter", "fixed", v.description, v.unit, initial="calculated",
+                bounds=v)
+            calculated_vrs.append(lay.output(i))
+        else:
+            add(v.name, lay.output(i), "output", "continuous", v.description, v.unit, initial="calculated", bounds=v)
+            output_vrs.append(lay.output(i))
+            output_rows[lay.output(i)] = i
     for i, v in enumerate(model.parameters):
-        add(v.name, lay.parameter(i), "parameter", "fixed", v.description, v.unit, start=v.start, initial="exact")
+        add(v.name, lay.parameter(i), "parameter", "fixed", v.description, v.unit, start=v.start, initial="exact",
+            bounds=v)
     add("cs_max_step", lay.max_step, "parameter", "fixed",
         "co-simulation: longest RK4 substep inside one doStep", "s", start=DEFAULT_STEP, initial="exact")
     add("cs_substeps", lay.substeps, "parameter", "fixed",
@@ -209,7 +226,9 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
 
     structure = ET.SubElement(root, "ModelStructure")
     derivative_vrs = [lay.derivative(i) for i in range(len(model.states))]
-    initial = sorted(set(output_vrs) - set(state_vr.values())) + derivative_vrs
+    # FMI 2.0 section 2.2.8 and FMI 3.0 section 2.4.8: outputs and calculated parameters computed in
+    # Initialization Mode, and the state derivatives
+    initial = sorted(set(output_vrs) - set(state_vr.values())) + calculated_vrs + derivative_vrs
     out_deps, der_deps = dependencies(model)
     known_vr = {"state": lay.state, "input": lay.input}
 
@@ -218,7 +237,7 @@ def model_description(model: ExplicitModel, identifier: str, token: str, fmi_ver
         names = [str(vr if fmi3 else index[vr]) for vr in refs]
         return {"dependencies": " ".join(names), "dependenciesKind": " ".join(["dependent"] * len(names))}
 
-    deps_of = dict(zip(output_vrs, out_deps)) | dict(zip(derivative_vrs, der_deps))
+    deps_of = {vr: out_deps[row] for vr, row in output_rows.items()} | dict(zip(derivative_vrs, der_deps))
     if fmi3:
         for vr in output_vrs:
             ET.SubElement(structure, "Output", {"valueReference": str(vr), **depends(deps_of[vr])})

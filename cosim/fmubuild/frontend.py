@@ -44,6 +44,8 @@ class Variable:
     start: float
     description: str = ""
     unit: str = ""
+    min: float | None = None  # the Modelica min/max when they are numbers (an expression has none here)
+    max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,7 @@ class ExplicitModel:
     delays: ca.Function
     ranges: ca.Function
     number_of_delays: int = 0
+    calculated: tuple[str, ...] = ()  # outputs that are calculated parameters (after the true outputs)
 
 
 def _variable(var, value=None) -> Variable:
@@ -72,7 +75,21 @@ def _variable(var, value=None) -> Variable:
     except (TypeError, ValueError):  # a start given by an expression: the FMU starts from 0
         start = 0.0
     return Variable(name=var.symbol.name(), start=start, description=str(getattr(var, "comment", "") or ""),
-                    unit=str(getattr(var, "unit", "") or ""))
+                    unit=str(getattr(var, "unit", "") or ""), min=_literal(getattr(var, "min", None)),
+                    max=_literal(getattr(var, "max", None)))
+
+
+def _literal(bound) -> float | None:
+    """A min or max that is a finite number; None for unset (pymoca's +-inf or NaN) and for a
+    parameter expression, which the modelDescription cannot state (the C layer still checks a
+    state's, ``ranges``)."""
+    if bound is None or isinstance(bound, (ca.MX, ca.SX)):
+        return None
+    try:
+        value = float(bound)
+    except (TypeError, ValueError):
+        return None
+    return value if value == value and abs(value) != float("inf") else None
 
 
 def _comments(folder: Path, name: str) -> dict[str, str]:
@@ -191,7 +208,8 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
     # an output is a state or an input itself, or an algebraic variable that was solved
     output_symbols = [solved.get(o, by_name[o].symbol) for o in m.outputs]
     # a calculated parameter (a parameter bound to an expression of others, e.g. Eq 17's time
-    # constant) is shown to importers as an output, computed from the parameters
+    # constant) is computed like an output, from the parameters; the modelDescription declares it
+    # a calculatedParameter
     output_symbols += [v.value for v in calculated]
     y = ca.vertcat(*output_symbols)
     ode = ca.Function("ode", [x, u, p, d], [xdot], ["x", "u", "p", "d"], ["xdot"])
@@ -229,4 +247,5 @@ def load_model(folder: Path, name: str) -> ExplicitModel:
         + tuple(describe(_variable(v, 0.0)) for v in calculated),
         parameters=tuple(describe(_variable(v, v.value)) for v in free),
         ode=ode, out=out, delays=delays, ranges=ranges, number_of_delays=len(d_syms),
+        calculated=tuple(v.symbol.name() for v in calculated),
     )

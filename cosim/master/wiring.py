@@ -36,7 +36,7 @@ def build_actuators(specs: dict[str, ActuatorSpec], parameters: dict[str, dict[s
             for role in spec.roles:
                 inputs.append(spec.variables[role])
                 roles.append((JOINTS.index(spec.joint), role))
-        outputs = interface.names("output")
+        outputs = interface.recorded()
         taus = [outputs.index(spec.variables["tau"]) for spec in group]
         start = {}
         settable = set(interface.names("parameter"))

@@ -103,7 +103,7 @@ def fmu_columns_of(specs) -> dict[str, dict]:
     """``<instance>.<output>`` -> the output's unit and description, for every actuator FMU."""
     out = {}
     for spec in specs.values():
-        for name in spec.interface.names("output"):
+        for name in spec.interface.recorded():
             var = spec.interface.variables[name]
             out[f"{spec.instance}.{name}"] = {"unit": var.unit or "1", "description": var.description,
                                               "source": f"FMU {spec.interface.path.name} ({spec.interface.model_name})"}
