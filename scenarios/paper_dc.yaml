@@ -2,7 +2,9 @@
 # The paper's robot with fast actuators: a DC-motor joint (PD position loop, torque limit) on
 # every joint, in lockstep with the PyBullet biped.  `cosim simulate scenarios/paper_dc.yaml`
 # walks the whole pattern.  The coupling is explicit (torque held over a communication step), so
-# the step is 0.25 ms: the PD's damping must stay below 2 I/h for the foot's small inertia.
+# the step is 0.25 ms: the PD's damping must stay below 2 I/h for the foot's small inertia.  At
+# this step the implicit coupling gives the same walk (within 1.3 % of each joint's range, measured)
+# at 2.5 times the cost, and at 0.5 or 1 ms it does not yet hold the stance foot (README, coupling).
 name: paper_dc
 robot:
   height: 0.40        # m
@@ -21,6 +23,7 @@ control:
 plant:
   time_step: 0.00025          # s
   communication_step: 0.00025 # s
+  coupling: explicit
 actuators:
   hip_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
   knee_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}

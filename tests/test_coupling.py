@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from cosim.fmi.fmu import open_fmu
 from cosim.fmi.instance import FmuInstance
-from cosim.plant.coupling import LinearTorque, constrained_inverse, implicit_torque
+from cosim.plant.coupling import LinearTorque, constrained_inverse, implicit_torque, joint_response
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = ROOT / "tests" / "data" / "one_link.urdf"  # one revolute joint, 1e-4 kg m^2 about its axis
@@ -51,8 +51,8 @@ def run_link(coupling: str, stiffness: float, damping: float, seconds: float = 2
                                       np.array([inst.derivative(0, 2)]), np.array([q]), np.array([qd]))
                 mass = np.array(pb.calculateMassMatrix(body, [q], physicsClientId=c))
                 bias = np.array(pb.calculateInverseDynamics(body, [q], [qd], [0.0], physicsClientId=c))
-                tau = float(implicit_torque(linear, np.array([q]), np.array([qd]), constrained_inverse(mass, None),
-                                            bias, np.array([0]), H)[0])
+                m_aa, drift = joint_response(mass, None, bias, np.array([0]))
+                tau = float(implicit_torque(linear, np.array([q]), np.array([qd]), m_aa, drift, H)[0])
             inst.step(H, push_inputs=False)
             pb.setJointMotorControl2(body, 0, pb.TORQUE_CONTROL, force=tau, physicsClientId=c)
             pb.stepSimulation(physicsClientId=c)
@@ -105,3 +105,46 @@ def test_an_fmu_without_directional_derivatives_is_probed_by_a_central_differenc
     assert list(probed.input_values) == [0.1, 0.05, 0.2]  # the probe puts the inputs back
     exact.close()
     probed.close()
+
+
+def test_joint_response_is_the_constrained_inverse_restricted_to_the_joints():
+    """joint_response's two solves against constrained_inverse's definition, on a random SPD mass
+    matrix and redundant contact rows (two points of one sole), with and without contact."""
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(9, 9))
+    mass = a @ a.T + 9 * np.eye(9)
+    bias = rng.normal(size=9)
+    actuated = np.array([3, 4, 5, 6, 7, 8])
+    row = rng.normal(size=9)
+    for jacobian in (None, np.vstack([row, 2 * row, rng.normal(size=(2, 9))])):
+        reference = constrained_inverse(mass, jacobian)
+        m_aa, drift = joint_response(mass, jacobian, bias, actuated)
+        np.testing.assert_allclose(m_aa, reference[np.ix_(actuated, actuated)], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(drift, (reference @ bias)[actuated], rtol=1e-9, atol=1e-12)
+
+
+def test_at_the_dc_walks_step_the_two_couplings_give_the_same_walk(tmp_path):
+    """scenarios/paper_dc.yaml holds its torques (explicit) at 0.25 ms, where that is stable; the
+    implicit coupling, the default, must give the same walk there: the scenario's choice of the
+    cheaper coupling (2.5 times faster, benchmarks/compare.py) must not change what it computes.
+    Over the first second, every joint within 2 % of its range (the coupling's tolerance)."""
+    from cosim.actuation.spec import actuator_specs
+    from cosim.master.runs import simulate_pattern
+    from cosim.model.body import JOINTS
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    traces = {}
+    for coupling in ("explicit", "implicit"):
+        s = setup(load(ROOT / "scenarios" / "paper_dc.yaml", [f"plant.coupling={coupling}"]))
+        full = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+        n = 1001  # the first second of the 1 kHz pattern
+        pattern = type(full)(time=full.time[:n], columns={k: v[:n] for k, v in full.columns.items()},
+                             contact={k: v[:n] for k, v in full.contact.items()})
+        run = simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4, output_every=4,
+                               work=tmp_path, warmup=0.0)
+        assert run.result.completed, run.result.describe()
+        traces[coupling] = run.table
+    for j in JOINTS:
+        explicit, implicit = traces["explicit"][j], traces["implicit"][j]
+        assert np.max(np.abs(explicit - implicit)) <= 0.02 * np.ptp(implicit), j

@@ -84,9 +84,10 @@ def test_the_isolated_sweep_equals_the_plain_pool(tmp_path):
 
 @pytest.fixture(scope="module")
 def hostile_late(tmp_path_factory):
-    # misbehaving at 2.2 s of FMU time: 0.2 s into the walk, after the 2 s warm-up
+    # misbehaving at 2.2 s of FMU time: 0.2 s into the walk, after the 2 s warm-up (1 us early: the
+    # FMU's clock is a sum of steps, and 2.0 + 800 x 0.25 ms may round just below 2.2)
     folder = tmp_path_factory.mktemp("hostile_late")
-    return {mode: build_hostile(ROOT / "modelica", folder / mode, "DCMotorJoint", mode, at_time=2.2)
+    return {mode: build_hostile(ROOT / "modelica", folder / mode, "DCMotorJoint", mode, at_time=2.2 - 1e-6)
             for mode in ("abort", "segfault", "hang", "nan", "step_error")}
 
 

@@ -123,3 +123,39 @@ def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
     gap = np.abs(run.table["tau_knee_l"] - run.table["knee_l.tau"])
     print("implicit vs sampled knee torque, largest gap", gap.max(), "of", np.abs(run.table["knee_l.tau"]).max())
     assert gap.max() < 0.1 * np.abs(run.table["knee_l.tau"]).max()
+
+
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_the_warm_up_in_one_step_equals_one_exchange_per_communication_step(paper, kind):
+    """The fixture's constant inputs let each instance take the warm-up in one step (our RK4's
+    substeps are then the communication steps); an FMU that cannot vary its step goes step by
+    step.  All three give the same state, bit for bit here."""
+    from cosim.actuation.sizing import size_actuators, sized_parameters
+    from cosim.master.drives import FmuDrive
+    from cosim.master.reference import Reference
+    from cosim.master.runs import pattern_torques
+    from cosim.master.wiring import build_actuators
+
+    s, pattern = paper
+    entries = {j: dict(e, kind=kind) for j, e in s.scenario["actuators"].items()}
+    specs = actuator_specs(entries)
+    _, table = pattern_torques(s, pattern)
+    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    reference = Reference.from_pattern(pattern, 1e-3, table)
+    after = {}
+    for how in ("exchanges", "one step", "fixed-step FMU"):
+        drive = FmuDrive(reference, build_actuators(specs, parameters, max_step=1e-3))
+        drive.reset(1e-3)
+        if how == "exchanges":
+            q0 = reference.q[0]
+            for _ in range(300):
+                drive.exchange(q0, q0, np.zeros(len(JOINTS)), drive.h, linearise=False)
+        else:
+            for a in drive.actuators:  # as if the modelDescription said it cannot vary its step
+                a.instance.__dict__["variable_steps"] = how == "one step"
+            drive.hold(300)
+        after[how] = np.concatenate([a.instance.outputs().copy() for a in drive.actuators])
+        drive.close()
+    assert np.ptp(after["exchanges"]) > 1.0  # the wires warmed: temperatures and torques differ
+    np.testing.assert_array_equal(after["one step"], after["exchanges"])
+    np.testing.assert_array_equal(after["fixed-step FMU"], after["exchanges"])

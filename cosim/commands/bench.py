@@ -43,7 +43,9 @@ class _Capture(Observer):
 
     def observe(self, step, state, view):
         if step:
-            self.torques.append(view.torque.copy())
+            # what the joints received (with the implicit coupling, not the FMUs' tau0): replayed,
+            # it puts PyBullet through the same motion, contacts and all
+            self.torques.append(state.applied_torque.copy())
             self.inputs.append([values.copy() for values in view.actuator_inputs])
 
 
@@ -51,7 +53,8 @@ def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
     settings = replace(plant_settings(s.scenario), fall_pitch=np.inf, fall_hip_fraction=-np.inf)  # run every step
     reference = Reference.from_pattern(pattern, settings.time_step)
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
-    drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])))
+    drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])),
+                     coupling=s.scenario["plant"]["coupling"])
     master = Master(plant, reference, drive, [capture] if capture else [])
     start = time.perf_counter()
     result = master.run(steps)
@@ -67,6 +70,7 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
         work = Path(tmp)
         capture = _Capture()
         master, plant, reference, _, _ = _cosim(s, pattern, work, steps, capture)
+        end_base = plant.observe().base.copy()  # where the co-simulation left the robot
         master.close()
         cosim_walls, plant_walls, fmu_walls = [], [], []
         for _ in range(REPEATS):  # interleaved repeats, best of each: the machine is shared
@@ -76,8 +80,9 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
             plant.reset(reference.q[0], reference.qd[0], reference.base[0], reference.base_rate[0])
             start = time.perf_counter()
             for tau in capture.torques:
-                plant.step(torque=tau)
+                state = plant.step(torque=tau)
             plant_walls.append(time.perf_counter() - start)
+            drift = float(np.max(np.abs(state.base - end_base)))
             # the FMUs alone, replaying their inputs
             h = plant.settings.time_step
             for a in master.drive.actuators:
@@ -93,7 +98,7 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
             master.close()
         cosim_wall, plant_wall, fmu_wall = min(cosim_walls), min(plant_walls), min(fmu_walls)
     return {"steps": steps, "cosim_s": cosim_wall, "pybullet_alone_s": plant_wall, "fmus_alone_s": fmu_wall,
-            "ratio": cosim_wall / (plant_wall + fmu_wall)}
+            "ratio": cosim_wall / (plant_wall + fmu_wall), "replay_drift": drift}
 
 
 def one_fmu(path: Path, steps: int) -> dict:

@@ -42,6 +42,17 @@ class FmuRunError(RuntimeError):
     """An FMU returned an error or discarded a step; the message carries the FMU's own log."""
 
 
+class _CallFailed(Exception):
+    """An FMI call returned Discard, Error or Fatal (caught where the call is made, and reported
+    with the FMU's log as an FmuRunError)."""
+
+
+def _checked(status: int, function: str) -> None:
+    # FMI 2.0 and 3.0 alike: 0 OK, 1 Warning, 2 Discard, 3 Error, 4 Fatal (5 Pending, FMI 2 only)
+    if status > 1:
+        raise _CallFailed(f"{function} returned status {status}")
+
+
 class Trail:
     """Where FMU code was last entered: which instance, which call, at what simulation time.  In a
     watched worker (``filter/isolation.py``) it lives in shared memory, so that the parent can
@@ -164,21 +175,29 @@ class FmuInstance:
         except Exception as exc:  # noqa: BLE001  (fmpy raises plain Exceptions)
             self._fmu = None  # no instance: nothing to terminate or free (a NULL component)
             raise self._fail("instantiation", exc) from None
-        f = self._fmu
+        # The calls of every communication step go straight to the binary's C functions (FMPy has
+        # given them their argument types): FMPy's wrapper around each call, for its optional
+        # call logger and its status check, cost 1.5 us a call, a third of a DC joint's exchange.
+        # The status check stays (here, below).
+        f, component = self._fmu, self._fmu.component
         if self.fmi3:
-            self._set = lambda vr, n, v: f.fmi3SetFloat64(f.component, vr, n, v, n)
-            self._get = lambda vr, n, v: f.fmi3GetFloat64(f.component, vr, n, v, n)
+            set_c, get_c = f.dll.fmi3SetFloat64, f.dll.fmi3GetFloat64
+            self._set = lambda vr, n, v: _checked(set_c(component, vr, n, v, n), "fmi3SetFloat64")
+            self._get = lambda vr, n, v: _checked(get_c(component, vr, n, v, n), "fmi3GetFloat64")
         else:
-            self._set = lambda vr, n, v: f.fmi2SetReal(f.component, vr, n, v)
-            self._get = lambda vr, n, v: f.fmi2GetReal(f.component, vr, n, v)
+            set_c, get_c = f.dll.fmi2SetReal, f.dll.fmi2GetReal
+            self._set = lambda vr, n, v: _checked(set_c(component, vr, n, v), "fmi2SetReal")
+            self._get = lambda vr, n, v: _checked(get_c(component, vr, n, v), "fmi2GetReal")
         if self.kind == "cs":
             if self.fmi3:
                 flags = [ctypes.c_bool() for _ in range(3)]
                 last = ctypes.c_double()
                 refs = [ctypes.byref(x) for x in flags] + [ctypes.byref(last)]
-                self._do_step = lambda t, h: f.fmi3DoStep(f.component, t, h, True, *refs)
+                step_c = f.dll.fmi3DoStep
+                self._do_step = lambda t, h: _checked(step_c(component, t, h, True, *refs), "fmi3DoStep")
             else:
-                self._do_step = lambda t, h: f.fmi2DoStep(f.component, t, h, True)
+                step_c = f.dll.fmi2DoStep
+                self._do_step = lambda t, h: _checked(step_c(component, t, h, True), "fmi2DoStep")
 
     def reset(self, start_time: float = 0.0) -> None:
         """Instantiate (first call) or reset, set the start parameters, initialise at ``start_time``."""
@@ -284,6 +303,12 @@ class FmuInstance:
                               "which the cosim master does not handle")
 
     @functools.cached_property
+    def variable_steps(self) -> bool:
+        """Whether the Co-Simulation FMU may be stepped by communication steps of any length."""
+        cs = self.interface.model_description.coSimulation
+        return bool(cs is not None and getattr(cs, "canHandleVariableCommunicationStepSize", False))
+
+    @functools.cached_property
     def provides_derivatives(self) -> bool:
         md = self.interface.model_description
         kind = md.coSimulation if self.kind == "cs" else md.modelExchange
@@ -299,17 +324,21 @@ class FmuInstance:
         key = (output_index, input_index)
         call = self._derivative_calls.get(key)
         if call is None:
-            f = self._fmu
+            f, component = self._fmu, self._fmu.component
             unknown = (ctypes.c_uint32 * 1)(self.output_vars[output_index].value_reference)
             known = (ctypes.c_uint32 * 1)(self.input_vars[input_index].value_reference)
             seed, out = (ctypes.c_double * 1)(1.0), (ctypes.c_double * 1)()
             if self.fmi3:
+                c_call = f.dll.fmi3GetDirectionalDerivative
+
                 def call():
-                    f.fmi3GetDirectionalDerivative(f.component, unknown, 1, known, 1, seed, 1, out, 1)
+                    _checked(c_call(component, unknown, 1, known, 1, seed, 1, out, 1), "fmi3GetDirectionalDerivative")
                     return out[0]
             else:
+                c_call = f.dll.fmi2GetDirectionalDerivative
+
                 def call():
-                    f.fmi2GetDirectionalDerivative(f.component, unknown, 1, known, 1, seed, out)
+                    _checked(c_call(component, unknown, 1, known, 1, seed, out), "fmi2GetDirectionalDerivative")
                     return out[0]
             self._derivative_calls[key] = call
         try:

@@ -20,7 +20,7 @@ import numpy as np
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
-from .coupling import LinearTorque, constrained_inverse, implicit_torque
+from .coupling import LinearTorque, implicit_torque, joint_response
 from .urdf import BASE_JOINTS, biped_urdf
 
 CONTACT_MODELS = ("pybullet", "paper")
@@ -112,6 +112,7 @@ class BipedPlant:
                  for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
         self.base_index = [names[n] for n in BASE_JOINTS]
         self.joint_index = [names[n] for n in JOINTS]
+        self._actuated = np.array(self.joint_index)
         # link index of a segment = index of the joint that carries it
         self.link_index = {"trunk": names["base_pitch"]}
         for leg in LEGS:
@@ -185,9 +186,9 @@ class BipedPlant:
         q, qd = list(self._q_all), list(self._qd_all)
         mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
         bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
-        actuated = np.array(self.joint_index)
-        inverse = constrained_inverse(mass, self._contact_jacobian(q, qd))
-        return implicit_torque(linear, self._q_all[actuated], self._qd_all[actuated], inverse, bias, actuated,
+        actuated = self._actuated
+        m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
+        return implicit_torque(linear, self._q_all[actuated], self._qd_all[actuated], m_aa, drift,
                                self.settings.time_step)
 
     def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:

@@ -55,15 +55,37 @@ def constrained_inverse(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | 
     return inverse - mj @ np.linalg.solve(a, mj.T)
 
 
-def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, inverse_mass: np.ndarray,
-                    bias: np.ndarray, actuated: np.ndarray, h: float) -> np.ndarray:
+def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None, bias: np.ndarray,
+                   actuated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What ``implicit_torque`` needs of ``constrained_inverse`` C: [C]ₐₐ, how the actuated joints
+    accelerate under their own torques, and [C·c]ₐ, under the bias forces c.  The same algebra as
+    C·[Sᵀ c] = M⁻¹B − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J M⁻¹B, B = [Sᵀ c], in two solves (one factorisation of M
+    for B and Jᵀ together) and no inverse: this runs at every physics step, and small numpy calls
+    cost more than their flops."""
+    n, k = len(mass_matrix), len(actuated)
+    selector = np.zeros((n, k + 1))
+    selector[actuated, np.arange(k)] = 1.0
+    selector[:, k] = bias
+    if contact_jacobian is None or not len(contact_jacobian):
+        response = np.linalg.solve(mass_matrix, selector)
+    else:
+        both = np.linalg.solve(mass_matrix, np.hstack([selector, contact_jacobian.T]))
+        response, mj = both[:, :k + 1], both[:, k + 1:]
+        a = contact_jacobian @ mj
+        a.flat[::len(a) + 1] += 1e-9 * np.trace(a) / len(a)  # as in constrained_inverse
+        response = response - mj @ np.linalg.solve(a, contact_jacobian @ response)
+    rows = response[actuated]
+    return rows[:, :k], rows[:, k]
+
+
+def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, m_aa: np.ndarray,
+                    drift: np.ndarray, h: float) -> np.ndarray:
     """The torques that the linearised actuators apply over a step of ``h`` from (θ, ω), evaluated
-    at the end of the step (see the module); ``inverse_mass`` (``constrained_inverse``) and
-    ``bias`` over all the plant's degrees of freedom, ``actuated`` the joints' indices among them."""
-    inverse = inverse_mass
-    m_aa = inverse[np.ix_(actuated, actuated)]
-    drift = (inverse @ bias)[actuated]
+    at the end of the step (see the module); ``m_aa`` and ``drift`` the joints' response to their
+    torques and to the bias forces (``joint_response``)."""
     q = h * linear.stiffness + linear.damping
     rhs = (linear.tau0 + linear.stiffness * (theta - linear.theta0) - linear.damping * linear.omega0
            + q * (omega - h * drift))
-    return np.linalg.solve(np.eye(len(actuated)) - h * q[:, None] * m_aa, rhs)
+    system = -h * q[:, None] * m_aa
+    system.flat[::len(system) + 1] += 1.0
+    return np.linalg.solve(system, rhs)

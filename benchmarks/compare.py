@@ -1,0 +1,168 @@
+"""Every speed figure the project tracks, measured in one run (issue 15); prints, asserts nothing.
+
+1. Our master against ``fmpy.simulate_fmu`` and libcosimpy stepping the same FMU at 1 ms, at
+   1 000, 10 000 and 100 000 steps, with the ratios.
+2. The lockstep overhead: the co-simulation's wall time over PyBullet alone (replaying the
+   torques) plus the FMUs alone (replaying their inputs), with the explicit coupling (the DC
+   robot) and the implicit one (the SMA robot).
+3. The filter's grid on the paper's robot: the fast path (``scenarios/paper.yaml``) and the
+   plant mode (``scenarios/paper_dc.yaml --plant``), each with 1 and 2 workers, and the parallel
+   efficiency.
+4. The Dask executor against the process pool, both with 2 workers, on a loopback LocalCluster.
+5. How the fast path's time grows with the grid (7 x 7, 13 x 13, 25 x 25) and with the pattern
+   length (2.5, 5 and 10 steps: the default candidate's stages).
+
+About 5 minutes on 2 cores.  The machine is shared and noisy: compare ratios within one run.
+
+    python benchmarks/compare.py
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import time
+from pathlib import Path
+
+from cosim.commands.bench import lockstep_overhead, one_fmu
+from cosim.filter import grid_values, sweep
+from cosim.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER, PAPER_DC = ROOT / "scenarios" / "paper.yaml", ROOT / "scenarios" / "paper_dc.yaml"
+GOALS = {"plant_2w_s": 15.0, "fast_2w_s": 5.0, "lockstep": 1.05, "dask": 0.15}
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores ({model}), Python {platform.python_version()}"
+
+
+def candidates_of(scenario, resolution: float | None = None) -> list[tuple[float, float]]:
+    grid = grid_values(scenario["gait"]["step_length"], resolution or scenario["filter"]["resolution"])
+    return [(float(a), float(b)) for a in grid for b in grid]
+
+
+def timed_sweep(scenario, candidates, **kw) -> float:
+    start = time.perf_counter()
+    sweep(scenario, candidates, progress=False, **kw)
+    return time.perf_counter() - start
+
+
+def peers() -> None:
+    fmu = ROOT / "fmus" / "SMAJointActuator.fmu"
+    print(f"1. one FMU ({fmu.name}, 1 ms steps): our master against fmpy.simulate_fmu and libcosimpy")
+    for steps in (1_000, 10_000, 100_000):
+        r = one_fmu(fmu, steps)
+        line = (f"   {steps:>7} steps: ours {r['ours_s']:.3f} s, simulate_fmu {r['simulate_fmu_s']:.3f} s "
+                f"({r['simulate_fmu_s'] / r['ours_s']:.2f} x ours)")
+        if r["libcosim_s"] is not None:
+            line += f", libcosimpy {r['libcosim_s']:.3f} s ({r['libcosim_s'] / r['ours_s']:.2f} x ours)"
+        print(line)
+
+
+def lockstep() -> None:
+    print("2. lockstep overhead: co-simulation / (PyBullet alone + FMUs alone)")
+    for label, path, steps in (("explicit coupling, DC joints (paper_dc, 0.25 ms)", PAPER_DC, 8000),
+                               ("implicit coupling, SMA joints (paper, 1 ms)", PAPER, 2000)):
+        r = lockstep_overhead(path, steps)
+        print(f"   {label}, {r['steps']} steps: {r['cosim_s']:.3f} s / ({r['pybullet_alone_s']:.3f} + "
+              f"{r['fmus_alone_s']:.3f}) s = {r['ratio']:.3f} (goal <= {GOALS['lockstep']}); the replay "
+              f"ends {r['replay_drift']:.1e} from the co-simulation's robot")
+
+
+def grids() -> dict[str, float]:
+    print("3. the paper's grid, 1 and 2 workers")
+    walls = {}
+    cases = (("fast path (paper.yaml)", load(PAPER), "fast", GOALS["fast_2w_s"]),
+             ("plant mode (paper_dc.yaml --plant)", load(PAPER_DC, ["filter.real_trajectory=plant"]), "plant",
+              GOALS["plant_2w_s"]))
+    for label, scenario, key, goal in cases:
+        candidates = candidates_of(scenario)
+        one, two = (timed_sweep(scenario, candidates, workers=w) for w in (1, 2))
+        walls[key] = two
+        print(f"   {label}: {len(candidates)} candidates, 1 worker {one:.1f} s, 2 workers {two:.1f} s "
+              f"(goal {goal:.0f} s: ratio {two / goal:.2f}); parallel efficiency {one / (2 * two) * 100:.0f} %")
+    return walls
+
+
+def dask_overhead() -> None:
+    from dask.distributed import LocalCluster
+
+    scenario = load(PAPER)
+    candidates = candidates_of(scenario, 0.01)
+    pool = timed_sweep(scenario, candidates, executor="pool", workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        timed_sweep(scenario, candidates[:2], executor="dask", scheduler=cluster.scheduler_address)  # workers warm
+        dask = timed_sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address)
+    print(f"4. Dask (loopback LocalCluster, 2 workers) against the process pool (2 workers), fast path, "
+          f"{len(candidates)} candidates: {dask:.1f} s against {pool:.1f} s -> overhead {(dask / pool - 1) * 100:+.0f} % "
+          f"(goal <= {GOALS['dask'] * 100:.0f} %)")
+
+
+def scaling(thirteen_s: float) -> None:
+    print("5. growth of the fast path's time (2 workers)")
+    scenario = load(PAPER)
+    times = {}
+    for n, resolution in ((7, 0.01), (13, None), (25, 0.0025)):
+        times[n] = thirteen_s if resolution is None else timed_sweep(scenario, candidates_of(scenario, resolution), workers=2)
+    print("   grid:  " + ", ".join(f"{n} x {n} ({n * n}) {t:.1f} s ({t / (n * n) * 1000:.0f} ms a candidate)"
+                                   for n, t in times.items()))
+    # Longer patterns of this robot fail the planned-ZMP check on the whole 7 x 7 grid, so a grid
+    # time would only measure the pattern stage: time the default candidate's stages instead
+    # (the stages run whatever the margin says)
+    print("   pattern length, the default candidate's stages (one process):")
+    for cycles in (2.5, 5.0, 10.0):
+        stages = one_candidate_stages(load(PAPER, [f"gait.cycles={cycles}"]))
+        print(f"     {cycles:>4g} steps: " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items())
+              + f"; total {sum(stages.values()):.2f} s")
+
+
+def one_candidate_stages(scenario) -> dict[str, float]:
+    from cosim.actuation.spec import actuator_specs
+    from cosim.filter.candidate import (CandidateDetail, CandidateResult, Context, real_stage, sizing_stage,
+                                        torque_stage)
+    from cosim.model.setup import pattern_of, setup
+
+    clock = {}
+    start = time.perf_counter()
+    ctx = Context(setup(scenario), actuator_specs(scenario["actuators"]))
+    pattern = pattern_of(ctx.setup, scenario.xed, scenario.xsd)
+    clock["pattern"] = time.perf_counter() - start
+    result = CandidateResult(xed_m=scenario.xed, xsd_m=scenario.xsd)
+    start = time.perf_counter()
+    table = torque_stage(ctx.setup, pattern, result)
+    clock["torques"] = time.perf_counter() - start
+    start = time.perf_counter()
+    sizing, parameters = sizing_stage(ctx, table, result)
+    try:
+        real_stage(ctx, pattern, table, parameters, CandidateDetail(pattern, table, sizing), result)
+    except Exception:  # noqa: BLE001  (the stage's verdict, e.g. a sole in the floor, comes after its work)
+        pass
+    clock["sizing and actuators"] = time.perf_counter() - start
+    return clock
+
+
+def main() -> None:
+    os.chdir(ROOT)
+    start = time.perf_counter()
+    print(f"cosim benchmarks/compare.py, {datetime.date.today()}, {machine()}")
+    peers()
+    lockstep()
+    walls = grids()
+    dask_overhead()
+    scaling(walls["fast"])
+    print(f"total {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
