@@ -58,15 +58,18 @@ def timed_sweep(scenario, candidates, **kw) -> float:
 
 
 def peers() -> None:
-    fmu = ROOT / "fmus" / "SMAJointActuator.fmu"
-    print(f"1. one FMU ({fmu.name}, 1 ms steps): our master against fmpy.simulate_fmu and libcosimpy")
-    for steps in (1_000, 10_000, 100_000):
-        r = one_fmu(fmu, steps)
-        line = (f"   {steps:>7} steps: ours {r['ours_s']:.3f} s, simulate_fmu {r['simulate_fmu_s']:.3f} s "
-                f"({r['simulate_fmu_s'] / r['ours_s']:.2f} x ours)")
-        if r["libcosim_s"] is not None:
-            line += f", libcosimpy {r['libcosim_s']:.3f} s ({r['libcosim_s'] / r['ours_s']:.2f} x ours)"
-        print(line)
+    print("1. one FMU, 1 ms steps: our master against fmpy.simulate_fmu and libcosimpy (the SMA joint's own "
+          "RK4 at its converged 0.1 ms substep dominates its time; the DC joint has no states, so its time is "
+          "the masters' own)")
+    for model in ("SMAJointActuator", "DCMotorJoint"):
+        fmu = ROOT / "fmus" / f"{model}.fmu"
+        for steps in (1_000, 10_000, 100_000):
+            r = one_fmu(fmu, steps)
+            line = (f"   {model} {steps:>7} steps: ours {r['ours_s']:.3f} s, simulate_fmu {r['simulate_fmu_s']:.3f} s "
+                    f"({r['simulate_fmu_s'] / r['ours_s']:.2f} x ours)")
+            if r["libcosim_s"] is not None:
+                line += f", libcosimpy {r['libcosim_s']:.3f} s ({r['libcosim_s'] / r['ours_s']:.2f} x ours)"
+            print(line)
 
 
 def lockstep() -> None:
