@@ -46,29 +46,6 @@ class IdealTracking:
 
     def reset(self, time_step: float) -> None: ...
 
-    def hold(self, steps: int) -> None:
-        """The fixture's experiment: every instance sees the start pose at rest (the previews the
-        start's) for ``steps`` communication steps.  The inputs are constant, so an instance
-        advances over them in one step where it can vary its step size: our FMUs' RK4 then takes
-        the same substeps as one exchange per communication step (cs_max_step is the
-        communication step), without the 2 s x 1 kHz round trips through Python; an FMU whose
-        modelDescription says it cannot vary its step goes step by step."""
-        if steps <= 0:
-            return
-        signals = self._signals
-        signals[0], signals[1], signals[2], signals[3] = self.reference.q[0], self.reference.q[0], 0.0, self.reference.q[0]
-        flat = signals.ravel()  # signals[4], the torque previewed, stays the start's (reset)
-        for instance, sources, _ in self._wiring:
-            flat.take(sources, out=instance.input_values)
-            instance.set_inputs()
-            if instance.kind == "me" or instance.variable_steps:
-                instance.step(steps * self.h, push_inputs=False)
-            else:
-                for _ in range(steps):
-                    instance.step(self.h, push_inputs=False)
-        if not all(np.isfinite(a.instance.outputs()).all() for a in self.actuators):
-            raise FmuRunError(f"an actuator's outputs are not finite after the warm-up (t = {steps * self.h:.6g} s)")
-
     def command(self, k: int, state) -> Command:
         return Command(position=self.reference.q[k + 1], velocity=self.reference.qd[k + 1])
 
