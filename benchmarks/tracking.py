@@ -69,7 +69,11 @@ def main() -> None:
     args = parser.parse_args()
     rows = {}
     for label, name in ACTUATORS.items():
-        time, refs, real = real_joints(name, args.set)
+        try:
+            time, refs, real = real_joints(name, args.set)
+        except Exception as exc:  # noqa: BLE001  a stage's verdict (no torques if ideal tracking falls, ...)
+            status = getattr(getattr(exc, "status", None), "value", type(exc).__name__)
+            raise SystemExit(f"tracking.py: the default candidate stops before its actuators ({status}): {exc}") from None
         for j in JOINTS:
             err = real[j] - refs[j]
             rows.setdefault(j, {})[label] = (float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))),

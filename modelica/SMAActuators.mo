@@ -133,6 +133,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real tau_lead(unit = "s", min = 0) = 0.2 "time in which the drive asks the wire to reach its target temperature";
     parameter Real T_guard(unit = "K", min = 0) = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
     parameter Real sigma_max(unit = "Pa", min = 0) = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
+    parameter Real sigma_guard(unit = "Pa", min = 0) = 10e6 "below sigma_max the drive's voltage limit falls linearly to zero over this band: heating never adds to a load past the rated stress";
     parameter Real sigma_taut(unit = "Pa", min = 0) = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
     parameter Real preview_time(unit = "s", min = 0) = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
     input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
@@ -144,7 +145,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     Real T_target(unit = "K") "temperature on the branch through the present state where xi reaches xi_target";
     Real T_aim(unit = "K") "T_target within the temperature limit";
     Real power(unit = "W") "Joule power per wire that brings T to T_aim in tau_lead (Eq 16 inverted)";
-    Real V_limit(unit = "V") "V_max, reduced to zero over T_guard below T_max";
+    Real V_limit(unit = "V") "V_max, reduced to zero over T_guard below T_max and over sigma_guard below sigma_max";
     Real V_demand(unit = "V") "voltage before the limits";
     Real tau_s(unit = "N.m") "bias spring torque, opposing the wire";
   equation
@@ -178,8 +179,10 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     power = h_c * 3.141592653589793 * d * l0 * (T_aim - T_inf)
       + rho * 0.25 * 3.141592653589793 * d ^ 2 * l0 * (c_p * (T_aim - T) + L * (xi - xi_target)) / tau_lead;
     V_demand = sqrt(max(power * R, 1e-12));
-    // the temperature limit: no voltage at T_max, so Joule heat alone can never pass it
-    V_limit = V_max * min(max((T_max - T) / T_guard, 0), 1);
+    // the temperature limit: no voltage at T_max, so Joule heat alone can never pass it; the stress
+    // limit: no voltage at sigma_max, so a wire that the plant loads past its rated stress cools
+    // and gives way instead of pulling harder (the load alone can still pass it)
+    V_limit = V_max * min(max((T_max - T) / T_guard, 0), 1) * min(max((sigma_max - sigma) / sigma_guard, 0), 1);
     V = if power <= 0 then 0.0 else min(V_demand, V_limit);
     der(e_int) = if (V >= V_limit and theta_ref > theta) or (V <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
     tau_s = k_s * (theta - theta0) + tau_s0;
@@ -313,5 +316,8 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   gives the temperature, and Eq 16 solved for the voltage reaches it in tau_lead, latent heat
   included. Model-based feed-forward of this kind is the literature's answer to the limit cycles
   of plain PID on SMA (M. H. Elahinia and H. Ashrafiuon, J. Vib. Acoust. 124 (2002) 566-575, who
-  use sliding-mode control instead).</p></html>"));
+  use sliding-mode control instead). Its voltage limit falls to zero over T_guard below T_max and
+  over sigma_guard below the rated stress sigma_max (Flexinol's 172 MPa): heating never takes the
+  wire past either; a load that the plant puts on the joint can still stretch it past sigma_max,
+  and the cooling wire then gives way.</p></html>"));
 end SMAActuators;

@@ -28,9 +28,11 @@ def paper():
 
 
 # Every co-simulation trace any test records keeps the SMA wires within their limits: the
-# temperature at or below T_max (the drive's guard; 393.15 K by default, no test changes it),
-# the stress at or below the rated 172 MPa by more than what the plant's impacts briefly add.
+# temperature at or below T_max (the drive's guard; 393.15 K by default, no test changes it), and
+# no heating of a wire at or past its rated stress (172 MPa; the drive's stress guard): above it
+# the stress can only be the plant's load (a fall, an impact), never the drive's doing.
 T_MAX = 393.15
+SIGMA_MAX = 172e6
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -44,6 +46,10 @@ def _wire_limits_on_every_trace():
         for name, values in table.items():
             if name.endswith(".T_out") and len(values):
                 assert values.max() <= T_MAX + 1e-9, f"{name} reached {values.max():.2f} K, above T_max {T_MAX} K"
+            if name.endswith(".sigma_out") and len(values):
+                volts = table[name[:-len("sigma_out")] + "V_out"]
+                heated = values[(values >= SIGMA_MAX) & (volts > 0)]
+                assert not len(heated), f"{name}: heated at {heated.max() / 1e6:.1f} MPa, past the rated {SIGMA_MAX / 1e6:g} MPa"
         return table
 
     observers.TraceRecorder.table = checked

@@ -93,7 +93,7 @@ def wire_rates(T, xi, V, theta, omega, p):
 
 def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
     """The drive: a target angle, Eq 15 solved for its xi, the branch temperature that reaches it,
-    Eq 16 solved for the power; limited by V_max and the temperature guard."""
+    Eq 16 solved for the power; limited by V_max and the temperature and stress guards."""
     area = _area(p)
     sigma = stress(T, xi, theta, p)
     s_pos = max(sigma, 0.0)
@@ -117,7 +117,8 @@ def drive_voltage(T, xi, theta, e_int, theta_ref, theta_ahead, tau_ahead, p):
     power = (p["h_c"] * np.pi * p["d"] * p["l0"] * (T_aim - p["T_inf"])
              + mass * (p["c_p"] * (T_aim - T) + p["L"] * (xi - xi_t)) / p["tau_lead"])
     R = (xi * p["resistivity_M"] + (1 - xi) * p["resistivity_A"]) * p["l0"] / area
-    limit = p["V_max"] * min(max((p["T_max"] - T) / p["T_guard"], 0.0), 1.0)
+    limit = (p["V_max"] * min(max((p["T_max"] - T) / p["T_guard"], 0.0), 1.0)
+             * min(max((p["sigma_max"] - sigma) / p["sigma_guard"], 0.0), 1.0))
     V = 0.0 if power <= 0 else min(np.sqrt(max(power * R, 1e-12)), limit)
     return V, limit
 

@@ -677,3 +677,31 @@ def test_a_parameter_outside_its_declared_bounds_is_refused_naming_the_fmu_and_t
     with pytest.raises(FmuError, match=r"parameter 'epsilon_l' of instance knee: 0.1 is above its max 0.08"):
         FmuInstance(interface, "knee", ["theta_ref"], ["theta"], {"epsilon_l": 0.1})
     FmuInstance(interface, "knee", ["theta_ref"], ["theta"], {"n": 1.0, "epsilon_l": 0.08})  # the bounds themselves
+
+
+def test_the_drive_never_heats_a_wire_past_its_rated_stress():
+    """SMADrive's stress guard: the voltage limit is zero at sigma_max.  A load the wire can hold
+    only at 229 MPa: with the guard (sigma_max 172 MPa) the drive stops heating where the stress
+    reaches it (the load alone then takes the wire past it); with the rated stress set to 400 MPa
+    the same drive heats on past 172 MPa (so the guard, not the load, is what stops it)."""
+    interface = open_fmu(STANDALONE["2.0"])
+    area = math.pi / 4 * 100e-6 ** 2
+    load = 229e6 * area * 0.005  # N.m on the default 100 um wire and 5 mm pulley
+    peaks = {}
+    for sigma_max in (172e6, 400e6):
+        inst = FmuInstance(interface, "loaded", ["theta_ref", "tau_load", "theta_ref_ahead", "tau_ref_ahead"],
+                           ["sigma_out", "V_out"], {"sigma_max": sigma_max, "V_max": 8.0})
+        inst.input_values[:] = [0.5, 0.0, 0.5, 0.0]
+        inst.reset()
+        rows = []
+        for k in range(3000):
+            inst.input_values[1] = inst.input_values[3] = load * min(1.0, k / 1000)  # loaded over 1 s
+            inst.step(1e-3)
+            rows.append(inst.outputs().copy())
+        inst.close()
+        sigma, volts = np.array(rows).T
+        peaks[sigma_max] = sigma[volts > 0].max()  # the highest stress at which the drive still heated
+        if sigma_max == 172e6:
+            assert np.all(volts[sigma >= sigma_max] == 0.0)
+            assert sigma.max() > sigma_max  # the load itself stretches the wire past it: no drive can stop that
+    assert peaks[172e6] < 172e6 < peaks[400e6], {k: v / 1e6 for k, v in peaks.items()}
