@@ -11,11 +11,23 @@ from scipy.integrate import solve_ivp
 
 from cosim.fmi.fmu import open_fmu
 from cosim.fmi.instance import FmuInstance
-from cosim.plant.coupling import LinearTorque, constrained_inverse, implicit_torque, joint_response
+from cosim.plant.coupling import LinearTorque, implicit_torque, joint_response
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = ROOT / "tests" / "data" / "one_link.urdf"  # one revolute joint, 1e-4 kg m^2 about its axis
 INERTIA, H = 1e-4, 1e-3
+
+
+def constrained_inverse(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None) -> np.ndarray:
+    """The reference for joint_response: C = M⁻¹ − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J M⁻¹ written out with an
+    inverse, (J M⁻¹ Jᵀ)⁺ by the same regularised solve (redundant rows of one sole)."""
+    inverse = np.linalg.inv(mass_matrix)
+    if contact_jacobian is None:
+        return inverse
+    mj = inverse @ contact_jacobian.T
+    a = contact_jacobian @ mj
+    a[np.diag_indices_from(a)] += 1e-9 * np.trace(a) / len(a)
+    return inverse - mj @ np.linalg.solve(a, mj.T)
 
 
 def reference(t):
@@ -80,14 +92,15 @@ def test_a_stiff_actuator_is_stable_implicitly_and_diverges_explicitly():
 
 
 def test_a_foot_on_the_floor_gives_its_joint_the_inertia_it_turns():
-    """constrained_inverse: two bodies in a chain; pinning the outer one makes the joint between
+    """joint_response: two bodies in a chain; pinning the outer one makes the joint between
     them move the inner one only (the predicted joint acceleration drops accordingly)."""
     m = np.diag([2.0, 0.01])                       # base and a light distal link
-    free = constrained_inverse(m, None)
-    pinned = constrained_inverse(m, np.array([[1.0, 1.0]]))  # the distal link's world position fixed
-    assert free[1, 1] == pytest.approx(100.0)
-    assert pinned[1, 1] == pytest.approx(1 / 0.01 - (1 / 0.01) ** 2 / (1 / 2.0 + 1 / 0.01))
-    assert pinned[1, 1] < 0.01 * free[1, 1]
+    joint, no_bias = np.array([1]), np.zeros(2)
+    free = joint_response(m, None, no_bias, joint)[0][0, 0]
+    pinned = joint_response(m, np.array([[1.0, 1.0]]), no_bias, joint)[0][0, 0]  # the distal link's world position fixed
+    assert free == pytest.approx(100.0)
+    assert pinned == pytest.approx(1 / 0.01 - (1 / 0.01) ** 2 / (1 / 2.0 + 1 / 0.01))
+    assert pinned < 0.01 * free
 
 
 def test_an_fmu_without_directional_derivatives_is_probed_by_a_central_difference():
@@ -108,8 +121,9 @@ def test_an_fmu_without_directional_derivatives_is_probed_by_a_central_differenc
 
 
 def test_joint_response_is_the_constrained_inverse_restricted_to_the_joints():
-    """joint_response's two solves against constrained_inverse's definition, on a random SPD mass
-    matrix and redundant contact rows (two points of one sole), with and without contact."""
+    """joint_response's two solves against the written-out definition (an inverse, then the
+    projection), on a random SPD mass matrix and redundant contact rows (two points of one sole),
+    with and without contact."""
     rng = np.random.default_rng(7)
     a = rng.normal(size=(9, 9))
     mass = a @ a.T + 9 * np.eye(9)

@@ -14,7 +14,7 @@ joint's stiffness and damping), using the robot's joint-space mass matrix M and 
     (I − h·Q·[M⁻¹]ₐₐ)·τ = τ0 + K·(θ − θ0) − D·ω0 + Q·(ω − h·[M⁻¹c]ₐ),  Q = diag(h·K + D),
 
 a 6×6 solve (a is the actuated joints), with M⁻¹ restricted to the motions that keep the feet's
-contact points still (``constrained_inverse``).  This is the stable-PD formulation of Tan, Liu and Turk
+contact points still (``joint_response``).  This is the stable-PD formulation of Tan, Liu and Turk
 (2011) with the actuator's own K and D, and a linearly implicit co-simulation coupling in the
 sense of Arnold and of Kübler and Schiehlen: the stiffness and damping are integrated implicitly,
 the FMU's own states (a wire's temperature) stay explicit over the communication step.  What
@@ -40,28 +40,15 @@ class LinearTorque:
     omega0: np.ndarray
 
 
-def constrained_inverse(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None) -> np.ndarray:
-    """M⁻¹ of the plant, restricted to motions that keep the contact points still:
-    M⁻¹ − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J M⁻¹ (a foot on the floor makes its ankle turn the whole body, not the
-    foot; predicted without it, a stance joint would see only the foot's inertia)."""
-    inverse = np.linalg.inv(mass_matrix)
-    if contact_jacobian is None or not len(contact_jacobian):
-        return inverse
-    mj = inverse @ contact_jacobian.T
-    a = contact_jacobian @ mj
-    # two points on one rigid sole are redundant constraints: a tiny regularisation keeps the
-    # solve well posed (a least-norm answer, as a pseudo-inverse gives, at a fraction of its cost)
-    a[np.diag_indices_from(a)] += 1e-9 * np.trace(a) / len(a)
-    return inverse - mj @ np.linalg.solve(a, mj.T)
-
-
 def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None, bias: np.ndarray,
                    actuated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What ``implicit_torque`` needs of ``constrained_inverse`` C: [C]ₐₐ, how the actuated joints
-    accelerate under their own torques, and [C·c]ₐ, under the bias forces c.  The same algebra as
-    C·[Sᵀ c] = M⁻¹B − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J M⁻¹B, B = [Sᵀ c], in two solves (one factorisation of M
-    for B and Jᵀ together) and no inverse: this runs at every physics step, and small numpy calls
-    cost more than their flops."""
+    """What ``implicit_torque`` needs of C = M⁻¹ − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J M⁻¹, the plant's M⁻¹
+    restricted to motions that keep the contact points still (a foot on the floor makes its ankle
+    turn the whole body, not the foot; predicted without it, a stance joint would see only the
+    foot's inertia): [C]ₐₐ, how the actuated joints accelerate under their own torques, and [C·c]ₐ,
+    under the bias forces c.  C·[Sᵀ c] = M⁻¹B − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J M⁻¹B, B = [Sᵀ c], in two solves
+    (one factorisation of M for B and Jᵀ together) and no inverse: this runs at every physics step,
+    and small numpy calls cost more than their flops."""
     n, k = len(mass_matrix), len(actuated)
     selector = np.zeros((n, k + 1))
     selector[actuated, np.arange(k)] = 1.0
@@ -72,7 +59,9 @@ def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None,
         both = np.linalg.solve(mass_matrix, np.hstack([selector, contact_jacobian.T]))
         response, mj = both[:, :k + 1], both[:, k + 1:]
         a = contact_jacobian @ mj
-        a.flat[::len(a) + 1] += 1e-9 * np.trace(a) / len(a)  # as in constrained_inverse
+        # two points on one rigid sole are redundant constraints: a tiny regularisation keeps the
+        # solve well posed (a least-norm answer, as a pseudo-inverse gives, at a fraction of its cost)
+        a.flat[::len(a) + 1] += 1e-9 * np.trace(a) / len(a)
         response = response - mj @ np.linalg.solve(a, contact_jacobian @ response)
     rows = response[actuated]
     return rows[:, :k], rows[:, k]
