@@ -67,8 +67,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
         inst.reset()
         # held in the start pose while the wire warms, the previews at the start's values
         inst.input_values[:] = [ref[0], load[0]] + [ahead[r][0] if r == "tau_ref_ahead" else ref[0] for r in previews]
-        for _ in range(int(round(warmup / step))):
-            inst.step(step)
+        inst.step_held(int(round(warmup / step)), step)
         for k in range(len(ref)):
             inst.input_values[0], inst.input_values[1] = ref[k], load[k]
             for i, r in enumerate(previews, start=2):

@@ -264,6 +264,18 @@ class FmuInstance:
             raise self._fail("the step", exc) from None
         self.time += h
 
+    def step_held(self, steps: int, h: float) -> None:
+        """Advance ``steps`` communication steps of ``h`` with the current ``input_values`` held
+        throughout: in one step where the FMU can vary its step size (our FMUs' RK4 then takes
+        the same substeps as ``steps`` steps of ``h`` would, cs_max_step being at most h) or is
+        integrated here (Model Exchange), else step by step."""
+        self.set_inputs()
+        if self.kind == "me" or self.variable_steps:
+            self.step(steps * h, push_inputs=False)
+        else:
+            for _ in range(steps):
+                self.step(h, push_inputs=False)
+
     def _derivatives(self, t: float, x: np.ndarray) -> np.ndarray:
         f = self._fmu
         if self.fmi3:

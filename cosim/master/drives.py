@@ -92,13 +92,19 @@ class FmuDrive:
         # per joint, the reference sample its preview input reads, as an offset in physics steps
         self._ahead = np.rint(self._previews / time_step).astype(np.intp)
         self._columns = np.arange(len(JOINTS))
+        self._start_pose_inputs()
+        for instance, _, _ in self._wiring:
+            instance.reset(0.0)
+
+    def _start_pose_inputs(self) -> None:
+        """Every instance's inputs for the robot in its start pose at rest, the previews the
+        start's (the reference and the torque the pattern needs there)."""
         q0 = self.reference.q[0]
         self._signals[0], self._signals[1], self._signals[2], self._signals[3] = q0, q0, 0.0, q0
         self._signals[4] = self._tau(0)
         flat = self._signals.ravel()
         for instance, sources, _ in self._wiring:
             flat.take(sources, out=instance.input_values)
-            instance.reset(0.0)
 
     def longest_time_constant(self) -> float:
         """The longest ``time_constant`` (Eq 17) an actuator reports, 0 if none does."""
@@ -154,26 +160,16 @@ class FmuDrive:
 
     def hold(self, steps: int) -> None:
         """The fixture's experiment: every instance sees the start pose at rest (the previews the
-        start's) for ``steps`` communication steps.  The inputs are constant, so an instance
-        advances over them in one step where it can vary its step size: our FMUs' RK4 then takes
-        the same substeps as one exchange per communication step (cs_max_step is the
-        communication step), without the 2 s x 1 kHz round trips through Python; an FMU whose
-        modelDescription says it cannot vary its step goes step by step."""
+        start's) for ``steps`` communication steps, held (``FmuInstance.step_held``: one step
+        where the FMU can take it, without 2 s x 1 kHz round trips through Python)."""
         if steps <= 0:
             return
-        signals = self._signals
-        signals[0], signals[1], signals[2], signals[3] = self.reference.q[0], self.reference.q[0], 0.0, self.reference.q[0]
-        flat = signals.ravel()  # signals[4], the torque previewed, stays the start's (reset)
-        for instance, sources, _ in self._wiring:
-            flat.take(sources, out=instance.input_values)
-            instance.set_inputs()
-            if instance.kind == "me" or instance.variable_steps:
-                instance.step(steps * self.h, push_inputs=False)
-            else:
-                for _ in range(steps):
-                    instance.step(self.h, push_inputs=False)
-        if not all(np.isfinite(a.instance.outputs()).all() for a in self.actuators):
-            raise FmuRunError(f"an actuator's outputs are not finite after the warm-up (t = {steps * self.h:.6g} s)")
+        self._start_pose_inputs()
+        for instance, _, _ in self._wiring:
+            instance.step_held(steps, self.h)
+            if not np.isfinite(instance.outputs()).all():
+                raise FmuRunError(f"{instance.interface.path} (instance {instance.name}): outputs not finite after "
+                                  f"the warm-up, at t = {instance.time:.6g} s")
 
     def command(self, k: int, state) -> Command:
         if k % self.ratio == 0:
