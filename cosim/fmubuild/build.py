@@ -149,11 +149,17 @@ def layer_sources(fmi_version: str) -> tuple[list[Path], list[Path]]:
     return compiled, headers
 
 
-def source_members(generated: list[Path], fmi_version: str) -> dict[str, bytes]:
+def source_members(identifier: str, generated: list[Path], fmi_version: str) -> tuple[dict[str, bytes], list[str]]:
     """``sources/`` of an FMU: everything its binary is compiled from, in one flat folder, so
-    that any C99 compiler builds it with that folder on the include path and ``-lm``."""
-    compiled, headers = layer_sources(fmi_version)
-    return {f"sources/{f.name}": f.read_bytes() for f in [*generated, *compiled, *headers]}
+    that any C99 compiler builds it with that folder on the include path and ``-lm`` (FMI 3:
+    with its buildDescription.xml); and the names of the files to compile (FMI 2's SourceFiles)."""
+    layer, headers = layer_sources(fmi_version)
+    compiled = [*generated, *layer]
+    members = {f"sources/{f.name}": f.read_bytes() for f in [*compiled, *headers]}
+    names = [f.name for f in compiled]
+    if fmi_version == "3.0":
+        members["sources/buildDescription.xml"] = build_description(identifier, names)
+    return members, names
 
 
 def build_description(identifier: str, files: list[str]) -> bytes:
@@ -235,10 +241,7 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
         compile_library(sources, fmi_version, library, defines)
         target = fmu_path(fmus, name, fmi_version)
         # the sources travel with the binary (a hostile build's would not say what it is)
-        members = {} if defines else source_members(sources, fmi_version)
-        compiled = [f.name for f in [*sources, *layer_sources(fmi_version)[0]]] if members else []
-        if compiled and fmi_version == "3.0":
-            members["sources/buildDescription.xml"] = build_description(name, compiled)
+        members, compiled = ({}, []) if defines else source_members(name, sources, fmi_version)
         _zip(target, {
             "modelDescription.xml": model_description(model, name, token, fmi_version, generation_tool,
                                                       source_files=compiled),
