@@ -159,3 +159,37 @@ def test_the_warm_up_in_one_step_equals_one_exchange_per_communication_step(pape
     assert np.ptp(after["exchanges"]) > 1.0  # the wires warmed: temperatures and torques differ
     np.testing.assert_array_equal(after["one step"], after["exchanges"])
     np.testing.assert_array_equal(after["fixed-step FMU"], after["exchanges"])
+
+
+def test_the_fixtures_warm_up_is_the_starts_whatever_the_pattern_does_later(paper):
+    """Held in its start pose, a drive has no future to lead: its previews hold the start's
+    reference and torque.  Two patterns alike at t = 0 but needing different torques from then
+    on (within the drives' preview times) leave the wires in the same warmed state, and that
+    state is the one the start's torque gives -- a drive warmed on a later load would be released
+    with a torque the start pose does not need."""
+    from dataclasses import replace
+
+    from cosim.actuation.sizing import size_actuators, sized_parameters
+    from cosim.master.drives import FmuDrive
+    from cosim.master.reference import Reference
+    from cosim.master.runs import pattern_torques
+    from cosim.master.wiring import build_actuators
+
+    s, pattern = paper
+    specs = actuator_specs(s.scenario["actuators"])
+    _, table = pattern_torques(s, pattern)
+    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    reference = Reference.from_pattern(pattern, 1e-3, table)
+    later = reference.tau.copy()
+    later[1:] = later[1:] * 3.0 + 0.05   # a different load from the first step on
+    start_only = np.repeat(reference.tau[:1], len(reference.tau), axis=0)  # the start's torque, throughout
+    warmed = {}
+    for name, tau in (("pattern", reference.tau), ("later load", later), ("start's torque", start_only)):
+        drive = FmuDrive(replace(reference, tau=tau), build_actuators(specs, parameters, max_step=1e-3))
+        drive.reset(1e-3)
+        assert min(a.previews[0] for a in drive.actuators) > 0.1  # the drives do preview
+        drive.hold(500)
+        warmed[name] = np.concatenate([a.instance.outputs().copy() for a in drive.actuators])
+        drive.close()
+    np.testing.assert_array_equal(warmed["later load"], warmed["pattern"])
+    np.testing.assert_array_equal(warmed["start's torque"], warmed["pattern"])

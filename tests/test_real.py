@@ -58,3 +58,20 @@ def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
     assert np.all(np.isfinite(real))
     # the FMU sees the reference every 5 ms, held: agreement to that sampling (0.3 rad amplitude)
     assert np.max(np.abs(real[t > 0.5] - sol.y[0][t > 0.5])) < 0.01
+
+
+def test_the_sma_joints_warm_up_holds_the_starts_previews():
+    """The fast path warms the SMA joint in its start pose with its previews at the start's values:
+    a pattern that needs a different torque after t = 0 (within the preview time) leaves the joint
+    where the same warm-up puts it, to the last bit; the walk itself then differs (it previews)."""
+    spec = actuator_specs(load(PAPER)["actuators"])["knee_r"]
+    sized = {"d": 127e-6, "n": 94, "l0": 0.30, "k_s": 0.3, "tau_s0": 0.66, "theta0": 0.63, "V_max": 17.0}
+    t = np.linspace(0, 2, 2001)
+    reference = 0.6 + 0.2 * np.sin(2 * np.pi * t / 2)
+    load_ = 0.3 * np.ones_like(t)
+    later = load_.copy()
+    later[1:] = 0.6
+    one = joint_trajectory(spec, sized, 0.02, t, reference, load_, step=0.005, warmup=3.0, planned=load_)
+    two = joint_trajectory(spec, sized, 0.02, t, reference, load_, step=0.005, warmup=3.0, planned=later)
+    assert one[0] == two[0]
+    assert np.max(np.abs(one - two)) > 1e-3

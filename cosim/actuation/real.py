@@ -34,12 +34,16 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
         start.setdefault("cs_max_step", min(step, 1e-3))
     # a drive with preview inputs sees the pattern its preview_time ahead (held at the end)
     later = t_comm + spec.preview_time(sized, model)
-    ahead = {"theta_ref_ahead": np.interp(later, time, theta_ref),
-             "tau_ref_ahead": np.interp(later, time, tau_load if planned is None else planned)}
+    needed = tau_load if planned is None else planned
+    ahead = {"theta_ref_ahead": np.interp(later, time, theta_ref), "tau_ref_ahead": np.interp(later, time, needed)}
+    # before the walk (a warm-up, an initialisation) the previews hold the start's values: a held
+    # steady state has no future to lead
+    ahead_start = {"theta_ref_ahead": float(theta_ref[0]), "tau_ref_ahead": float(needed[0])}
     if spec.standalone is not None:
-        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead)
+        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead,
+                            ahead_start)
     else:
-        theta = _coupled(spec, start, inertia, ref, load, step, ahead)
+        theta = _coupled(spec, start, inertia, ref, load, step, ahead, ahead_start)
     bad = np.flatnonzero(~np.isfinite(theta))
     if len(bad):  # a NaN or an infinity from the FMU: say which, not where the spline chokes on it
         raise FmuRunError(f"{model.path} (instance real): the joint angle of {spec.joint} is not finite "
@@ -53,7 +57,8 @@ def _is_parameter(model, name: str) -> bool:
 
 
 def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-                step: float, warmup: float, theta0: float, ahead: dict[str, np.ndarray]) -> np.ndarray:
+                step: float, warmup: float, theta0: float, ahead: dict[str, np.ndarray],
+                ahead_start: dict[str, float]) -> np.ndarray:
     """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
     if _is_parameter(model, "I_e"):
         start["I_e"] = inertia
@@ -66,7 +71,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
     try:
         inst.reset()
         # held in the start pose while the wire warms, the previews at the start's values
-        inst.input_values[:] = [ref[0], load[0]] + [ahead[r][0] if r == "tau_ref_ahead" else ref[0] for r in previews]
+        inst.input_values[:] = [ref[0], load[0]] + [ahead_start[r] for r in previews]
         inst.step_held(int(round(warmup / step)), step)
         for k in range(len(ref)):
             inst.input_values[0], inst.input_values[1] = ref[k], load[k]
@@ -81,7 +86,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
 
 
 def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-             step: float, ahead: dict[str, np.ndarray]) -> np.ndarray:
+             step: float, ahead: dict[str, np.ndarray], ahead_start: dict[str, float]) -> np.ndarray:
     """A joint-interface FMU coupled to Eq 12's one-joint load with the master's linearly
     implicit coupling (``plant/coupling.py``): at each communication point the torque τ0 and its
     K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, then the load integrated in 1 ms substeps with the
@@ -92,7 +97,7 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
                        kind=spec.kind, max_step=min(step, 1e-3))
     theta = np.zeros_like(ref)
     try:
-        inst.input_values[:] = [ref[0], ref[0], 0.0] + [ahead[r][0] for r in previews]
+        inst.input_values[:] = [ref[0], ref[0], 0.0] + [ahead_start[r] for r in previews]
         inst.reset()
         q, w = float(ref[0]), 0.0
         # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping

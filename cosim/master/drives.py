@@ -98,10 +98,12 @@ class FmuDrive:
 
     def _start_pose_inputs(self) -> None:
         """Every instance's inputs for the robot in its start pose at rest, the previews the
-        start's (the reference and the torque the pattern needs there)."""
-        q0 = self.reference.q[0]
+        start's (the reference and the torque the pattern needs there, not a preview time on: a
+        held steady state has no future to lead, and a drive tuned to a later load would be
+        released with a torque the start pose does not need)."""
+        q0, tau = self.reference.q[0], self.reference.tau
         self._signals[0], self._signals[1], self._signals[2], self._signals[3] = q0, q0, 0.0, q0
-        self._signals[4] = self._tau(0)
+        self._signals[4] = 0.0 if tau is None else tau[0]
         flat = self._signals.ravel()
         for instance, sources, _ in self._wiring:
             flat.take(sources, out=instance.input_values)
