@@ -21,3 +21,10 @@ control:
   xsd: 0.015          # m
 actuation:
   max_voltage: 18.0   # V
+# In the full co-simulation (`cosim simulate`, `cosim run --plant`): PyBullet's contact needs a
+# 0.25 ms step (converged there: within 0.9 % of each joint's range of the 0.125 ms walk; at 1 ms
+# the SMA walk leaves the 0.25 ms one after 0.15 s), and the implicit coupling lets the FMUs
+# exchange every 1 ms (README, the co-simulation).
+plant:
+  time_step: 0.00025          # s
+  communication_step: 0.001   # s

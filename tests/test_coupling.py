@@ -162,3 +162,52 @@ def test_at_the_dc_walks_step_the_two_couplings_give_the_same_walk(tmp_path):
     for j in JOINTS:
         explicit, implicit = traces["explicit"][j], traces["implicit"][j]
         assert np.max(np.abs(explicit - implicit)) <= 0.02 * np.ptp(implicit), j
+
+
+def _dc_walk(tmp_path, seconds: float | None, **plant):
+    """paper_dc.yaml's DC-motor walk (K_p 50 N·m/rad) at PyBullet's 0.25 ms step with the plant
+    settings ``plant``, over the whole pattern or its first ``seconds``."""
+    from cosim.actuation.spec import actuator_specs
+    from cosim.master.runs import simulate_pattern
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    s = setup(load(ROOT / "scenarios" / "paper_dc.yaml", [f"plant.{k}={v}" for k, v in plant.items()]))
+    pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+    if seconds is not None:
+        n = int(round(seconds * 1000)) + 1  # the 1 kHz pattern's first samples
+        pattern = type(pattern)(time=pattern.time[:n], columns={k: v[:n] for k, v in pattern.columns.items()},
+                                contact={k: v[:n] for k, v in pattern.contact.items()})
+    run = simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4, output_every=4,
+                           work=tmp_path, warmup=0.0, communication_step=plant["communication_step"])
+    return run, pattern
+
+
+def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_path):
+    """Issue 11's stiff-gain case: the DC motors (K_p 50 N·m/rad) exchange with the master every
+    1 ms while PyBullet steps at 0.25 ms (its contact needs that step, whatever the coupling).
+    Implicit: the robot walks the whole pattern, every joint within 2 % of its range in the
+    pattern of the walk that exchanges at every physics step, with no oscillation (under 1 % of
+    each joint's variance above 10 Hz).  Explicit, the torque held over the same 1 ms: the foot's
+    1e-5 kg·m² under K_p 50 is past the held torque's stability limit and the robot falls within
+    the first second."""
+    from cosim.model.body import JOINTS
+
+    walk, pattern = _dc_walk(tmp_path, None, communication_step=0.001, coupling="implicit")
+    assert walk.result.completed, walk.result.describe()
+    fine, _ = _dc_walk(tmp_path, 2.0, communication_step=0.00025, coupling="implicit")
+    assert fine.result.completed, fine.result.describe()
+    held, _ = _dc_walk(tmp_path, 1.0, communication_step=0.001, coupling="explicit")
+    assert held.result.fallen and held.result.time < 1.0, held.result.describe()
+    first = walk.table["time"] <= 2.0 + 1e-9
+    base = walk.table["base_x"]
+    assert base[-1] - base[0] > 0.9 * (pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
+    t = walk.table["time"]
+    window = np.hanning(len(t))
+    for j in JOINTS:
+        joint_range = np.ptp(pattern.columns[j])
+        assert np.max(np.abs(walk.table[j][first] - fine.table[j])) <= 0.02 * joint_range, j
+        x = walk.table[j] - np.polyval(np.polyfit(t, walk.table[j], 1), t)
+        power = np.abs(np.fft.rfft(x * window)) ** 2
+        f = np.fft.rfftfreq(len(t), t[1] - t[0])
+        assert power[f > 10].sum() < 0.01 * power[1:].sum(), j
