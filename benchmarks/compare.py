@@ -75,7 +75,8 @@ def peers() -> None:
 def lockstep() -> None:
     print("2. lockstep overhead: co-simulation / (PyBullet alone + FMUs alone)")
     for label, path, steps in (("explicit coupling, DC joints (paper_dc, 0.25 ms)", PAPER_DC, 8000),
-                               ("implicit coupling, SMA joints (paper, 1 ms)", PAPER, 2000)):
+                               ("implicit coupling, SMA joints (paper, 0.25 ms, exchanging every 1 ms)", PAPER,
+                                8000)):
         r = lockstep_overhead(path, steps)
         print(f"   {label}, {r['steps']} steps: {r['cosim_s']:.3f} s / ({r['pybullet_alone_s']:.3f} + "
               f"{r['fmus_alone_s']:.3f}) s = {r['ratio']:.3f} (goal <= {GOALS['lockstep']}); the replay "

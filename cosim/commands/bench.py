@@ -26,7 +26,7 @@ from ..master.drives import FmuDrive
 from ..master.observers import Observer
 from ..master.reference import Reference
 from ..master.runs import plant_settings
-from ..master.wiring import build_actuators
+from ..master.wiring import build_actuators, communication_ratio
 from ..model.setup import pattern_of, setup
 from ..plant.biped import BipedPlant
 from ..scenario import load
@@ -36,9 +36,11 @@ REPEATS = 3
 
 
 class _Capture(Observer):
-    """Records what each part saw, to replay the parts alone."""
+    """Records what each part saw, to replay the parts alone: the torques the joints received at
+    every physics step, the FMUs' inputs at every communication point (every ``ratio`` steps)."""
 
-    def __init__(self):
+    def __init__(self, ratio: int):
+        self.ratio = ratio
         self.torques, self.inputs = [], []
 
     def observe(self, step, state, view):
@@ -46,14 +48,15 @@ class _Capture(Observer):
             # what the joints received (with the implicit coupling, not the FMUs' tau0): replayed,
             # it puts PyBullet through the same motion, contacts and all
             self.torques.append(state.applied_torque.copy())
-            self.inputs.append([values.copy() for values in view.actuator_inputs])
+            if (step - 1) % self.ratio == 0:  # the exchange before physics step step - 1
+                self.inputs.append([values.copy() for values in view.actuator_inputs])
 
 
 def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
     settings = replace(plant_settings(s.scenario), fall_pitch=np.inf, fall_hip_fraction=-np.inf)  # run every step
     reference = Reference.from_pattern(pattern, settings.time_step)
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
-    drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])),
+    drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])), _ratio(s),
                      coupling=s.scenario["plant"]["coupling"])
     master = Master(plant, reference, drive, [capture] if capture else [])
     start = time.perf_counter()
@@ -62,13 +65,20 @@ def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
     return master, plant, reference, result, wall
 
 
+def _ratio(s) -> int:
+    """Physics steps per communication step, as the scenario sets them."""
+    return communication_ratio(s.scenario["plant"]["time_step"], s.scenario["plant"]["communication_step"])
+
+
 def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
+    """``steps`` physics steps of the scenario's co-simulation, with its physics and
+    communication steps and its coupling, against PyBullet and the FMUs alone."""
     s = setup(load(scenario_path))
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
-    steps = min(steps, len(pattern.time) - 1)
+    steps = min(steps, int(round(pattern.time[-1] / s.scenario["plant"]["time_step"])))  # the pattern's physics steps
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        capture = _Capture()
+        capture = _Capture(_ratio(s))
         master, plant, reference, _, _ = _cosim(s, pattern, work, steps, capture)
         end_base = plant.observe().base.copy()  # where the co-simulation left the robot
         master.close()
@@ -83,8 +93,8 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
                 state = plant.step(torque=tau)
             plant_walls.append(time.perf_counter() - start)
             drift = float(np.max(np.abs(state.base - end_base)))
-            # the FMUs alone, replaying their inputs
-            h = plant.settings.time_step
+            # the FMUs alone, replaying their inputs at the communication points
+            h = plant.settings.time_step * _ratio(s)
             for a in master.drive.actuators:
                 a.instance.reset(0.0)
             start = time.perf_counter()

@@ -159,6 +159,7 @@ class FmuDrive:
                               f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")
         if self.implicit:
             linear.theta0[:], linear.omega0[:] = q, qd
+            linear.point += 1
 
     def hold(self, steps: int) -> None:
         """The fixture's experiment: every instance sees the start pose at rest (the previews the

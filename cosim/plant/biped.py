@@ -138,6 +138,7 @@ class BipedPlant:
             self._bristles = np.zeros((2, n))
         self._torque = np.zeros(len(JOINTS))
         self._torque_mode = False  # the last step applied torques (True) or position targets
+        self._response_point, self._response = None, None  # the implicit coupling's, per communication point
         dofs = len(self.base_index) + len(self.joint_index)
         self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
         self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
@@ -183,11 +184,14 @@ class BipedPlant:
 
     def _implicit(self, linear: LinearTorque) -> np.ndarray:
         pb, c = self.pb, self.client
-        q, qd = list(self._q_all), list(self._qd_all)
-        mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
-        bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
         actuated = self._actuated
-        m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
+        if linear.point != self._response_point:  # a new communication point: the robot's response there
+            q, qd = list(self._q_all), list(self._qd_all)
+            mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
+            bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
+            self._response = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
+            self._response_point = linear.point
+        m_aa, drift = self._response
         return implicit_torque(linear, self._q_all[actuated], self._qd_all[actuated], m_aa, drift,
                                self.settings.time_step)
 

@@ -14,7 +14,10 @@ joint's stiffness and damping), using the robot's joint-space mass matrix M and 
     (I − h·Q·[M⁻¹]ₐₐ)·τ = τ0 + K·(θ − θ0) − D·ω0 + Q·(ω − h·[M⁻¹c]ₐ),  Q = diag(h·K + D),
 
 a 6×6 solve (a is the actuated joints), with M⁻¹ restricted to the motions that keep the feet's
-contact points still (``joint_response``).  This is the stable-PD formulation of Tan, Liu and Turk
+contact points still (``joint_response``).  The robot's response ([M⁻¹]ₐₐ and [M⁻¹c]ₐ, with the
+contact points that touch) is taken at the communication point, with K and D, and held with them
+over the communication step, as a linearly implicit co-simulation holds its Jacobians over a
+macro step: where the FMUs exchange at every physics step, it is the present one.  This is the stable-PD formulation of Tan, Liu and Turk
 (2011) with the actuator's own K and D, and a linearly implicit co-simulation coupling in the
 sense of Arnold and of Kübler and Schiehlen: the stiffness and damping are integrated implicitly,
 the FMU's own states (a wire's temperature) stay explicit over the communication step.  What
@@ -38,6 +41,7 @@ class LinearTorque:
     damping: np.ndarray     # D = dτ/dω, N·m·s/rad (negative for a damper)
     theta0: np.ndarray
     omega0: np.ndarray
+    point: int = 0          # which communication point this is (the plant takes its response there)
 
 
 def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None, bias: np.ndarray,
