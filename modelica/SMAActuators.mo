@@ -128,8 +128,8 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real k_s(unit = "N.m/rad", min = 0) = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
     parameter Real tau_s0(unit = "N.m") = 0.002 "bias spring preload torque (about 50 MPa on the default wire: it stays taut)";
     parameter Real V_max(unit = "V", min = 0) = 4 "drive voltage limit (Eq 19 with overdrive)";
-    parameter Real K_p(min = 0) = 1 "angle error added to the drive's target angle, per rad of error";
-    parameter Real K_i(unit = "1/s", min = 0) = 0.5 "integral of the angle error added to the target angle";
+    parameter Real K_p(min = 0) = 0.5 "angle error added to the drive's target angle, per rad of error (0.5 and K_i 0.2 let the paper's robot stand in lockstep; 1 and 0.5 made it hunt and fall)";
+    parameter Real K_i(unit = "1/s", min = 0) = 0.2 "integral of the angle error added to the target angle";
     parameter Real tau_lead(unit = "s", min = 0) = 0.2 "time in which the drive asks the wire to reach its target temperature";
     parameter Real T_guard(unit = "K", min = 0) = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
     parameter Real sigma_max(unit = "Pa", min = 0) = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
@@ -314,7 +314,11 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   that puts the joint there under the stress it must carry (the plant's, the bias spring's and the
   pattern's torque previewed, within sigma_taut..sigma_max); the branch through the present state
   gives the temperature, and Eq 16 solved for the voltage reaches it in tau_lead, latent heat
-  included. Model-based feed-forward of this kind is the literature's answer to the limit cycles
+  included. The feedback gains (K_p 0.5, K_i 0.2 /s) are chosen by measurement on the paper's
+  robot standing in lockstep in its start pose (benchmarks/standing.py): without feedback the
+  transforming wires creep and it sinks within 2 s; with K_p 1 and K_i 0.5 the loop through the
+  wires' thermal lag hunts with a growing swing and the robot falls after 4 s; K_p 0.3 to 0.5 with
+  K_i 0.1 to 0.2 let it stand. Model-based feed-forward of this kind is the literature's answer to the limit cycles
   of plain PID on SMA (M. H. Elahinia and H. Ashrafiuon, J. Vib. Acoust. 124 (2002) 566-575, who
   use sliding-mode control instead). Its voltage limit falls to zero over T_guard below T_max and
   over sigma_guard below the rated stress sigma_max (Flexinol's 172 MPa): heating never takes the

@@ -193,3 +193,35 @@ def test_the_fixtures_warm_up_is_the_starts_whatever_the_pattern_does_later(pape
         drive.close()
     np.testing.assert_array_equal(warmed["later load"], warmed["pattern"])
     np.testing.assert_array_equal(warmed["start's torque"], warmed["pattern"])
+
+
+def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tmp_path):
+    """Released from the fixture in its start pose, the paper's robot stands on its sized SMA joints
+    for 8 s (the lockstep of paper.yaml: PyBullet at 0.25 ms, the FMUs every 1 ms), the drives'
+    feedback holding every joint within 0.1 rad of the pose and the trunk within 0.05 rad of
+    upright.  With the gains the drive had before (K_p 1, K_i 0.5 /s) the loop through the wires'
+    thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s)."""
+    from cosim.actuation.sizing import size_actuators, sized_parameters
+    from cosim.master.runs import pattern_torques
+
+    s, full = paper
+    specs = actuator_specs(s.scenario["actuators"])
+    _, table = pattern_torques(s, full)
+    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    n = 21  # the pattern's first 20 ms: the run is the stand
+    pattern = type(full)(time=full.time[:n], columns={k: v[:n] for k, v in full.columns.items()},
+                         contact={k: v[:n] for k, v in full.contact.items()})
+    runs = {}
+    for name, gains in (("default", {}), ("before", {"K_p": 1.0, "K_i": 0.5})):
+        chosen = {j: dict(v, **gains) for j, v in parameters.items()}
+        runs[name] = simulate_pattern(s, pattern, specs, time_step=2.5e-4, output_every=40, work=tmp_path,
+                                      parameters=chosen, torques=table, stand=8.0)
+    stood = runs["default"]
+    assert stood.result.completed, stood.result.describe()
+    t, pitch = stood.table["time"], stood.table["trunk_pitch"]
+    early, late = (t > 0.5) & (t < 3.0), (t > 5.0) & (t < 7.5)  # late: before the previews see the walk
+    for j in JOINTS:
+        assert np.max(np.abs(stood.table[j][late] - stood.table[f"{j}_ref"][late])) < 0.1, j
+    assert np.max(np.abs(pitch[late])) < 0.05
+    assert np.ptp(pitch[late]) < 0.5 * np.ptp(pitch[early])  # the trunk's sway dies down
+    assert runs["before"].result.fallen and runs["before"].result.time < 8.0, runs["before"].result.describe()

@@ -38,3 +38,20 @@ class Reference:
                             for j in JOINTS], axis=1)
         return cls(time=t, q=q, qd=np.gradient(q, time_step, axis=0), base=base,
                    base_rate=np.gradient(base, time_step, axis=0), tau=tau)
+
+    def standing_first(self, seconds: float) -> "Reference":
+        """The same reference with the start pose held, at rest, for ``seconds`` before the pattern
+        begins (its torque the start's): the robot stands on its own, the drives' feedback settling
+        it, then walks (``benchmarks/standing.py``)."""
+        h = float(self.time[1] - self.time[0])
+        n = int(round(seconds / h))
+
+        def held(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.repeat(a[:1], n, axis=0), a])
+
+        def still(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.zeros((n,) + a.shape[1:]), a])
+
+        return Reference(time=np.arange(len(self.time) + n) * h, q=held(self.q), qd=still(self.qd),
+                         base=held(self.base), base_rate=still(self.base_rate),
+                         tau=None if self.tau is None else held(self.tau))

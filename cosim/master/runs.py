@@ -47,12 +47,15 @@ class Run:
 def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] | None, *, time_step: float,
                      output_every: int, work: Path, parameters: dict | None = None, frames_every: int = 0,
                      communication_step: float | None = None, warmup: float = WARMUP,
-                     torques: dict[str, np.ndarray] | None = None) -> Run:
+                     torques: dict[str, np.ndarray] | None = None, stand: float = 0.0) -> Run:
     """One run of ``pattern`` on the biped: driven by the actuators of ``specs`` (with the sizing's
     start values ``parameters``, and the ideal-tracking ``torques`` for drives that preview the
-    torque), or ideally tracked when ``specs`` is None."""
+    torque), or ideally tracked when ``specs`` is None; after ``stand`` seconds of standing in the
+    start pose (``Reference.standing_first``), if any."""
     settings = plant_settings(s.scenario, time_step)
     reference = Reference.from_pattern(pattern, time_step, torques)
+    if stand > 0:
+        reference = reference.standing_first(stand)
     manipulators = []
     if specs is None:
         drive = IdealTracking(reference)
