@@ -23,14 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.actuation.sizing import size_actuators, sized_parameters
-from cosim.actuation.spec import actuator_specs
 from cosim.master.drives import FmuDrive
 from cosim.master.reference import Reference
-from cosim.master.runs import pattern_torques
+from cosim.master.runs import sized_actuators
 from cosim.master.wiring import build_actuators
 from cosim.model.body import JOINTS
-from cosim.model.setup import pattern_of, setup
+from cosim.model.setup import requested_pattern
 from cosim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,11 +69,9 @@ def main() -> None:
     parser.add_argument("--delta", type=float, default=0.01, help="deflection, rad (default 0.01)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
-    s = setup(load(ROOT / "scenarios" / "paper.yaml", args.set))
-    pattern = pattern_of(s, s.scenario["control"]["xed"], s.scenario["control"]["xsd"])
-    specs = actuator_specs(s.scenario["actuators"])
-    _, table = pattern_torques(s, pattern)
-    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    s, pattern, _, _ = requested_pattern(load(ROOT / "scenarios" / "paper.yaml", args.set))
+    sized = sized_actuators(s, pattern)
+    specs, table, parameters = sized.specs, sized.torques, sized.parameters
     reference = Reference.from_pattern(pattern, H, table)
     for delta in (args.delta, -args.delta):
         print(f"deflection {delta:+.3f} rad in 10 ms, held 10 ms (positive: the wire shortens)")

@@ -20,11 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.actuation.sizing import size_actuators, sized_parameters
-from cosim.actuation.spec import actuator_specs
-from cosim.master.runs import pattern_torques, simulate_pattern
+from cosim.master.runs import simulate_pattern, sized_actuators
 from cosim.model.body import JOINTS
-from cosim.model.setup import pattern_of, setup
+from cosim.model.setup import requested_pattern
 from cosim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,11 +35,9 @@ def main() -> None:
                         help="K_p,K_i pairs (default: 0,0 0.3,0.1 0.5,0.2 0.7,0.3 1,0.5)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
-    s = setup(load(ROOT / "scenarios" / "paper.yaml", args.set))
-    pattern = pattern_of(s, s.scenario["control"]["xed"], s.scenario["control"]["xsd"])
-    specs = actuator_specs(s.scenario["actuators"])
-    _, table = pattern_torques(s, pattern)
-    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    s, pattern, _, _ = requested_pattern(load(ROOT / "scenarios" / "paper.yaml", args.set))
+    sized = sized_actuators(s, pattern)
+    specs, table, parameters = sized.specs, sized.torques, sized.parameters
     h = s.scenario["plant"]["time_step"]
     print(f"the paper's robot on its sized SMA joints: {args.stand:g} s standing, then the pattern "
           f"(Tc = {s.gait.cycle_time:g} s)")

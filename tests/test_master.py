@@ -169,17 +169,15 @@ def test_the_fixtures_warm_up_is_the_starts_whatever_the_pattern_does_later(pape
     with a torque the start pose does not need."""
     from dataclasses import replace
 
-    from cosim.actuation.sizing import size_actuators, sized_parameters
     from cosim.master.drives import FmuDrive
     from cosim.master.reference import Reference
-    from cosim.master.runs import pattern_torques
+    from cosim.master.runs import sized_actuators
     from cosim.master.wiring import build_actuators
 
     s, pattern = paper
-    specs = actuator_specs(s.scenario["actuators"])
-    _, table = pattern_torques(s, pattern)
-    parameters = sized_parameters(size_actuators(s, table, specs), specs)
-    reference = Reference.from_pattern(pattern, 1e-3, table)
+    sized = sized_actuators(s, pattern)
+    specs, parameters = sized.specs, sized.parameters
+    reference = Reference.from_pattern(pattern, 1e-3, sized.torques)
     later = reference.tau.copy()
     later[1:] = later[1:] * 3.0 + 0.05   # a different load from the first step on
     start_only = np.repeat(reference.tau[:1], len(reference.tau), axis=0)  # the start's torque, throughout
@@ -201,13 +199,11 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     feedback holding every joint within 0.1 rad of the pose and the trunk within 0.05 rad of
     upright.  With the gains the drive had before (K_p 1, K_i 0.5 /s) the loop through the wires'
     thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s)."""
-    from cosim.actuation.sizing import size_actuators, sized_parameters
-    from cosim.master.runs import pattern_torques
+    from cosim.master.runs import sized_actuators
 
     s, full = paper
-    specs = actuator_specs(s.scenario["actuators"])
-    _, table = pattern_torques(s, full)
-    parameters = sized_parameters(size_actuators(s, table, specs), specs)
+    sized = sized_actuators(s, full)
+    specs, table, parameters = sized.specs, sized.torques, sized.parameters
     n = 21  # the pattern's first 20 ms: the run is the stand
     pattern = type(full)(time=full.time[:n], columns={k: v[:n] for k, v in full.columns.items()},
                          contact={k: v[:n] for k, v in full.contact.items()})

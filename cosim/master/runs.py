@@ -98,3 +98,24 @@ def pattern_torques(s: Setup, pattern: Pattern) -> tuple[RunResult, dict[str, np
         table[f"tau_{j}"] = torques[:, i]
         table[f"{j}_ref"] = reference.q[:len(torques), i]
     return result, table
+
+
+@dataclass(frozen=True)
+class SizedActuators:
+    """What a lockstep run of a pattern on the scenario's actuators needs."""
+
+    specs: dict[str, ActuatorSpec]
+    torques: dict[str, np.ndarray]         # the ideal-tracking table (``pattern_torques``)
+    parameters: dict[str, dict[str, float]]  # the sizing's FMU start values per joint
+
+
+def sized_actuators(s: Setup, pattern: Pattern) -> SizedActuators:
+    """The scenario's actuators sized for ``pattern`` as the filter sizes them (its torque and
+    sizing stages, without their verdicts: a failure raises)."""
+    from ..actuation.sizing import size_actuators, sized_parameters
+    from ..actuation.spec import actuator_specs
+
+    specs = actuator_specs(s.scenario["actuators"])
+    _, table = pattern_torques(s, pattern)
+    return SizedActuators(specs, table, sized_parameters(size_actuators(s, table, specs), specs))
+
