@@ -1,10 +1,11 @@
 # yaml-language-server: $schema=../cosim/data/scenario.schema.json
 # The paper's robot with fast actuators: a DC-motor joint (PD position loop, torque limit) on
 # every joint, in lockstep with the PyBullet biped.  `cosim simulate scenarios/paper_dc.yaml`
-# walks the whole pattern.  The coupling is explicit (torque held over a communication step), so
-# the step is 0.25 ms: the PD's damping must stay below 2 I/h for the foot's small inertia.  At
-# this step the implicit coupling gives the same walk (within 1.3 % of each joint's range, measured)
-# at 2.5 times the cost, and at 0.5 or 1 ms it does not yet hold the stance foot (README, coupling).
+# walks the whole pattern.  PyBullet's contact needs its 0.25 ms step; the coupling is explicit
+# (torque held over a communication step), so the FMUs exchange at every step: the PD's damping
+# must stay below 2 I/h for the foot's small inertia.  The implicit coupling gives the same walk
+# (within 1.3 % of each joint's range, measured) and lets the FMUs exchange every 1 ms (tested),
+# but costs 1.1-1.4 times as much here (README, the co-simulation).
 name: paper_dc
 robot:
   height: 0.40        # m
