@@ -118,4 +118,3 @@ def sized_actuators(s: Setup, pattern: Pattern) -> SizedActuators:
     specs = actuator_specs(s.scenario["actuators"])
     _, table = pattern_torques(s, pattern)
     return SizedActuators(specs, table, sized_parameters(size_actuators(s, table, specs), specs))
-

@@ -15,14 +15,16 @@ joint's stiffness and damping), using the robot's joint-space mass matrix M and 
 
 a 6×6 solve (a is the actuated joints), with M⁻¹ restricted to the motions that keep the feet's
 contact points still (``joint_response``).  The robot's response ([M⁻¹]ₐₐ and [M⁻¹c]ₐ, with the
-contact points that touch) is taken at the communication point, with K and D, and held with them
-over the communication step, as a linearly implicit co-simulation holds its Jacobians over a
-macro step: where the FMUs exchange at every physics step, it is the present one.  This is the stable-PD formulation of Tan, Liu and Turk
-(2011) with the actuator's own K and D, and a linearly implicit co-simulation coupling in the
-sense of Arnold and of Kübler and Schiehlen: the stiffness and damping are integrated implicitly,
-the FMU's own states (a wire's temperature) stay explicit over the communication step.  What
-the prediction leaves out: contacts that begin or end within the step, friction limits, and the
-torque's change through the FMU's states within a step.
+feet's contact points of that moment) is taken at the communication point, with K and D, and held
+with them over the communication step, as a linearly implicit co-simulation holds its Jacobians
+over a macro step (where the FMUs exchange at every physics step, it is the present one).  This is
+the stable-PD formulation of Tan, Liu and Turk (2011) with the actuator's own K and D, and a
+linearly implicit co-simulation coupling in the sense of Arnold and of Kübler and Schiehlen: the
+stiffness and damping are integrated implicitly, the FMU's own states (a wire's temperature)
+stay explicit over the communication step.  What the prediction leaves out: contacts that begin
+or end within the step, friction limits, and the torque's change through the FMU's states within
+a step (an SMA joint's martensite fraction, which a deflection moves: 20 ms after one the joint
+pushes back with 0.28-0.40 of its elastic K, benchmarks/sma_stiffness.py).
 """
 
 from __future__ import annotations
