@@ -2,7 +2,7 @@
 
 1. Lockstep overhead: wall time of the co-simulation over the sum of the wall times of PyBullet
    stepping the same steps alone (replaying the torques) and of the FMUs stepping the same steps
-   alone (replaying their inputs).  Goal <= 1.15.
+   alone (replaying their inputs).  Goal <= 1.10 (issue 11; issue 15 asks 1.05).
 2. Our master stepping one actuator FMU against ``fmpy.simulate_fmu`` and libcosimpy on the same
    FMU and the same number of steps.  Goal: not slower than simulate_fmu, several times faster
    than libcosimpy.
@@ -70,12 +70,17 @@ def _ratio(s) -> int:
     return communication_ratio(s.scenario["plant"]["time_step"], s.scenario["plant"]["communication_step"])
 
 
+def _steps(s, pattern) -> int:
+    """The pattern's physics steps."""
+    return int(round(pattern.time[-1] / s.scenario["plant"]["time_step"]))
+
+
 def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
     """``steps`` physics steps of the scenario's co-simulation, with its physics and
     communication steps and its coupling, against PyBullet and the FMUs alone."""
     s = setup(load(scenario_path))
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
-    steps = min(steps, int(round(pattern.time[-1] / s.scenario["plant"]["time_step"])))  # the pattern's physics steps
+    steps = min(steps, _steps(s, pattern))
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         capture = _Capture(_ratio(s))
@@ -156,7 +161,7 @@ def realtime_factor(scenario_path: Path) -> dict:
     s = setup(load(scenario_path))
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
     with tempfile.TemporaryDirectory() as tmp:
-        master, plant, reference, result, wall = _cosim(s, pattern, Path(tmp), len(pattern.time) - 1, None)
+        master, plant, reference, result, wall = _cosim(s, pattern, Path(tmp), _steps(s, pattern), None)
         master.close()
     return {"simulated_s": result.time, "wall_s": wall, "factor": result.time / wall}
 
@@ -165,7 +170,7 @@ def main(scenario_path: Path, steps: int) -> None:
     lock = lockstep_overhead(scenario_path, steps)
     print(f"lockstep overhead over {lock['steps']} steps: co-simulation {lock['cosim_s']:.3f} s / (PyBullet alone "
           f"{lock['pybullet_alone_s']:.3f} s + 6 FMUs alone {lock['fmus_alone_s']:.3f} s) = ratio {lock['ratio']:.3f} "
-          f"(goal <= 1.15)")
+          f"(goal <= 1.10)")
     fmu = Path("fmus") / "SMAJointActuator.fmu"
     one = one_fmu(fmu, steps)
     line = (f"one FMU ({fmu}), {one['steps']} steps: our master {one['ours_s']:.3f} s, fmpy.simulate_fmu "
