@@ -198,7 +198,8 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     for 8 s (the lockstep of paper.yaml: PyBullet at 0.25 ms, the FMUs every 1 ms), the drives'
     feedback holding every joint within 0.1 rad of the pose and the trunk within 0.05 rad of
     upright.  With the gains the drive had before (K_p 1, K_i 0.5 /s) the loop through the wires'
-    thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s)."""
+    thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s).  Standing, the
+    SMA lockstep's traces carry no numerical oscillation (issue 11's spectrum check)."""
     from cosim.master.runs import sized_actuators
 
     s, full = paper
@@ -220,4 +221,12 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
         assert np.max(np.abs(stood.table[j][late] - stood.table[f"{j}_ref"][late])) < 0.1, j
     assert np.max(np.abs(pitch[late])) < 0.05
     assert np.ptp(pitch[late]) < 0.5 * np.ptp(pitch[early])  # the trunk's sway dies down
+    # no numerical oscillation (issue 11): under 1 % of each joint's variance above 10 Hz
+    window = (t > 0.5) & (t < 7.5)
+    for j in JOINTS:
+        x = stood.table[j][window]
+        x = x - np.polyval(np.polyfit(t[window], x, 1), t[window])
+        power = np.abs(np.fft.rfft(x * np.hanning(len(x)))) ** 2
+        f = np.fft.rfftfreq(len(x), t[1] - t[0])
+        assert power[f > 10].sum() < 0.01 * power[1:].sum(), j
     assert runs["before"].result.fallen and runs["before"].result.time < 8.0, runs["before"].result.describe()
