@@ -53,8 +53,9 @@ def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None,
     turn the whole body, not the foot; predicted without it, a stance joint would see only the
     foot's inertia): [C]ₐₐ, how the actuated joints accelerate under their own torques, and [C·c]ₐ,
     under the bias forces c.  C·[Sᵀ c] = M⁻¹B − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J M⁻¹B, B = [Sᵀ c], in two solves
-    (one factorisation of M for B and Jᵀ together) and no inverse: this runs at every physics step,
-    and small numpy calls cost more than their flops."""
+    (one factorisation of M for B and Jᵀ together) and no inverse: this runs at every communication
+    point (every physics step where the FMUs exchange at each), and small numpy calls cost more
+    than their flops."""
     n, k = len(mass_matrix), len(actuated)
     selector = np.zeros((n, k + 1))
     selector[actuated, np.arange(k)] = 1.0
