@@ -120,6 +120,21 @@ def test_an_fmu_without_directional_derivatives_is_probed_by_a_central_differenc
     probed.close()
 
 
+@pytest.mark.parametrize("path", ["DCMotorJoint.fmu", "fmi3/DCMotorJoint.fmu"])
+def test_the_master_takes_the_fmus_own_derivatives_in_fmi2_and_fmi3(path):
+    # FMI 3.0 spells the capability providesDirectionalDerivatives, which FMPy 0.3.32 does not read
+    # (it reports False): the master reads the XML itself, and gets the exact -K_p, -K_d (a central
+    # difference, the fallback, carries its rounding)
+    interface = open_fmu(ROOT / "fmus" / path)
+    assert interface.derivatives == {"cs", "me"}
+    inst = FmuInstance(interface, "pd", ["theta_ref", "theta", "omega"], ["tau"], {"K_p": 7.0, "K_d": 0.3})
+    inst.input_values[:] = [0.1, 0.05, 0.2]
+    inst.reset()
+    assert inst.provides_derivatives
+    assert (inst.derivative(0, 1), inst.derivative(0, 2)) == (-7.0, -0.3)
+    inst.close()
+
+
 def test_joint_response_is_the_constrained_inverse_restricted_to_the_joints():
     """joint_response's two solves against the written-out definition (an inverse, then the
     projection), on a random SPD mass matrix and redundant contact rows (two points of one sole),

@@ -85,6 +85,7 @@ class FmuInterface:
     number_of_states: int
     model_description: object    # fmpy's ModelDescription, for FMPy's classes
     sha256: str = ""             # of the archive: what the interface was read from
+    derivatives: frozenset = frozenset()  # the kinds ("cs", "me") that provide directional derivatives
 
     def variable(self, name: str, causality: tuple[str, ...] | None = None, purpose: str = "") -> FmuVariable:
         """The variable ``name``; an FmuError naming the FMU and the variable if it is not there."""
@@ -179,9 +180,24 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
         for v in md.modelVariables
     }
     token = getattr(md, "instantiationToken", None) or md.guid
+    with zipfile.ZipFile(path) as z, z.open("modelDescription.xml") as xml:
+        derivatives = _derivative_kinds(xml, version)
     return FmuInterface(path=path, fmi_version=version, model_name=md.modelName, token=token,
                         co_simulation=cs, model_exchange=me, variables=variables,
-                        number_of_states=len(md.derivatives), model_description=md, sha256=digest)
+                        number_of_states=len(md.derivatives), model_description=md, sha256=digest,
+                        derivatives=derivatives)
+
+
+def _derivative_kinds(xml, version: str) -> frozenset:
+    """Which interfaces declare directional derivatives, read from the XML itself: FMI 3.0 names
+    the attribute providesDirectionalDerivatives, which FMPy 0.3.32 does not read (it keeps the
+    FMI 2.0 name, and reports False for every FMI 3.0 FMU)."""
+    from xml.etree.ElementTree import parse
+
+    attribute = "providesDirectionalDerivatives" if version.startswith("3") else "providesDirectionalDerivative"
+    root = parse(xml).getroot()
+    return frozenset(kind for kind, tag in (("cs", "CoSimulation"), ("me", "ModelExchange"))
+                     if any(e.get(attribute) in ("true", "1") for e in root.findall(tag)))
 
 
 def _fmi_version(xml) -> str | None:

@@ -131,10 +131,19 @@ class FmuInstance:
         self._in_ptr = self.input_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._out_ptr = self.output_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.log: deque[str] = deque(maxlen=20)
-        self.time = 0.0
+        # the instance's time, in an array so that a batch (batch.py) can advance it from C
+        self._clock = np.zeros(1)
         self._trail = -1  # this instance's slot in a watched worker's Trail, once instantiated
         self._fmu = None
         self._derivative_calls: dict = {}  # (output, input) -> a call on preallocated arrays
+
+    @property
+    def time(self) -> float:
+        return float(self._clock[0])
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self._clock[0] = value
 
     # ---------------------------------------------------------------- life cycle
 
@@ -322,10 +331,7 @@ class FmuInstance:
 
     @functools.cached_property
     def provides_derivatives(self) -> bool:
-        md = self.interface.model_description
-        kind = md.coSimulation if self.kind == "cs" else md.modelExchange
-        return bool(getattr(kind, "providesDirectionalDerivative", False)
-                    or getattr(kind, "providesDirectionalDerivatives", False))
+        return self.kind in self.interface.derivatives
 
     def derivative(self, output_index: int, input_index: int) -> float:
         """d output / d input (indices into this instance's outputs and inputs) at the inputs set
