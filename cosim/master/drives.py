@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..actuation.spec import SIGNALS
+from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuRunError
 from ..model.body import JOINTS
 from ..plant.coupling import LinearTorque
@@ -72,6 +73,7 @@ class FmuDrive:
         self.linear = LinearTorque(self.torque, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
         self._command = Command(linear=self.linear) if self.implicit else Command(torque=self.torque)
         # per actuator and joint: the instance's inputs that carry its angle and rate
+        self._batch: InstanceBatch | None = None  # made by reset, once the instances exist
         self._probes = [[(joint, slot, a.input_roles.index((joint, "theta")), a.input_roles.index((joint, "omega")))
                          for joint, slot in zip(a.joints, a.tau_slots)] for a in actuators]
         # per actuator: where each FMU input comes from in the (role, joint) signal table, and
@@ -95,6 +97,11 @@ class FmuDrive:
         self._start_pose_inputs()
         for instance, _, _ in self._wiring:
             instance.reset(0.0)
+        # the same calls as exchange's loop below, made from C in one call (fmi/batch.py), where
+        # the extension is compiled and serves every instance
+        self._batch = InstanceBatch.for_instances(
+            [w[0] for w in self._wiring], [w[1] for w in self._wiring], self._probes,
+            self._signals, self.torque, self.linear.stiffness, self.linear.damping, linearise=self.implicit)
 
     def _start_pose_inputs(self) -> None:
         """Every instance's inputs for the robot in its start pose at rest, the previews the
@@ -139,7 +146,23 @@ class FmuDrive:
         signals[3] = q_ref if q_ahead is None else q_ahead
         if tau_ahead is not None:
             signals[4] = tau_ahead
-        flat = signals.ravel()
+        torque, linear = self.torque, self.linear
+        if self._batch is not None:
+            self._batch.exchange(h, self.implicit and linearise)
+        else:
+            self._exchange_each(h, linearise)
+        if not np.isfinite(torque).all():  # one check per communication point, for every instance
+            joint = int(np.flatnonzero(~np.isfinite(torque))[0])
+            a = next(a for a in self.actuators if joint in a.joints)
+            raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "
+                              f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")
+        if self.implicit:
+            linear.theta0[:], linear.omega0[:] = q, qd
+            linear.point += 1
+
+    def _exchange_each(self, h: float, linearise: bool) -> None:
+        """The communication point instance by instance, from Python (what the batch does in C)."""
+        flat = self._signals.ravel()
         torque, linear = self.torque, self.linear
         for (instance, sources, pairs), probes in zip(self._wiring, self._probes):
             flat.take(sources, out=instance.input_values)
@@ -152,14 +175,6 @@ class FmuDrive:
                     linear.stiffness[joint] = instance.derivative(slot, theta_in)
                     linear.damping[joint] = instance.derivative(slot, omega_in)
             instance.step(h, push_inputs=False)
-        if not np.isfinite(torque).all():  # one check per communication point, for every instance
-            joint = int(np.flatnonzero(~np.isfinite(torque))[0])
-            a = next(a for a in self.actuators if joint in a.joints)
-            raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "
-                              f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")
-        if self.implicit:
-            linear.theta0[:], linear.omega0[:] = q, qd
-            linear.point += 1
 
     def hold(self, steps: int) -> None:
         """The fixture's experiment: every instance sees the start pose at rest (the previews the

@@ -1,0 +1,128 @@
+/* One communication point of several Co-Simulation FMU instances in one call from Python.
+ *
+ * The master's lockstep exchanges with every actuator instance at every communication point:
+ * inputs in (SetReal), outputs out (GetReal), optionally each joint's dtau/dtheta and dtau/domega
+ * (GetDirectionalDerivative), then DoStep.  From Python that is three or more ctypes calls per
+ * instance, about 0.8 us each, which for six DC joints at a 0.25 ms physics step cost as much as
+ * the FMUs' own work and a third of PyBullet's step.  Here the same calls, in the same order and
+ * on the same buffers, are made from C: the results are bit for bit those of the Python path
+ * (cosim/fmi/batch.py keeps it, and tests/test_batch.py compares the two).
+ *
+ * Nothing here knows a model: the plan is a table of addresses that batch.py builds from FMPy's
+ * loaded instances (function pointers of the FMU's binary, its component, the value references
+ * and the numpy buffers the instances already own).  FMI 2.0 and 3.0 differ only in signatures.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+typedef int (*set2_f)(void*, const uint32_t*, size_t, const double*);
+typedef int (*get2_f)(void*, const uint32_t*, size_t, double*);
+typedef int (*dd2_f)(void*, const uint32_t*, size_t, const uint32_t*, size_t, const double*, double*);
+typedef int (*step2_f)(void*, double, double, int);
+typedef int (*set3_f)(void*, const uint32_t*, size_t, const double*, size_t);
+typedef int (*get3_f)(void*, const uint32_t*, size_t, double*, size_t);
+typedef int (*dd3_f)(void*, const uint32_t*, size_t, const uint32_t*, size_t, const double*, size_t, double*, size_t);
+typedef int (*step3_f)(void*, double, double, bool, bool*, bool*, bool*, double*);
+
+/* One instance's row of the plan: int64 words, in this order (batch.py's PLAN_FIELDS). */
+enum {
+    P_FMI3, P_SET, P_GET, P_DERIVATIVE, P_STEP, P_COMPONENT,
+    P_N_IN, P_N_OUT, P_IN_VR, P_OUT_VR, P_SOURCES, P_IN_VALUES, P_OUT_VALUES,
+    P_N_JOINTS, P_JOINTS, P_TRAIL, P_WIDTH
+};
+/* what failed, for batch.py's message (same words as FmuInstance's) */
+enum { CALL_SET = 0, CALL_GET = 1, CALL_DERIVATIVE = 2, CALL_STEP = 3 };
+
+#define PTR(type, word) ((type)(intptr_t)(word))
+
+static int derivative(const int64_t* p, uint32_t unknown, uint32_t known, double* out) {
+    const double seed = 1.0;
+    if (p[P_FMI3])
+        return PTR(dd3_f, p[P_DERIVATIVE])(PTR(void*, p[P_COMPONENT]), &unknown, 1, &known, 1, &seed, 1, out, 1);
+    return PTR(dd2_f, p[P_DERIVATIVE])(PTR(void*, p[P_COMPONENT]), &unknown, 1, &known, 1, &seed, out);
+}
+
+/* exchange(plan, n, times, signals, torque, stiffness, damping, h, linearise, trail) -> None or
+ * (instance, call, status).  plan: n x P_WIDTH int64; times: each instance's time (advanced by h);
+ * signals: the flat (role, joint) table each instance's inputs are gathered from; torque,
+ * stiffness, damping: per joint; trail: 0 or the address of three addresses (index int, call
+ * int, time double) written before each DoStep, as FmuInstance.step writes Trail. */
+static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "exchange takes 10 arguments");
+        return NULL;
+    }
+    const int64_t* plan = PyLong_AsVoidPtr(args[0]);
+    const Py_ssize_t n = PyLong_AsSsize_t(args[1]);
+    double* times = PyLong_AsVoidPtr(args[2]);
+    const double* signals = PyLong_AsVoidPtr(args[3]);
+    double* torque = PyLong_AsVoidPtr(args[4]);
+    double* stiffness = PyLong_AsVoidPtr(args[5]);
+    double* damping = PyLong_AsVoidPtr(args[6]);
+    const double h = PyFloat_AsDouble(args[7]);
+    const int linearise = PyObject_IsTrue(args[8]);
+    const int64_t* trail = PyLong_AsVoidPtr(args[9]);
+    if (PyErr_Occurred()) return NULL;
+
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const int64_t* p = plan + i * P_WIDTH;
+        void* component = PTR(void*, p[P_COMPONENT]);
+        const size_t n_in = (size_t)p[P_N_IN], n_out = (size_t)p[P_N_OUT];
+        const uint32_t* in_vr = PTR(const uint32_t*, p[P_IN_VR]);
+        const uint32_t* out_vr = PTR(const uint32_t*, p[P_OUT_VR]);
+        const int64_t* sources = PTR(const int64_t*, p[P_SOURCES]);
+        double* in_values = PTR(double*, p[P_IN_VALUES]);
+        double* out_values = PTR(double*, p[P_OUT_VALUES]);
+        int status;
+
+        for (size_t k = 0; k < n_in; k++) in_values[k] = signals[sources[k]];
+        status = p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, in_vr, n_in, in_values, n_in)
+                           : PTR(set2_f, p[P_SET])(component, in_vr, n_in, in_values);
+        if (status > 1) return Py_BuildValue("(nii)", i, CALL_SET, status);
+        status = p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, out_vr, n_out, out_values, n_out)
+                           : PTR(get2_f, p[P_GET])(component, out_vr, n_out, out_values);
+        if (status > 1) return Py_BuildValue("(nii)", i, CALL_GET, status);
+
+        /* per joint of the instance: joint index, its torque's output slot, its theta and omega inputs */
+        const int64_t* joints = PTR(const int64_t*, p[P_JOINTS]);
+        for (int64_t j = 0; j < p[P_N_JOINTS]; j++) {
+            const int64_t* row = joints + 4 * j;
+            torque[row[0]] = out_values[row[1]];
+            if (linearise) {
+                status = derivative(p, out_vr[row[1]], in_vr[row[2]], &stiffness[row[0]]);
+                if (status <= 1) status = derivative(p, out_vr[row[1]], in_vr[row[3]], &damping[row[0]]);
+                if (status > 1) return Py_BuildValue("(nii)", i, CALL_DERIVATIVE, status);
+            }
+        }
+
+        if (trail) {
+            *PTR(int*, trail[0]) = (int)p[P_TRAIL];
+            *PTR(int*, trail[1]) = 2;  /* Trail.CALLS: doStep */
+            *PTR(double*, trail[2]) = times[i];
+        }
+        if (p[P_FMI3]) {
+            bool event = false, terminate = false, early = false;
+            double last = 0.0;
+            status = PTR(step3_f, p[P_STEP])(component, times[i], h, true, &event, &terminate, &early, &last);
+        } else {
+            status = PTR(step2_f, p[P_STEP])(component, times[i], h, 1);
+        }
+        if (status > 1) return Py_BuildValue("(nii)", i, CALL_STEP, status);
+        times[i] += h;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"exchange", (PyCFunction)(void (*)(void))exchange, METH_FASTCALL,
+     "One communication point of the planned instances (see cosim/fmi/batch.py)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_batch", NULL, -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__batch(void) { return PyModule_Create(&module); }
