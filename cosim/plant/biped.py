@@ -141,6 +141,11 @@ class BipedPlant:
         self._response_point, self._response = None, None  # the implicit coupling's, per communication point
         dofs = len(self.base_index) + len(self.joint_index)
         self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
+        # observe(): PyBullet's joint states of the base's 3 and the 6 actuated joints, in that
+        # order, land at these indices of the all-dofs arrays
+        self._observed = self.base_index + self.joint_index
+        self._observed_at = np.array(self._observed)
+        self._fall_hip = self.settings.fall_hip_fraction * self.body.standing_hip_height
         self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
         self.time = 0.0
 
@@ -287,23 +292,20 @@ class BipedPlant:
 
     def observe(self) -> PlantState:
         pb, c = self.pb, self.client
-        js = pb.getJointStates(self.robot, self.base_index + self.joint_index, physicsClientId=c)
-        base = np.array([s[0] for s in js[:3]])
-        q = np.array([s[0] for s in js[3:]])
-        qd = np.array([s[1] for s in js[3:]])
+        # one conversion of PyBullet's tuples (position, rate, reaction forces, applied torque):
+        # this runs at every physics step, and per-element numpy calls cost more than the data
+        js = pb.getJointStates(self.robot, self._observed, physicsClientId=c)
+        states = np.array([(s[0], s[1], s[3]) for s in js])
+        base, q, qd = states[:3, 0], states[3:, 0], states[3:, 1]
         # every degree of freedom by PyBullet's index, for the implicit coupling's mass matrix
-        self._q_all[self.base_index], self._q_all[self.joint_index] = base, q
-        self._qd_all[self.base_index], self._qd_all[self.joint_index] = [s[1] for s in js[:3]], qd
-        if self._torque_mode:
-            applied = self._torque.copy()
-        else:
-            applied = np.array([s[3] for s in js[3:]])
+        self._q_all[self._observed_at], self._qd_all[self._observed_at] = states[:, 0], states[:, 1]
+        applied = self._torque.copy() if self._torque_mode else states[3:, 2]
         reason = ""
-        if not np.isfinite(q.sum() + qd.sum() + base.sum()):  # a NaN or inf anywhere reaches the sum
+        if not np.isfinite(states[:, :2].sum()):  # a NaN or inf anywhere reaches the sum
             reason = "the state is not finite"
         elif abs(base[2]) > self.settings.fall_pitch:
             reason = f"trunk pitch {np.degrees(base[2]):.0f} deg"
-        elif base[1] < self.settings.fall_hip_fraction * self.body.standing_hip_height:
+        elif base[1] < self._fall_hip:
             reason = f"hip height {base[1] * 1000:.0f} mm"
         return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, fallen=bool(reason),
                           fall_reason=reason)
