@@ -17,6 +17,10 @@ from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
 from .spec import ActuatorSpec, preview_inputs
 
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
+# s: the longest RK4 substep of an actuator FMU here (cs_max_step, or ours for ME).  Measured on
+# the paper grid's 24 candidates that reach this stage, against 0.25 ms: 1 ms moves their real
+# margins by at most 0.93 %, 2.5 ms by 3.9 % and 5 ms by 5.9 % (at 2.4 and 1.7 times less work)
+SUBSTEP = 1e-3
 
 
 def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
@@ -31,7 +35,7 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
     load = np.interp(t_comm, time, tau_load)
     start = spec.real_parameters(sized, model)
     if _is_parameter(model, "cs_max_step"):
-        start.setdefault("cs_max_step", min(step, 1e-3))
+        start.setdefault("cs_max_step", min(step, SUBSTEP))
     # a drive with preview inputs sees the pattern its preview_time ahead (held at the end)
     later = t_comm + spec.preview_time(sized, model)
     needed = tau_load if planned is None else planned
@@ -66,7 +70,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
         start["theta"] = theta0
     previews = preview_inputs(model)
     inputs = ["theta_ref", "tau_load"] + previews
-    inst = FmuInstance(model, "real", inputs, ["theta"], start, kind=spec.kind, max_step=min(step, 1e-3))
+    inst = FmuInstance(model, "real", inputs, ["theta"], start, kind=spec.kind, max_step=min(step, SUBSTEP))
     theta = np.zeros_like(ref)
     try:
         inst.reset()
@@ -94,7 +98,7 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
     v = spec.variables
     previews = spec.roles[3:]
     inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]], start,
-                       kind=spec.kind, max_step=min(step, 1e-3))
+                       kind=spec.kind, max_step=min(step, SUBSTEP))
     theta = np.zeros_like(ref)
     try:
         inst.input_values[:] = [ref[0], ref[0], 0.0] + [ahead_start[r] for r in previews]
