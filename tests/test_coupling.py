@@ -135,6 +135,22 @@ def test_the_master_takes_the_fmus_own_derivatives_in_fmi2_and_fmi3(path):
     inst.close()
 
 
+def test_the_fmus_jacobian_follows_its_inputs():
+    # our FMUs evaluate the Jacobians once per state and inputs and serve every derivative call from
+    # them (two per joint and point): a change of the inputs must give the derivatives there, e.g. a
+    # DC motor's stiffness K_p unsaturated, 0 in its torque limit
+    inst = FmuInstance(open_fmu(ROOT / "fmus" / "DCMotorJoint.fmu"), "pd", ["theta_ref", "theta", "omega"], ["tau"],
+                       {"K_p": 7.0, "K_d": 0.3, "tau_max": 1.0})
+    inst.reset()
+    seen = []
+    for theta in (0.0, -1.0, 0.0):  # 7 N.m of demand saturates at 1 N.m
+        inst.input_values[:] = [0.0, theta, 0.0]
+        inst.set_inputs()
+        seen.append((inst.derivative(0, 1), inst.derivative(0, 2)))
+    inst.close()
+    assert seen == [(-7.0, -0.3), (0.0, 0.0), (-7.0, -0.3)]
+
+
 def test_joint_response_is_the_constrained_inverse_restricted_to_the_joints():
     """joint_response's two solves against the written-out definition (an inverse, then the
     projection), on a random SPD mass matrix and redundant contact rows (two points of one sole),

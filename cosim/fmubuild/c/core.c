@@ -154,7 +154,7 @@ void core_reset(Core* c) {
     memcpy(c->p, MODEL.p_start, MODEL.np * sizeof(double));
     c->max_step = 1e-4;  /* description.py's DEFAULT_STEP: within 0.1 % of the converged solution */
     c->substeps = 1;
-    c->y_valid = c->dx_valid = 0;
+    c->y_valid = c->dx_valid = c->jac_valid = 0;
     c->hn = 0;
 }
 
@@ -321,7 +321,14 @@ static int update_outputs(Core* c) {
 }
 static int update_derivatives(Core* c) { return update(c, MODEL.ode, c->dx, &c->dx_valid, "derivatives"); }
 
-static void invalidate(Core* c) { c->y_valid = c->dx_valid = 0; }
+static void invalidate(Core* c) { c->y_valid = c->dx_valid = c->jac_valid = 0; }
+
+/* Model Exchange's time: what the outputs, derivatives and Jacobians are evaluated at (a delay's
+ * values depend on it), so the cached ones are stale once it moves */
+void core_set_time(Core* c, double time) {
+    c->time = time;
+    invalidate(c);
+}
 
 static int settable_now(Core* c, VariableKind kind) {
     int before_run = c->mode == MODE_INSTANTIATED || c->mode == MODE_INITIALIZATION;
@@ -435,13 +442,18 @@ int core_derivatives(Core* c, double dx[], size_t n) {
 
 int core_directional(Core* c, const unsigned unknown[], size_t n_unknown, const unsigned known[], size_t n_known,
                      const double seed[], double sensitivity[]) {
-    if (delayed_values(c, c->time, c->x)) goto failed;
-    c->arg[0] = c->x;
-    c->arg[1] = c->u;
-    c->arg[2] = c->p;
-    c->arg[3] = c->d;
-    c->res[0] = c->jyx; c->res[1] = c->jyu; c->res[2] = c->jfx; c->res[3] = c->jfu;
-    if (MODEL.jac(c->arg, c->res, c->iw, c->w, 0)) goto failed;
+    /* one evaluation of the full Jacobians serves every call until the time, states, inputs or
+     * parameters change (a master asks for dtau/dtheta and dtau/domega in two calls) */
+    if (!c->jac_valid) {
+        if (delayed_values(c, c->time, c->x)) goto failed;
+        c->arg[0] = c->x;
+        c->arg[1] = c->u;
+        c->arg[2] = c->p;
+        c->arg[3] = c->d;
+        c->res[0] = c->jyx; c->res[1] = c->jyu; c->res[2] = c->jfx; c->res[3] = c->jfu;
+        if (MODEL.jac(c->arg, c->res, c->iw, c->w, 0)) goto failed;
+        c->jac_valid = 1;
+    }
     for (size_t k = 0; k < n_unknown; k++) {
         size_t row;
         VariableKind kind = core_kind(unknown[k], &row);

@@ -42,6 +42,7 @@ typedef struct {
     double* y;    /* outputs, valid when y_valid */
     double* dx;   /* derivatives at (time, x, u), valid when dx_valid */
     int y_valid, dx_valid;
+    int jac_valid;  /* the Jacobians below are at (time, x, u), as y and dx */
     double max_step;  /* longest RK4 substep in a doStep, s */
     int substeps;     /* fewest RK4 substeps per doStep */
 
@@ -89,6 +90,7 @@ int core_derivatives(Core* c, double dx[], size_t n);
 int core_directional(Core* c, const unsigned unknown[], size_t n_unknown, const unsigned known[], size_t n_known,
                      const double seed[], double sensitivity[]);
 int core_set_states(Core* c, const double x[], size_t n);
+void core_set_time(Core* c, double time);
 int core_get_states(Core* c, double x[], size_t n);
 int core_do_step(Core* c, double t, double h);
 /* the delay history: started at the end of initialization, extended at each accepted step of an

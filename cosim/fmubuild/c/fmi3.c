@@ -88,7 +88,7 @@ void fmi3FreeInstance(fmi3Instance c) {
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    CORE(c)->time = startTime;
+    core_set_time(CORE(c), startTime);
     CORE(c)->mode = MODE_INITIALIZATION;
     return fmi3OK;
 }
@@ -338,7 +338,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUState
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
-    CORE(c)->time = time;
+    core_set_time(CORE(c), time);
     return fmi3OK;
 }
 
