@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuation.spec import SIGNALS
+from ..actuation.spec import PREVIEW_ROLES, SIGNALS
 from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuRunError
 from ..model.body import JOINTS
@@ -83,6 +83,8 @@ class FmuDrive:
         self._previews = np.zeros(len(JOINTS))
         for a in actuators:
             self._previews[a.joints] = a.previews
+        # whether any instance reads a preview signal (the rows after the joint interface's)
+        self._previewed = any(role in PREVIEW_ROLES for a in actuators for _, role in a.input_roles)
         self._wiring = [(a.instance,
                          np.array([SIGNALS.index(r) * len(JOINTS) + j for j, r in a.input_roles], dtype=np.intp),
                          list(zip(a.joints, a.tau_slots))) for a in actuators]
@@ -128,13 +130,6 @@ class FmuDrive:
         """The reference sample each joint's previews read at physics step k (the pattern's last
         sample once the preview runs past its end)."""
         return np.minimum(k + self._ahead, len(self.reference.q) - 1)
-
-    def ahead(self, k: int) -> np.ndarray:
-        return self.reference.q[self._rows(k), self._columns]
-
-    def _tau(self, k: int) -> np.ndarray:
-        tau = self.reference.tau
-        return np.zeros(len(JOINTS)) if tau is None else tau[self._rows(k), self._columns]
 
     def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float, linearise: bool = True,
                  q_ahead: np.ndarray | None = None, tau_ahead: np.ndarray | None = None) -> None:
@@ -191,7 +186,13 @@ class FmuDrive:
 
     def command(self, k: int, state) -> Command:
         if k % self.ratio == 0:
-            self.exchange(self.reference.q[k], state.q, state.qd, self.h, q_ahead=self.ahead(k), tau_ahead=self._tau(k))
+            if self._previewed:
+                rows = self._rows(k)
+                tau = self.reference.tau
+                self.exchange(self.reference.q[k], state.q, state.qd, self.h, q_ahead=self.reference.q[rows, self._columns],
+                              tau_ahead=None if tau is None else tau[rows, self._columns])
+            else:  # no instance reads a preview: skip looking ahead (the signals keep their start values)
+                self.exchange(self.reference.q[k], state.q, state.qd, self.h)
         return self._command
 
     def close(self) -> None:
