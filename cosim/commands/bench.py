@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..actuation.spec import actuator_specs
+from ..fmi.batch import InstanceBatch
 from ..fmi.fmu import open_fmu
 from ..fmi.instance import FmuInstance
 from ..master.algorithm import Master
@@ -98,22 +99,48 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
                 state = plant.step(torque=tau)
             plant_walls.append(time.perf_counter() - start)
             drift = float(np.max(np.abs(state.base - end_base)))
-            # the FMUs alone, replaying their inputs at the communication points
+            # the FMUs alone, replaying their inputs at the communication points, the calls made
+            # as the master makes them (batched from C where it batches)
             h = plant.settings.time_step * _ratio(s)
-            for a in master.drive.actuators:
-                a.instance.reset(0.0)
-            start = time.perf_counter()
-            for inputs in capture.inputs:
-                for a, values in zip(master.drive.actuators, inputs):
-                    a.instance.input_values[:] = values
-                    a.instance.set_inputs()
-                    a.instance.outputs()
-                    a.instance.step(h, push_inputs=False)
-            fmu_walls.append(time.perf_counter() - start)
+            fmu_walls.append(_fmus_alone(master.drive, capture.inputs, h))
             master.close()
         cosim_wall, plant_wall, fmu_wall = min(cosim_walls), min(plant_walls), min(fmu_walls)
     return {"steps": steps, "cosim_s": cosim_wall, "pybullet_alone_s": plant_wall, "fmus_alone_s": fmu_wall,
             "ratio": cosim_wall / (plant_wall + fmu_wall), "replay_drift": drift}
+
+
+def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> float:
+    """Wall time of the drive's instances stepping alone through the captured ``inputs``: each
+    point's inputs set, outputs read, one step (no derivatives: those are the coupling's)."""
+    instances = [a.instance for a in drive.actuators]
+    for inst in instances:
+        inst.reset(0.0)
+    plan = _replay_plan(instances)
+    batched = InstanceBatch.for_instances(instances, *plan) if drive._batch is not None else None
+    start = time.perf_counter()
+    if batched is not None:
+        table = plan[2]
+        for values in inputs:
+            np.concatenate(values, out=table)
+            batched.exchange(h, False)
+    else:
+        for values in inputs:
+            for inst, v in zip(instances, values):
+                inst.input_values[:] = v
+                inst.set_inputs()
+                inst.outputs()
+                inst.step(h, push_inputs=False)
+    return time.perf_counter() - start
+
+
+def _replay_plan(instances: list[FmuInstance]):
+    """A batch's wiring that reads every instance's inputs, in order, from one flat table."""
+    sizes = [len(i.input_vars) for i in instances]
+    offsets = np.cumsum([0] + sizes)
+    table = np.zeros(offsets[-1])
+    sources = [np.arange(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
+    # no joints: the replay reads the outputs but drives no torque
+    return sources, [[] for _ in instances], table, np.zeros(0), np.zeros(0), np.zeros(0)
 
 
 def one_fmu(path: Path, steps: int) -> dict:
