@@ -242,3 +242,22 @@ def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_
         power = np.abs(np.fft.rfft(x * window)) ** 2
         f = np.fft.rfftfreq(len(t), t[1] - t[0])
         assert power[f > 10].sum() < 0.01 * power[1:].sum(), j
+
+
+def test_the_prepared_step_gives_implicit_torque():
+    """ImplicitStep (prepared once per communication point, the plant's) against implicit_torque
+    (the definition) on random stiffnesses, dampings, a random SPD response and states."""
+    from cosim.plant.coupling import ImplicitStep
+
+    rng = np.random.default_rng(3)
+    n, h = 6, 2.5e-4
+    a = rng.normal(size=(n, n))
+    m_aa = a @ a.T + n * np.eye(n)
+    linear = LinearTorque(rng.normal(size=n), -rng.uniform(1, 50, n), -rng.uniform(0, 1, n), rng.normal(size=n),
+                          rng.normal(size=n))
+    drift = rng.normal(size=n)
+    step = ImplicitStep.prepare(linear, m_aa, drift, h)
+    for _ in range(5):
+        theta, omega = rng.normal(size=n), rng.normal(size=n)
+        np.testing.assert_allclose(step.torque(theta, omega), implicit_torque(linear, theta, omega, m_aa, drift, h),
+                                   rtol=1e-10, atol=1e-12)

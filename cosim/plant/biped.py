@@ -20,7 +20,7 @@ import numpy as np
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
-from .coupling import LinearTorque, implicit_torque, joint_response
+from .coupling import ImplicitStep, LinearTorque, joint_response
 from .urdf import BASE_JOINTS, biped_urdf
 
 CONTACT_MODELS = ("pybullet", "paper")
@@ -194,11 +194,11 @@ class BipedPlant:
             q, qd = list(self._q_all), list(self._qd_all)
             mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
             bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
-            self._response = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
+            m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
+            # held with K and D over the communication step: implicit_torque, prepared
+            self._response = ImplicitStep.prepare(linear, m_aa, drift, self.settings.time_step)
             self._response_point = linear.point
-        m_aa, drift = self._response
-        return implicit_torque(linear, self._q_all[actuated], self._qd_all[actuated], m_aa, drift,
-                               self.settings.time_step)
+        return self._response.torque(self._q_all[actuated], self._qd_all[actuated])
 
     def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:
         """Rows x and up of the Jacobian of every foot point touching the floor, over all the

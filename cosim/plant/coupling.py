@@ -85,3 +85,34 @@ def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, 
     system = -h * q[:, None] * m_aa
     system.flat[::len(system) + 1] += 1.0
     return np.linalg.solve(system, rhs)
+
+
+@dataclass(frozen=True)
+class ImplicitStep:
+    """``implicit_torque`` prepared once per communication point: with K, D, the response and h
+    held over the communication step, the torque is affine in the step's (θ, ω),
+
+        τ = A⁻¹·(τ0 − K·θ0 − D·ω0 − h·Q·[C·c]ₐ) + A⁻¹·K·θ + A⁻¹·Q·ω,  A = I − h·Q·[C]ₐₐ,
+
+    so each physics step costs two 6×6 products instead of a solve (the same torques to rounding)."""
+
+    offset: np.ndarray      # A⁻¹·(τ0 − K·θ0 − D·ω0 − h·Q·[C·c]ₐ)
+    by_theta: np.ndarray    # A⁻¹·diag(K)
+    by_omega: np.ndarray    # A⁻¹·diag(Q)
+
+    @classmethod
+    def prepare(cls, linear: LinearTorque, m_aa: np.ndarray, drift: np.ndarray, h: float) -> "ImplicitStep":
+        q = h * linear.stiffness + linear.damping
+        system = -h * q[:, None] * m_aa
+        system.flat[::len(system) + 1] += 1.0
+        n = len(q)
+        rhs = np.zeros((n, 2 * n + 1))  # one solve for the three: [constant | diag(K) | diag(Q)]
+        rhs[:, 0] = linear.tau0 - linear.stiffness * linear.theta0 - linear.damping * linear.omega0 - h * q * drift
+        rhs[np.arange(n), 1 + np.arange(n)] = linear.stiffness
+        rhs[np.arange(n), 1 + n + np.arange(n)] = q
+        x = np.linalg.solve(system, rhs)
+        return cls(x[:, 0], x[:, 1:n + 1], x[:, n + 1:])
+
+    def torque(self, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        return self.offset + self.by_theta @ theta + self.by_omega @ omega
+
