@@ -23,7 +23,13 @@ from .reference import Reference
 from .wiring import build_actuators, communication_ratio
 
 WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
-TORQUE_SOLVER_ITERATIONS = 100  # ideal-tracking runs for the torques (fewer let planned-stable patterns fall)
+# PyBullet's solver iterations.  Ideal tracking puts six position motors into the solver's
+# problem beside the contacts: fewer than 100 let planned-stable patterns fall.  Runs driven by the
+# actuators' torques leave it the contacts alone: on paper_dc's walk, 10, 20, 30, 50 and 100
+# iterations all stay within 0.07 % of each joint's range of the walk at 400 (measured; 20 costs
+# 0.65 of 100's wall time)
+TORQUE_SOLVER_ITERATIONS = 100  # ideal-tracking runs (the torques, plant.mode ideal)
+DRIVE_SOLVER_ITERATIONS = 20    # runs driven by the actuator FMUs
 
 
 def steps_per_sample(rate: float, time_step: float) -> int:
@@ -31,10 +37,12 @@ def steps_per_sample(rate: float, time_step: float) -> int:
     return max(1, int(round(1.0 / (rate * time_step))))
 
 
-def plant_settings(scenario, time_step: float | None = None) -> PlantSettings:
+def plant_settings(scenario, time_step: float | None = None, ideal: bool = False) -> PlantSettings:
+    """The scenario's plant, for a run driven by the actuators or ideally tracked (``ideal``)."""
     p = scenario["plant"]
     contact = ContactParameters(**{k: v for k, v in p["paper_contact"].items() if v is not None})
-    return PlantSettings(time_step=time_step or p["time_step"], contact=p["contact"], paper_contact=contact)
+    return PlantSettings(time_step=time_step or p["time_step"], contact=p["contact"], paper_contact=contact,
+                         solver_iterations=TORQUE_SOLVER_ITERATIONS if ideal else DRIVE_SOLVER_ITERATIONS)
 
 
 @dataclass
@@ -52,7 +60,7 @@ def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] 
     start values ``parameters``, and the ideal-tracking ``torques`` for drives that preview the
     torque), or ideally tracked when ``specs`` is None; after ``stand`` seconds of standing in the
     start pose (``Reference.standing_first``), if any."""
-    settings = plant_settings(s.scenario, time_step)
+    settings = plant_settings(s.scenario, time_step, ideal=specs is None)
     reference = Reference.from_pattern(pattern, time_step, torques)
     if stand > 0:
         reference = reference.standing_first(stand)
@@ -82,7 +90,7 @@ def pattern_torques(s: Setup, pattern: Pattern) -> tuple[RunResult, dict[str, np
     """The torques the pattern needs: the plant's ideal-tracking mode at ``filter.torque_time_step``.
     Returns the run's result and a table: time, ``tau_<joint>`` and ``<joint>_ref``."""
     h = s.scenario["filter"]["torque_time_step"]
-    settings = replace(plant_settings(s.scenario, h), solver_iterations=TORQUE_SOLVER_ITERATIONS)
+    settings = plant_settings(s.scenario, h, ideal=True)
     reference = Reference.from_pattern(pattern, h)
     recorder = TorqueRecorder()
     with tempfile.TemporaryDirectory(prefix="cosim-torques-") as tmp:
