@@ -95,16 +95,19 @@ def generate_c(model: ExplicitModel, identifier: str, token: str, folder: Path) 
     """CasADi's C code of the equations plus the model.c that describes them to the core."""
     nx, nu, np_, nd = len(model.states), len(model.inputs), len(model.parameters), model.number_of_delays
     x, u, p, d = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_), ca.SX.sym("d", nd)
-    # expand to SX: straight-line C without the MX virtual machine (faster doStep)
+    # expand to SX: straight-line C without the MX virtual machine (faster doStep); then common
+    # subexpressions evaluated once (ca.cse): the front end substitutes every algebraic variable
+    # into its users, so expanded, the SMA joint's derivatives were 17 815 instructions, and with
+    # CSE 349 (its outputs 837 -> 223, its Jacobians 21 157 -> 1 137)
     xdot, y = model.ode.expand()(x, u, p, d), model.out.expand()(x, u, p, d)
-    ode = ca.Function(f"{identifier}_ode", [x, u, p, d], [xdot])
-    out = ca.Function(f"{identifier}_out", [x, u, p, d], [y])
-    dly = ca.Function(f"{identifier}_dly", [x, u, p], list(model.delays.expand()(x, u, p)))
+    ode = ca.Function(f"{identifier}_ode", [x, u, p, d], [ca.cse(xdot)])
+    out = ca.Function(f"{identifier}_out", [x, u, p, d], [ca.cse(y)])
+    dly = ca.Function(f"{identifier}_dly", [x, u, p], ca.cse(list(model.delays.expand()(x, u, p))))
     # the exact Jacobians of the outputs and derivatives in the states and inputs, dense (column
     # major), for fmi2/3GetDirectionalDerivative; a delayed value depends on no current input
     jac = ca.Function(f"{identifier}_jac", [x, u, p, d],
-                      [ca.densify(ca.jacobian(e, v)) for e in (y, xdot) for v in (x, u)])
-    lim = ca.Function(f"{identifier}_lim", [p], list(model.ranges.expand()(p)))
+                      ca.cse([ca.densify(ca.jacobian(e, v)) for e in (y, xdot) for v in (x, u)]))
+    lim = ca.Function(f"{identifier}_lim", [p], ca.cse(list(model.ranges.expand()(p))))
     gen = ca.CodeGenerator(f"{identifier}_equations.c", {"with_header": False, "casadi_int": "long long int",
                                                            "casadi_real": "double"})
     for f in (ode, out, dly, jac, lim):
