@@ -79,11 +79,6 @@ def _smooth(x: float) -> float:
     return x * x * (3 - 2 * x)
 
 
-def _rotate(v: np.ndarray, theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
-
-
 class _Chain:
     """The body's shape at each sample with the trunk upright and the hip at the origin: each
     foot's ankle, heel and toe (2, n) and pitch (n,).  Turning the trunk by theta turns it all
@@ -99,9 +94,16 @@ class _Chain:
             ankle = body.thigh_length * down(a["thigh"]) + body.shank_length * down(a["shank"])
             self.points[leg] = {"ankle": ankle, "heel": foot_point(ankle, a["foot"], heel_local(body)),
                                 "toe": foot_point(ankle, a["foot"], toe_local(body))}
+        # the walker reads them one sample and one point at a time: as Python floats, which cost a
+        # fraction of numpy's per-element indexing (the same IEEE arithmetic, so the same numbers)
+        self.xs = {leg: {name: p[0].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
+        self.ys = {leg: {name: p[1].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
+        self.pitches = {leg: p.tolist() for leg, p in self.pitch.items()}
 
-    def point(self, leg: str, name: str, k: int, theta: float) -> np.ndarray:
-        return _rotate(self.points[leg][name][:, k], theta)
+    def point(self, leg: str, name: str, k: int, theta: float) -> tuple[float, float]:
+        x, y = self.xs[leg][name][k], self.ys[leg][name][k]
+        c, s = math.cos(theta), math.sin(theta)
+        return c * x - s * y, s * x + c * y
 
 
 @dataclass
@@ -113,13 +115,13 @@ class _Pivot:
 
 def _double_support(chain: _Chain, k: int, rear: _Pivot, front: _Pivot, w: float):
     """(hip, theta, slip) with both pivots on the floor, the hip's x blended by ``w``."""
-    pr0 = chain.points[rear.leg][rear.name][:, k]
-    pf0 = chain.points[front.leg][front.name][:, k]
-    d = pf0 - pr0
-    theta = -math.atan(d[1] / d[0]) if d[0] != 0 else 0.0  # the line between the pivots is horizontal
-    pr, pf = _rotate(pr0, theta), _rotate(pf0, theta)
+    xs, ys = chain.xs, chain.ys
+    rx, ry = xs[rear.leg][rear.name][k], ys[rear.leg][rear.name][k]
+    dx, dy = xs[front.leg][front.name][k] - rx, ys[front.leg][front.name][k] - ry
+    theta = -math.atan(dy / dx) if dx != 0 else 0.0  # the line between the pivots is horizontal
+    pr, pf = chain.point(rear.leg, rear.name, k, theta), chain.point(front.leg, front.name, k, theta)
     x_rear, x_front = rear.floor_x - pr[0], front.floor_x - pf[0]
-    return np.array([(1 - w) * x_rear + w * x_front, -pr[1]]), theta, abs(x_front - x_rear)
+    return ((1 - w) * x_rear + w * x_front, -pr[1]), theta, abs(x_front - x_rear)
 
 
 class _Walker:
@@ -153,7 +155,7 @@ class _Walker:
 
     def _double(self, k: int) -> None:
         c = self.chain
-        if c.points[self.front.leg][self.front.name][0, k] < c.points[self.rear.leg][self.rear.name][0, k]:
+        if c.xs[self.front.leg][self.front.name][k] < c.xs[self.rear.leg][self.rear.name][k]:
             # the chain has put the front foot's pivot behind the rear one's: they change roles
             self.rear, self.front = self.front, self.rear
             self.front_least = math.inf
@@ -187,7 +189,7 @@ class _Walker:
             self.contact[pivot.leg][k] = self._code(pivot, k, theta)
 
     def _code(self, pivot: _Pivot, k: int, theta: float) -> int:
-        if abs(self.chain.pitch[pivot.leg][k] + theta) <= FLAT_PITCH:
+        if abs(self.chain.pitches[pivot.leg][k] + theta) <= FLAT_PITCH:
             return FLAT
         return HEEL if pivot.name == "heel" else TOE
 
@@ -195,12 +197,13 @@ class _Walker:
         """Single support on the foot of ``pivot``, flat, the pivot it came down about staying put."""
         self.stance, self.airborne, self.swing_low, self.descending = pivot.leg, False, math.inf, False
         local = heel_local(self.chain.body) if pivot.name == "heel" else toe_local(self.chain.body)
-        self.anchor = np.array([pivot.floor_x - local[0], -local[1]])
+        self.anchor = (float(pivot.floor_x - local[0]), float(-local[1]))
 
     def _single(self, k: int) -> None:
         c, s = self.chain, self.stance
-        theta = -c.pitch[s][k]
-        hip = self.anchor - c.point(s, "ankle", k, theta)
+        theta = -c.pitches[s][k]
+        ankle = c.point(s, "ankle", k, theta)
+        hip = (self.anchor[0] - ankle[0], self.anchor[1] - ankle[1])
         swing = OTHER[s]
         heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
         low = min(heights, key=heights.get)
