@@ -117,3 +117,33 @@ def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper,
     assert messages[0] == messages[1]
     assert "(instance knee_l): the step failed at t = 0.05" in messages[0] and "doStep fails" in messages[0]
     assert trails[0] == trails[1] and trails[0].startswith(f"{fmu} (instance knee_l), last call doStep at t = 0.05")
+
+
+@pytest.mark.parametrize("path", ["SMAJointStandalone.fmu", "fmi3/SMAJointStandalone.fmu"])
+def test_a_series_is_the_python_loop_of_set_get_and_step(path):
+    # the fast path's standalone actuator run: one instance through its inputs, row by row
+    from cosim.fmi.fmu import open_fmu
+
+    if batch._batch is None:
+        pytest.skip("the optional extension was not built")
+    rng = np.random.default_rng(2)
+    rows = np.column_stack([0.3 * np.sin(np.linspace(0, 6, 400)), rng.normal(0.0, 0.2, 400)])
+    results = []
+    for batched in (True, False):
+        inst = instance.FmuInstance(open_fmu(FMUS / path), "real", ["theta_ref", "tau_load"], ["theta"],
+                                    {"cs_max_step": 1e-3, "I_e": 1e-3})
+        inst.reset()
+        if batched:
+            out = batch.InstanceBatch.of_one(inst).series(rows, 5e-3)[:, 0]
+        else:
+            out = np.zeros(len(rows))
+            for k, row in enumerate(rows):
+                inst.input_values[:] = row
+                inst.set_inputs()
+                out[k] = inst.outputs()[0]
+                inst.step(5e-3, push_inputs=False)
+        results.append((out, inst.time))
+        inst.close()
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    assert results[0][1] == results[1][1] == pytest.approx(2.0)
+    assert np.ptp(results[0][0]) > 0.05  # the joint moved

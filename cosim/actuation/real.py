@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuInstance, FmuRunError
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
 from .spec import ActuatorSpec, preview_inputs
@@ -77,13 +78,16 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
         # held in the start pose while the wire warms, the previews at the start's values
         inst.input_values[:] = [ref[0], load[0]] + [ahead_start[r] for r in previews]
         inst.step_held(int(round(warmup / step)), step)
-        for k in range(len(ref)):
-            inst.input_values[0], inst.input_values[1] = ref[k], load[k]
-            for i, r in enumerate(previews, start=2):
-                inst.input_values[i] = ahead[r][k]
-            inst.set_inputs()
-            theta[k] = inst.outputs()[0]
-            inst.step(step, push_inputs=False)
+        rows = np.column_stack([ref, load] + [ahead[r] for r in previews])
+        batch = InstanceBatch.of_one(inst)
+        if batch is not None:  # the loop below, made from C (fmi/batch.py)
+            theta[:] = batch.series(rows, step)[:, 0]
+        else:
+            for k, row in enumerate(rows):
+                inst.input_values[:] = row
+                inst.set_inputs()
+                theta[k] = inst.outputs()[0]
+                inst.step(step, push_inputs=False)
     finally:
         inst.close()
     return theta

@@ -117,9 +117,63 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
     Py_RETURN_NONE;
 }
 
+/* series(plan, inputs, outputs, steps, times, h, trail) -> None or (step, call, status).  One
+ * instance (the plan's first row) through ``steps`` communication steps: at step k its inputs are
+ * row k of ``inputs`` (steps x n_in), its outputs then read into row k of ``outputs`` (steps x
+ * n_out), then DoStep by h -- what a Python loop of set, get and step does, without the loop. */
+static PyObject* series(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "series takes 7 arguments");
+        return NULL;
+    }
+    const int64_t* p = PyLong_AsVoidPtr(args[0]);
+    const double* inputs = PyLong_AsVoidPtr(args[1]);
+    double* outputs = PyLong_AsVoidPtr(args[2]);
+    const Py_ssize_t steps = PyLong_AsSsize_t(args[3]);
+    double* time = PyLong_AsVoidPtr(args[4]);
+    const double h = PyFloat_AsDouble(args[5]);
+    const int64_t* trail = PyLong_AsVoidPtr(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    void* component = PTR(void*, p[P_COMPONENT]);
+    const size_t n_in = (size_t)p[P_N_IN], n_out = (size_t)p[P_N_OUT];
+    const uint32_t* in_vr = PTR(const uint32_t*, p[P_IN_VR]);
+    const uint32_t* out_vr = PTR(const uint32_t*, p[P_OUT_VR]);
+    double* in_values = PTR(double*, p[P_IN_VALUES]);
+    double* out_values = PTR(double*, p[P_OUT_VALUES]);
+    for (Py_ssize_t k = 0; k < steps; k++) {
+        int status;
+        for (size_t i = 0; i < n_in; i++) in_values[i] = inputs[k * n_in + i];
+        status = p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, in_vr, n_in, in_values, n_in)
+                           : PTR(set2_f, p[P_SET])(component, in_vr, n_in, in_values);
+        if (status > 1) return Py_BuildValue("(nii)", k, CALL_SET, status);
+        status = p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, out_vr, n_out, out_values, n_out)
+                           : PTR(get2_f, p[P_GET])(component, out_vr, n_out, out_values);
+        if (status > 1) return Py_BuildValue("(nii)", k, CALL_GET, status);
+        for (size_t j = 0; j < n_out; j++) outputs[k * n_out + j] = out_values[j];
+        if (trail) {
+            *PTR(int*, trail[0]) = (int)p[P_TRAIL];
+            *PTR(int*, trail[1]) = 2;
+            *PTR(double*, trail[2]) = *time;
+        }
+        if (p[P_FMI3]) {
+            bool event = false, terminate = false, early = false;
+            double last = 0.0;
+            status = PTR(step3_f, p[P_STEP])(component, *time, h, true, &event, &terminate, &early, &last);
+        } else {
+            status = PTR(step2_f, p[P_STEP])(component, *time, h, 1);
+        }
+        if (status > 1) return Py_BuildValue("(nii)", k, CALL_STEP, status);
+        *time += h;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"exchange", (PyCFunction)(void (*)(void))exchange, METH_FASTCALL,
      "One communication point of the planned instances (see cosim/fmi/batch.py)."},
+    {"series", (PyCFunction)(void (*)(void))series, METH_FASTCALL,
+     "One instance through a series of communication steps (see cosim/fmi/batch.py)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -110,3 +110,24 @@ class InstanceBatch:
             inst = self.instances[index]
             what, fmi2, fmi3 = _CALLS[call]
             raise inst._fail(what, _instance._CallFailed(f"{fmi3 if inst.fmi3 else fmi2} returned status {status}"))
+
+    def series(self, inputs: np.ndarray, h: float) -> np.ndarray:
+        """The first instance through ``len(inputs)`` communication steps of ``h``: at step k its
+        inputs are ``inputs[k]``, its outputs are read (row k of the result), then it steps."""
+        inputs = np.ascontiguousarray(inputs, dtype=np.float64)
+        inst = self.instances[0]
+        outputs = np.empty((len(inputs), len(inst.output_vars)))
+        failed = _batch.series(self.plan.ctypes.data, inputs.ctypes.data, outputs.ctypes.data, len(inputs),
+                               self.times.ctypes.data, h, self._trail_address)
+        if failed is not None:
+            _, call, status = failed
+            what, fmi2, fmi3 = _CALLS[call]
+            raise inst._fail(what, _instance._CallFailed(f"{fmi3 if inst.fmi3 else fmi2} returned status {status}"))
+        return outputs
+
+    @classmethod
+    def of_one(cls, inst: FmuInstance) -> "InstanceBatch | None":
+        """A batch of one instance for ``series`` (its inputs set from the rows given there)."""
+        n = len(inst.input_vars)
+        return cls.for_instances([inst], [np.arange(n)], [[]], np.zeros(n), np.zeros(0), np.zeros(0), np.zeros(0))
+
