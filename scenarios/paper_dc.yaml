@@ -5,7 +5,7 @@
 # (torque held over a communication step), so the FMUs exchange at every step: the PD's damping
 # must stay below 2 I/h for the foot's small inertia.  The implicit coupling gives the same walk
 # (within 1.3 % of each joint's range, measured) and lets the FMUs exchange every 1 ms (tested),
-# but costs 1.1-1.4 times as much here (README, the co-simulation).
+# but costs 1.3-1.8 times as much here (README, the co-simulation).
 name: paper_dc
 robot:
   height: 0.40        # m
