@@ -45,6 +45,44 @@ static int derivative(const int64_t* p, uint32_t unknown, uint32_t known, double
     return PTR(dd2_f, p[P_DERIVATIVE])(PTR(void*, p[P_COMPONENT]), &unknown, 1, &known, 1, &seed, out);
 }
 
+/* the instance's SetReal / SetFloat64 of its in_values, GetReal / GetFloat64 into its out_values */
+static int set_inputs(const int64_t* p) {
+    void* component = PTR(void*, p[P_COMPONENT]);
+    const size_t n = (size_t)p[P_N_IN];
+    const uint32_t* vr = PTR(const uint32_t*, p[P_IN_VR]);
+    const double* values = PTR(const double*, p[P_IN_VALUES]);
+    return p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, vr, n, values, n) : PTR(set2_f, p[P_SET])(component, vr, n, values);
+}
+
+static int get_outputs(const int64_t* p) {
+    void* component = PTR(void*, p[P_COMPONENT]);
+    const size_t n = (size_t)p[P_N_OUT];
+    const uint32_t* vr = PTR(const uint32_t*, p[P_OUT_VR]);
+    double* values = PTR(double*, p[P_OUT_VALUES]);
+    return p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, vr, n, values, n) : PTR(get2_f, p[P_GET])(component, vr, n, values);
+}
+
+/* DoStep from *time by h (the trail written first, as FmuInstance.step writes Trail); *time
+ * advances only on success */
+static int do_step(const int64_t* p, double* time, double h, const int64_t* trail) {
+    void* component = PTR(void*, p[P_COMPONENT]);
+    int status;
+    if (trail) {
+        *PTR(int*, trail[0]) = (int)p[P_TRAIL];
+        *PTR(int*, trail[1]) = 2;  /* Trail.CALLS: doStep */
+        *PTR(double*, trail[2]) = *time;
+    }
+    if (p[P_FMI3]) {
+        bool event = false, terminate = false, early = false;
+        double last = 0.0;
+        status = PTR(step3_f, p[P_STEP])(component, *time, h, true, &event, &terminate, &early, &last);
+    } else {
+        status = PTR(step2_f, p[P_STEP])(component, *time, h, 1);
+    }
+    if (status <= 1) *time += h;
+    return status;
+}
+
 /* exchange(plan, n, times, signals, torque, stiffness, damping, h, linearise, trail) -> None or
  * (instance, call, status).  plan: n x P_WIDTH int64; times: each instance's time (advanced by h);
  * signals: the flat (role, joint) table each instance's inputs are gathered from; torque,
@@ -70,23 +108,17 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
 
     for (Py_ssize_t i = 0; i < n; i++) {
         const int64_t* p = plan + i * P_WIDTH;
-        void* component = PTR(void*, p[P_COMPONENT]);
-        const size_t n_in = (size_t)p[P_N_IN], n_out = (size_t)p[P_N_OUT];
+        const size_t n_in = (size_t)p[P_N_IN];
         const uint32_t* in_vr = PTR(const uint32_t*, p[P_IN_VR]);
         const uint32_t* out_vr = PTR(const uint32_t*, p[P_OUT_VR]);
         const int64_t* sources = PTR(const int64_t*, p[P_SOURCES]);
         double* in_values = PTR(double*, p[P_IN_VALUES]);
-        double* out_values = PTR(double*, p[P_OUT_VALUES]);
+        const double* out_values = PTR(const double*, p[P_OUT_VALUES]);
         int status;
 
         for (size_t k = 0; k < n_in; k++) in_values[k] = signals[sources[k]];
-        status = p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, in_vr, n_in, in_values, n_in)
-                           : PTR(set2_f, p[P_SET])(component, in_vr, n_in, in_values);
-        if (status > 1) return Py_BuildValue("(nii)", i, CALL_SET, status);
-        status = p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, out_vr, n_out, out_values, n_out)
-                           : PTR(get2_f, p[P_GET])(component, out_vr, n_out, out_values);
-        if (status > 1) return Py_BuildValue("(nii)", i, CALL_GET, status);
-
+        if ((status = set_inputs(p)) > 1) return Py_BuildValue("(nii)", i, CALL_SET, status);
+        if ((status = get_outputs(p)) > 1) return Py_BuildValue("(nii)", i, CALL_GET, status);
         /* per joint of the instance: joint index, its torque's output slot, its theta and omega inputs */
         const int64_t* joints = PTR(const int64_t*, p[P_JOINTS]);
         for (int64_t j = 0; j < p[P_N_JOINTS]; j++) {
@@ -98,21 +130,7 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
                 if (status > 1) return Py_BuildValue("(nii)", i, CALL_DERIVATIVE, status);
             }
         }
-
-        if (trail) {
-            *PTR(int*, trail[0]) = (int)p[P_TRAIL];
-            *PTR(int*, trail[1]) = 2;  /* Trail.CALLS: doStep */
-            *PTR(double*, trail[2]) = times[i];
-        }
-        if (p[P_FMI3]) {
-            bool event = false, terminate = false, early = false;
-            double last = 0.0;
-            status = PTR(step3_f, p[P_STEP])(component, times[i], h, true, &event, &terminate, &early, &last);
-        } else {
-            status = PTR(step2_f, p[P_STEP])(component, times[i], h, 1);
-        }
-        if (status > 1) return Py_BuildValue("(nii)", i, CALL_STEP, status);
-        times[i] += h;
+        if ((status = do_step(p, &times[i], h, trail)) > 1) return Py_BuildValue("(nii)", i, CALL_STEP, status);
     }
     Py_RETURN_NONE;
 }
@@ -135,36 +153,16 @@ static PyObject* series(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     const double h = PyFloat_AsDouble(args[5]);
     const int64_t* trail = PyLong_AsVoidPtr(args[6]);
     if (PyErr_Occurred()) return NULL;
-    void* component = PTR(void*, p[P_COMPONENT]);
     const size_t n_in = (size_t)p[P_N_IN], n_out = (size_t)p[P_N_OUT];
-    const uint32_t* in_vr = PTR(const uint32_t*, p[P_IN_VR]);
-    const uint32_t* out_vr = PTR(const uint32_t*, p[P_OUT_VR]);
     double* in_values = PTR(double*, p[P_IN_VALUES]);
-    double* out_values = PTR(double*, p[P_OUT_VALUES]);
+    const double* out_values = PTR(const double*, p[P_OUT_VALUES]);
     for (Py_ssize_t k = 0; k < steps; k++) {
         int status;
         for (size_t i = 0; i < n_in; i++) in_values[i] = inputs[k * n_in + i];
-        status = p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, in_vr, n_in, in_values, n_in)
-                           : PTR(set2_f, p[P_SET])(component, in_vr, n_in, in_values);
-        if (status > 1) return Py_BuildValue("(nii)", k, CALL_SET, status);
-        status = p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, out_vr, n_out, out_values, n_out)
-                           : PTR(get2_f, p[P_GET])(component, out_vr, n_out, out_values);
-        if (status > 1) return Py_BuildValue("(nii)", k, CALL_GET, status);
+        if ((status = set_inputs(p)) > 1) return Py_BuildValue("(nii)", k, CALL_SET, status);
+        if ((status = get_outputs(p)) > 1) return Py_BuildValue("(nii)", k, CALL_GET, status);
         for (size_t j = 0; j < n_out; j++) outputs[k * n_out + j] = out_values[j];
-        if (trail) {
-            *PTR(int*, trail[0]) = (int)p[P_TRAIL];
-            *PTR(int*, trail[1]) = 2;
-            *PTR(double*, trail[2]) = *time;
-        }
-        if (p[P_FMI3]) {
-            bool event = false, terminate = false, early = false;
-            double last = 0.0;
-            status = PTR(step3_f, p[P_STEP])(component, *time, h, true, &event, &terminate, &early, &last);
-        } else {
-            status = PTR(step2_f, p[P_STEP])(component, *time, h, 1);
-        }
-        if (status > 1) return Py_BuildValue("(nii)", k, CALL_STEP, status);
-        *time += h;
+        if ((status = do_step(p, time, h, trail)) > 1) return Py_BuildValue("(nii)", k, CALL_STEP, status);
     }
     Py_RETURN_NONE;
 }
