@@ -138,9 +138,10 @@ class FmuDrive:
         default to the present reference and the start's torque."""
         signals = self._signals
         signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in SIGNALS order
-        signals[3] = q_ref if q_ahead is None else q_ahead
-        if tau_ahead is not None:
-            signals[4] = tau_ahead
+        if self._previewed:  # (no instance reads the preview rows otherwise)
+            signals[3] = q_ref if q_ahead is None else q_ahead
+            if tau_ahead is not None:
+                signals[4] = tau_ahead
         torque, linear = self.torque, self.linear
         if self._batch is not None:
             self._batch.exchange(h, self.implicit and linearise)

@@ -180,7 +180,7 @@ class BipedPlant:
         else:
             self._torque[:] = torque
             pb.setJointMotorControlArray(self.robot, self.joint_index, pb.TORQUE_CONTROL,
-                                         forces=list(self._torque), physicsClientId=c)
+                                         forces=self._torque.tolist(), physicsClientId=c)
         if self.settings.contact == "paper":
             self._apply_paper_contact()
         pb.stepSimulation(physicsClientId=c)
