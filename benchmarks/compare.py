@@ -8,7 +8,8 @@
 3. The filter's grid on the paper's robot: the fast path (``scenarios/paper.yaml``) and the
    plant mode (``scenarios/paper_dc.yaml --plant``), each with 1 and 2 workers, and the parallel
    efficiency.
-4. The Dask executor against the process pool, both with 2 workers, on a loopback LocalCluster.
+4. The Dask executor against the process pool, both with 2 workers, on a loopback LocalCluster
+   (the fast path's full grid).
 5. How the fast path's time grows with the grid (7 x 7, 13 x 13, 25 x 25) and with the pattern
    length (2.5, 5 and 10 steps: the default candidate's stages).
 
@@ -101,12 +102,21 @@ def grids() -> dict[str, float]:
 def dask_overhead() -> None:
     from dask.distributed import LocalCluster
 
+    # the full grid (8 s of work): on the 7 x 7 grid's 2 s the cluster's per-task latency and the
+    # order its scheduler hands out the 31 heavy candidates dominated and varied (+1 to +64 %)
     scenario = load(PAPER)
-    candidates = candidates_of(scenario, 0.01)
+    candidates = candidates_of(scenario)
     pool = timed_sweep(scenario, candidates, executor="pool", workers=2)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
-        timed_sweep(scenario, candidates[:2], executor="dask", scheduler=cluster.scheduler_address)  # workers warm
+        # every worker warm, as the pool's forked workers start from this warm process: the
+        # default candidate (all its stages) run once on each
+        from dask.distributed import Client
+
+        from cosim.filter.candidate import evaluate_candidate
+        from cosim.filter.sweep import absolute_fmus
+        with Client(cluster.scheduler_address) as client:
+            client.run(evaluate_candidate, absolute_fmus(scenario.data), scenario.source, scenario.xed, scenario.xsd)
         dask = timed_sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address)
     print(f"4. Dask (loopback LocalCluster, 2 workers) against the process pool (2 workers), fast path, "
           f"{len(candidates)} candidates: {dask:.1f} s against {pool:.1f} s -> overhead {(dask / pool - 1) * 100:+.0f} % "
