@@ -20,7 +20,8 @@ from .spec import ActuatorSpec, preview_inputs
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
 # s: the longest RK4 substep of an actuator FMU here (cs_max_step, or ours for ME).  Measured on
 # the paper grid's 24 candidates that reach this stage, against 0.25 ms: 1 ms moves their real
-# margins by at most 0.93 %, 2.5 ms by 3.9 % and 5 ms by 5.9 % (at 2.4 and 1.7 times less work)
+# margins by at most 0.93 %, 2.5 ms by 3.9 % and 5 ms by 5.9 % (for 1.8 and 2.5 times less work,
+# before the FMUs' generated C evaluated common subexpressions once: now the stage costs little)
 SUBSTEP = 1e-3
 
 

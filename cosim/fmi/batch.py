@@ -41,6 +41,12 @@ def compiled() -> bool:
     return _batch is not None and os.environ.get("COSIM_NO_BATCH", "") in ("", "0")
 
 
+def _failure(inst: FmuInstance, call: int, status: int):
+    """The FmuRunError the Python path raises for the same failed call (the FMU's own log)."""
+    what, fmi2, fmi3 = _CALLS[call]
+    return inst._fail(what, _instance._CallFailed(f"{fmi3 if inst.fmi3 else fmi2} returned status {status}"))
+
+
 def _address(function) -> int:
     return ctypes.cast(function, ctypes.c_void_p).value or 0
 
@@ -107,9 +113,7 @@ class InstanceBatch:
         failed = _batch.exchange(*self._args, h, linearise and self.can_linearise, self._trail_address)
         if failed is not None:
             index, call, status = failed
-            inst = self.instances[index]
-            what, fmi2, fmi3 = _CALLS[call]
-            raise inst._fail(what, _instance._CallFailed(f"{fmi3 if inst.fmi3 else fmi2} returned status {status}"))
+            raise _failure(self.instances[index], call, status)
 
     def series(self, inputs: np.ndarray, h: float) -> np.ndarray:
         """The first instance through ``len(inputs)`` communication steps of ``h``: at step k its
@@ -121,8 +125,7 @@ class InstanceBatch:
                                self.times.ctypes.data, h, self._trail_address)
         if failed is not None:
             _, call, status = failed
-            what, fmi2, fmi3 = _CALLS[call]
-            raise inst._fail(what, _instance._CallFailed(f"{fmi3 if inst.fmi3 else fmi2} returned status {status}"))
+            raise _failure(inst, call, status)
         return outputs
 
     @classmethod
