@@ -2,24 +2,18 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cosim.fmi.fmu import FmuError
 from cosim.model.kinematics import segment_orientations, segment_positions
-from cosim.actuation.spec import actuator_specs
 from cosim.master.reference import Reference
 from cosim.master.runs import simulate_pattern
 from cosim.plant import contact
 from cosim.model.body import JOINTS
 from cosim.plant.biped import BipedPlant, PlantSettings
-from cosim.scenario import load
 from cosim.model.motion import cop_zmp_rms, trace_motion
-from cosim.model.setup import pattern_of, setup
 
 ROOT = Path(__file__).resolve().parents[1]
 P = contact.ContactParameters()
