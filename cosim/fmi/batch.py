@@ -55,7 +55,9 @@ class InstanceBatch:
     """The plan of one exchange over ``instances`` (instantiated and initialised): instance i's
     inputs are ``signals.ravel()[sources[i]]``; ``joints[i]`` lists, per joint it drives, (joint
     index, torque's output slot, theta's input slot, omega's input slot); torques (and, when
-    linearising, stiffness and damping) are written to the given per-joint arrays."""
+    linearising, stiffness and damping) are written to the given per-joint arrays.  An instance
+    belongs to the batch made last over it: its clock becomes that batch's, and the plan holds
+    raw pointers, so a batch must not be called once its instances are closed."""
 
     def __init__(self, instances: list[FmuInstance], sources: list[np.ndarray], joints: list[list[tuple]],
                  signals: np.ndarray, torque: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
