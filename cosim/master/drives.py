@@ -72,8 +72,8 @@ class FmuDrive:
         n = len(JOINTS)
         self.linear = LinearTorque(self.torque, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
         self._command = Command(linear=self.linear) if self.implicit else Command(torque=self.torque)
-        # per actuator and joint: the instance's inputs that carry its angle and rate
         self._batch: InstanceBatch | None = None  # made by reset, once the instances exist
+        # per actuator and joint: the instance's inputs that carry its angle and rate
         self._probes = [[(joint, slot, a.input_roles.index((joint, "theta")), a.input_roles.index((joint, "omega")))
                          for joint, slot in zip(a.joints, a.tau_slots)] for a in actuators]
         # per actuator: where each FMU input comes from in the (role, joint) signal table, and

@@ -138,7 +138,7 @@ class BipedPlant:
             self._bristles = np.zeros((2, n))
         self._torque = np.zeros(len(JOINTS))
         self._torque_mode = False  # the last step applied torques (True) or position targets
-        self._response_point, self._response = None, None  # the implicit coupling's, per communication point
+        self._step_point, self._step = None, None  # the implicit coupling's prepared step, per communication point
         dofs = len(self.base_index) + len(self.joint_index)
         self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
         # observe(): PyBullet's joint states of the base's 3 and the 6 actuated joints, in that
@@ -190,15 +190,15 @@ class BipedPlant:
     def _implicit(self, linear: LinearTorque) -> np.ndarray:
         pb, c = self.pb, self.client
         actuated = self._actuated
-        if linear.point != self._response_point:  # a new communication point: the robot's response there
+        if linear.point != self._step_point:  # a new communication point: the robot's response there
             q, qd = list(self._q_all), list(self._qd_all)
             mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
             bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
             m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
             # held with K and D over the communication step: implicit_torque, prepared
-            self._response = ImplicitStep.prepare(linear, m_aa, drift, self.settings.time_step)
-            self._response_point = linear.point
-        return self._response.torque(self._q_all[actuated], self._qd_all[actuated])
+            self._step = ImplicitStep.prepare(linear, m_aa, drift, self.settings.time_step)
+            self._step_point = linear.point
+        return self._step.torque(self._q_all[actuated], self._qd_all[actuated])
 
     def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:
         """Rows x and up of the Jacobian of every foot point touching the floor, over all the

@@ -79,12 +79,18 @@ def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, 
     """The torques that the linearised actuators apply over a step of ``h`` from (θ, ω), evaluated
     at the end of the step (see the module); ``m_aa`` and ``drift`` the joints' response to their
     torques and to the bias forces (``joint_response``)."""
-    q = h * linear.stiffness + linear.damping
+    q, system = _step_system(linear, m_aa, h)
     rhs = (linear.tau0 + linear.stiffness * (theta - linear.theta0) - linear.damping * linear.omega0
            + q * (omega - h * drift))
+    return np.linalg.solve(system, rhs)
+
+
+def _step_system(linear: LinearTorque, m_aa: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Q = diag(h·K + D) (as its diagonal) and the step's matrix A = I − h·Q·[C]ₐₐ (the module's)."""
+    q = h * linear.stiffness + linear.damping
     system = -h * q[:, None] * m_aa
     system.flat[::len(system) + 1] += 1.0
-    return np.linalg.solve(system, rhs)
+    return q, system
 
 
 @dataclass(frozen=True)
@@ -102,9 +108,7 @@ class ImplicitStep:
 
     @classmethod
     def prepare(cls, linear: LinearTorque, m_aa: np.ndarray, drift: np.ndarray, h: float) -> "ImplicitStep":
-        q = h * linear.stiffness + linear.damping
-        system = -h * q[:, None] * m_aa
-        system.flat[::len(system) + 1] += 1.0
+        q, system = _step_system(linear, m_aa, h)
         n = len(q)
         rhs = np.zeros((n, 2 * n + 1))  # one solve for the three: [constant | diag(K) | diag(Q)]
         rhs[:, 0] = linear.tau0 - linear.stiffness * linear.theta0 - linear.damping * linear.omega0 - h * q * drift
