@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from cosim.fmi.fmu import open_fmu
 from cosim.fmi.instance import FmuInstance
 from cosim.plant.coupling import LinearTorque, implicit_torque, joint_response
+from helpers import dc_walk, share_above
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = ROOT / "tests" / "data" / "one_link.urdf"  # one revolute joint, 1e-4 kg m^2 about its axis
@@ -173,45 +174,16 @@ def test_at_the_dc_walks_step_the_two_couplings_give_the_same_walk(tmp_path):
     implicit coupling, the default, must give the same walk there: the scenario's choice of the
     cheaper coupling (2.5 times faster, benchmarks/compare.py) must not change what it computes.
     Over the first second, every joint within 2 % of its range (the coupling's tolerance)."""
-    from cosim.actuation.spec import actuator_specs
-    from cosim.master.runs import simulate_pattern
     from cosim.model.body import JOINTS
-    from cosim.model.setup import pattern_of, setup
-    from cosim.scenario import load
 
     traces = {}
     for coupling in ("explicit", "implicit"):
-        s = setup(load(ROOT / "scenarios" / "paper_dc.yaml", [f"plant.coupling={coupling}"]))
-        full = pattern_of(s, s.scenario.xed, s.scenario.xsd)
-        n = 1001  # the first second of the 1 kHz pattern
-        pattern = type(full)(time=full.time[:n], columns={k: v[:n] for k, v in full.columns.items()},
-                             contact={k: v[:n] for k, v in full.contact.items()})
-        run = simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4, output_every=4,
-                               work=tmp_path, warmup=0.0)
+        run, _ = dc_walk(tmp_path, 1.0, coupling=coupling)
         assert run.result.completed, run.result.describe()
         traces[coupling] = run.table
     for j in JOINTS:
         explicit, implicit = traces["explicit"][j], traces["implicit"][j]
         assert np.max(np.abs(explicit - implicit)) <= 0.02 * np.ptp(implicit), j
-
-
-def _dc_walk(tmp_path, seconds: float | None, **plant):
-    """paper_dc.yaml's DC-motor walk (K_p 50 N·m/rad) at PyBullet's 0.25 ms step with the plant
-    settings ``plant``, over the whole pattern or its first ``seconds``."""
-    from cosim.actuation.spec import actuator_specs
-    from cosim.master.runs import simulate_pattern
-    from cosim.model.setup import pattern_of, setup
-    from cosim.scenario import load
-
-    s = setup(load(ROOT / "scenarios" / "paper_dc.yaml", [f"plant.{k}={v}" for k, v in plant.items()]))
-    pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
-    if seconds is not None:
-        n = int(round(seconds * 1000)) + 1  # the 1 kHz pattern's first samples
-        pattern = type(pattern)(time=pattern.time[:n], columns={k: v[:n] for k, v in pattern.columns.items()},
-                                contact={k: v[:n] for k, v in pattern.contact.items()})
-    run = simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4, output_every=4,
-                           work=tmp_path, warmup=0.0, communication_step=plant["communication_step"])
-    return run, pattern
 
 
 def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_path):
@@ -224,24 +196,19 @@ def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_
     the first second."""
     from cosim.model.body import JOINTS
 
-    walk, pattern = _dc_walk(tmp_path, None, communication_step=0.001, coupling="implicit")
+    walk, pattern = dc_walk(tmp_path, None, communication_step=0.001, coupling="implicit")
     assert walk.result.completed, walk.result.describe()
-    fine, _ = _dc_walk(tmp_path, 2.0, communication_step=0.00025, coupling="implicit")
+    fine, _ = dc_walk(tmp_path, 2.0, communication_step=0.00025, coupling="implicit")
     assert fine.result.completed, fine.result.describe()
-    held, _ = _dc_walk(tmp_path, 1.0, communication_step=0.001, coupling="explicit")
+    held, _ = dc_walk(tmp_path, 1.0, communication_step=0.001, coupling="explicit")
     assert held.result.fallen and held.result.time < 1.0, held.result.describe()
     first = walk.table["time"] <= 2.0 + 1e-9
     base = walk.table["base_x"]
     assert base[-1] - base[0] > 0.9 * (pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
-    t = walk.table["time"]
-    window = np.hanning(len(t))
     for j in JOINTS:
         joint_range = np.ptp(pattern.columns[j])
         assert np.max(np.abs(walk.table[j][first] - fine.table[j])) <= 0.02 * joint_range, j
-        x = walk.table[j] - np.polyval(np.polyfit(t, walk.table[j], 1), t)
-        power = np.abs(np.fft.rfft(x * window)) ** 2
-        f = np.fft.rfftfreq(len(t), t[1] - t[0])
-        assert power[f > 10].sum() < 0.01 * power[1:].sum(), j
+        assert share_above(walk.table["time"], walk.table[j]) < 0.01, j
 
 
 def test_the_prepared_step_gives_implicit_torque():

@@ -13,6 +13,7 @@ from cosim.master.runs import simulate_pattern
 from cosim.model.body import JOINTS
 from cosim.model.setup import requested_pattern
 from cosim.scenario import load
+from helpers import first_samples, share_above
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,10 +28,7 @@ def short_run(s, pattern, tmp_path, entries=None, seconds=0.3, coupling=None, **
             data["plant"] = dict(data["plant"], coupling=coupling)
         scenario = type(scenario)(data=data, source=scenario.source)
         s = type(s)(scenario, s.body, s.human, s.gait)
-    ref_steps = int(seconds / 1e-3)
-    trimmed = type(pattern)(time=pattern.time[:ref_steps + 1],
-                            columns={k: v[:ref_steps + 1] for k, v in pattern.columns.items()},
-                            contact={k: v[:ref_steps + 1] for k, v in pattern.contact.items()})
+    trimmed = first_samples(pattern, int(seconds / 1e-3) + 1)
     return simulate_pattern(s, trimmed, actuator_specs(s.scenario["actuators"]), time_step=1e-3, output_every=1, work=tmp_path,
                             warmup=0.2, **kw)
 
@@ -205,9 +203,7 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     s, full = paper
     sized = sized_actuators(s, full)
     specs, table, parameters = sized.specs, sized.torques, sized.parameters
-    n = 21  # the pattern's first 20 ms: the run is the stand
-    pattern = type(full)(time=full.time[:n], columns={k: v[:n] for k, v in full.columns.items()},
-                         contact={k: v[:n] for k, v in full.contact.items()})
+    pattern = first_samples(full, 21)  # the pattern's first 20 ms: the run is the stand
     runs = {}
     for name, gains in (("default", {}), ("before", {"K_p": 1.0, "K_i": 0.5})):
         chosen = {j: dict(v, **gains) for j, v in parameters.items()}
@@ -224,9 +220,5 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     # no numerical oscillation (issue 11): under 1 % of each joint's variance above 10 Hz
     window = (t > 0.5) & (t < 7.5)
     for j in JOINTS:
-        x = stood.table[j][window]
-        x = x - np.polyval(np.polyfit(t[window], x, 1), t[window])
-        power = np.abs(np.fft.rfft(x * np.hanning(len(x)))) ** 2
-        f = np.fft.rfftfreq(len(x), t[1] - t[0])
-        assert power[f > 10].sum() < 0.01 * power[1:].sum(), j
+        assert share_above(t[window], stood.table[j][window]) < 0.01, j
     assert runs["before"].result.fallen and runs["before"].result.time < 8.0, runs["before"].result.describe()

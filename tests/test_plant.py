@@ -14,6 +14,7 @@ from cosim.plant import contact
 from cosim.model.body import JOINTS
 from cosim.plant.biped import BipedPlant, PlantSettings
 from cosim.model.motion import cop_zmp_rms, trace_motion
+from helpers import first_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 P = contact.ContactParameters()
@@ -105,8 +106,7 @@ def test_urdf_pose_matches_the_patterns_kinematics(paper, tmp_path):
 def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path):
     s, pattern = paper
     steps = int(3.0 / 1e-3)
-    one_step = type(pattern)(time=pattern.time[:steps + 1], columns={k: v[:steps + 1] for k, v in pattern.columns.items()},
-                             contact={k: v[:steps + 1] for k, v in pattern.contact.items()})
+    one_step = first_samples(pattern, steps + 1)
     data = dict(s.scenario.data)
     data["plant"] = dict(data["plant"], contact="paper")
     paper_s = type(s)(type(s.scenario)(data=data, source=s.scenario.source), s.body, s.human, s.gait)

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 
 import cosim.master.runs as runs
-from cosim.actuation.spec import actuator_specs
 from cosim.filter import grid_values, sweep
 from cosim.model.body import JOINTS
-from cosim.model.setup import pattern_of, setup
 from cosim.scenario import load
+from helpers import dc_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 DC = ROOT / "scenarios" / "paper_dc.yaml"
@@ -25,17 +24,10 @@ def without_speedups(monkeypatch):
     monkeypatch.setattr(runs, "DRIVE_SOLVER_ITERATIONS", 100)
 
 
-def walk(tmp_path):
-    s = setup(load(DC))
-    pattern = pattern_of(s, 0.025, 0.015)
-    return pattern, runs.simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4,
-                                          output_every=20, work=tmp_path, warmup=0.0)
-
-
 def test_the_dc_walk_is_the_same_with_and_without_the_speedups(tmp_path, monkeypatch):
-    pattern, fast = walk(tmp_path)
+    fast, pattern = dc_walk(tmp_path)
     without_speedups(monkeypatch)
-    _, slow = walk(tmp_path)
+    slow, _ = dc_walk(tmp_path)
     assert fast.result.status == slow.result.status == "ok"
     worst = {j: np.max(np.abs(fast.table[j] - slow.table[j])) / np.ptp(pattern.columns[j]) for j in JOINTS}
     print("largest difference, % of each joint's range:", {j: round(100 * v, 3) for j, v in worst.items()})

@@ -1,0 +1,42 @@
+"""Small helpers the tests share (imported as ``from helpers import ...``, as ``sma_reference``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def first_samples(pattern, n: int):
+    """The pattern's first ``n`` samples (a short run of its start)."""
+    return type(pattern)(time=pattern.time[:n], columns={k: v[:n] for k, v in pattern.columns.items()},
+                         contact={k: v[:n] for k, v in pattern.contact.items()})
+
+
+def dc_walk(tmp_path, seconds: float | None = None, **plant):
+    """paper_dc.yaml's DC-motor walk (K_p 50 N·m/rad) at PyBullet's 0.25 ms step with the plant
+    settings ``plant`` (the scenario's where not given), over the whole pattern or its first
+    ``seconds``; returns the run and the pattern."""
+    from pathlib import Path
+
+    from cosim.actuation.spec import actuator_specs
+    from cosim.master.runs import simulate_pattern
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    scenario = load(Path(__file__).resolve().parents[1] / "scenarios" / "paper_dc.yaml",
+                    [f"plant.{k}={v}" for k, v in plant.items()])
+    s = setup(scenario)
+    pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+    if seconds is not None:
+        pattern = first_samples(pattern, int(round(seconds * 1000)) + 1)  # the 1 kHz pattern's first samples
+    run = simulate_pattern(s, pattern, actuator_specs(s.scenario["actuators"]), time_step=2.5e-4, output_every=4,
+                           work=tmp_path, warmup=0.0, communication_step=s.scenario["plant"]["communication_step"])
+    return run, pattern
+
+
+def share_above(t: np.ndarray, x: np.ndarray, hz: float = 10.0) -> float:
+    """The share of ``x``'s variance above ``hz`` (its linear trend removed, Hann-windowed
+    spectrum, the zero-frequency bin left out): a numerical oscillation shows here."""
+    x = x - np.polyval(np.polyfit(t, x, 1), t)
+    power = np.abs(np.fft.rfft(x * np.hanning(len(x)))) ** 2
+    f = np.fft.rfftfreq(len(x), t[1] - t[0])
+    return float(power[f > hz].sum() / power[1:].sum())
