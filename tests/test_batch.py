@@ -66,7 +66,7 @@ def exchanges(drive, steps=300, seed=1):
         q += 1e-3 * qd
         qd += rng.normal(0.0, 2.0, len(JOINTS))
         drive.exchange(q_ref[k], q, qd, 1e-3, q_ahead=q_ref[k + 10], tau_ahead=rng.normal(0.0, 0.3, len(JOINTS)))
-        out.append(np.concatenate([drive.torque, drive.linear.stiffness, drive.linear.damping,
+        out.append(np.concatenate([drive.torque, drive.linear.stiffness, drive.linear.damping, drive.linear.rate,
                                    *[a.instance.output_values for a in drive.actuators],
                                    [a.instance.time for a in drive.actuators]]))
     return np.array(out)
@@ -88,6 +88,9 @@ def test_the_batch_computes_what_the_python_path_computes(case, coupling, paper,
         if coupling == "implicit":
             # spring and damper: K, D from the FMUs (zero where a DC motor saturates)
             assert np.all(a[:, 6:18] <= 0) and np.all(a[0, 6:12] < 0)
+            # the torque's drift over the step at held inputs: a wire's states move it, a PD has none
+            drift = a[:, 18:24]
+            assert np.abs(drift).max() > 0 if case.startswith("SMA") else np.all(drift == 0)
         assert a[-1, -1] == pytest.approx(0.3)  # each instance's clock advanced by the batch
     finally:
         batched.close()

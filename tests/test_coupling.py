@@ -3,6 +3,7 @@ explicit coupling cannot integrate: a linear spring-damper actuator FMU on a sin
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,16 @@ def reference(t):
 def run_link(coupling: str, stiffness: float, damping: float, seconds: float = 2.0) -> np.ndarray:
     """The link driven by DCMotorJoint (a PD: tau = K_p (theta_ref - theta) - K_d omega) in lockstep
     with PyBullet at 1 ms, the torque held (explicit) or solved at the end of each step (implicit)."""
+    inst = FmuInstance(open_fmu(ROOT / "fmus" / "DCMotorJoint.fmu"), "pd", ["theta_ref", "theta", "omega"], ["tau"],
+                       {"K_p": stiffness, "K_d": damping, "tau_max": 1e9})
+    return lockstep_link(inst, coupling, seconds)
+
+
+def lockstep_link(inst: FmuInstance, coupling: str, seconds: float, ratio: int = 1, drift: bool = True) -> np.ndarray:
+    """The link driven by a joint-interface FMU instance in lockstep with PyBullet at 1 ms, the FMU
+    exchanging every ``ratio`` steps: its torque held (explicit) or linearised and solved at the
+    end of each step (implicit; with ``drift``, the FMU's own torque drift over the communication
+    step read after its step, as the master does).  The joint angle at every step."""
     import pybullet as pb
 
     c = pb.connect(pb.DIRECT)
@@ -47,8 +58,6 @@ def run_link(coupling: str, stiffness: float, damping: float, seconds: float = 2
         body = pb.loadURDF(str(LINK), useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
         pb.changeDynamics(body, 0, linearDamping=0, angularDamping=0, jointDamping=0, physicsClientId=c)
         pb.setJointMotorControl2(body, 0, pb.VELOCITY_CONTROL, force=0, physicsClientId=c)
-        inst = FmuInstance(open_fmu(ROOT / "fmus" / "DCMotorJoint.fmu"), "pd", ["theta_ref", "theta", "omega"], ["tau"],
-                           {"K_p": stiffness, "K_d": damping, "tau_max": 1e9})
         inst.reset()
         angles = []
         for k in range(int(round(seconds / H))):
@@ -56,17 +65,22 @@ def run_link(coupling: str, stiffness: float, damping: float, seconds: float = 2
             angles.append(q)
             if not abs(q) < 1e3:
                 break
-            inst.input_values[:] = [reference(k * H), q, qd]
-            inst.set_inputs()
-            tau = float(inst.outputs()[0])
+            if k % ratio == 0:  # a communication point
+                inst.input_values[:] = [reference(k * H), q, qd]
+                inst.set_inputs()
+                tau = float(inst.outputs()[0])
+                if coupling == "implicit":
+                    linear = LinearTorque(np.array([tau]), np.array([inst.derivative(0, 1)]),
+                                          np.array([inst.derivative(0, 2)]), np.array([q]), np.array([qd]))
+                inst.step(ratio * H, push_inputs=False)
+                if coupling == "implicit" and drift:
+                    linear = replace(linear, rate=np.array([(inst.output(0) - tau) / (ratio * H)]))
             if coupling == "implicit":
-                linear = LinearTorque(np.array([tau]), np.array([inst.derivative(0, 1)]),
-                                      np.array([inst.derivative(0, 2)]), np.array([q]), np.array([qd]))
                 mass = np.array(pb.calculateMassMatrix(body, [q], physicsClientId=c))
                 bias = np.array(pb.calculateInverseDynamics(body, [q], [qd], [0.0], physicsClientId=c))
-                m_aa, drift = joint_response(mass, None, bias, np.array([0]))
-                tau = float(implicit_torque(linear, np.array([q]), np.array([qd]), m_aa, drift, H)[0])
-            inst.step(H, push_inputs=False)
+                m_aa, response = joint_response(mass, None, bias, np.array([0]))
+                tau = float(implicit_torque(linear, np.array([q]), np.array([qd]), m_aa, response, H,
+                                            elapsed=(k % ratio + 1) * H)[0])
             pb.setJointMotorControl2(body, 0, pb.TORQUE_CONTROL, force=tau, physicsClientId=c)
             pb.stepSimulation(physicsClientId=c)
         inst.close()
@@ -90,6 +104,32 @@ def test_a_stiff_actuator_is_stable_implicitly_and_diverges_explicitly():
     # joint-velocity cap keeps it bounded) and is nowhere near the solution
     assert len(explicit) < len(t) or np.max(np.abs(explicit - exact)) > 0.2 * 0.5
     assert np.max(np.abs(np.diff(explicit, 2))) > 50 * np.max(np.abs(np.diff(implicit, 2)))
+
+
+def test_an_actuators_own_state_moves_its_torque_within_the_communication_step():
+    """A first-order lag (FirstOrderLagJoint: the angle it holds lags the reference by Eq 17's 10 ms,
+    held by a stiff PD) exchanging every 10 ms with the link stepped at 1 ms.  Over a communication
+    step the lag's state moves its torque; the master reads that drift after the FMU's step and
+    ramps it in.  Against solve_ivp of the same system (the reference the FMU sees, held over each
+    communication step): with the drift the link stays within 1 % of the reference's amplitude,
+    holding the torque's state part over the step it is three or more times as far off."""
+    stiffness, damping, ratio = 625.0, 0.35, 10
+    diameter = 1.1e-6  # Eq 17: tau = rho c_p d / (4 h_c) = 10 ms at the paper's wire constants
+    lag = 6500.0 * 837.36 * diameter / (4 * 150.0)
+    t = np.arange(0, 2.0, H)
+    held = lambda s: reference(np.floor(s / (ratio * H) + 1e-9) * ratio * H)
+    exact = solve_ivp(lambda s, y: [y[1], (stiffness * (y[2] - y[0]) - damping * y[1]) / INERTIA,
+                                    (held(s) - y[2]) / lag],
+                      (0, 2.0), [0.0, 0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12, max_step=1e-4).y[0]
+    errors = {}
+    for drift in (True, False):
+        inst = FmuInstance(open_fmu(ROOT / "fmus" / "FirstOrderLagJoint.fmu"), "lag", ["theta_ref", "theta", "omega"],
+                           ["tau"], {"K_p": stiffness, "K_d": damping, "d": diameter, "cs_max_step": 1e-4})
+        angles = lockstep_link(inst, "implicit", 2.0, ratio=ratio, drift=drift)
+        assert len(angles) == len(t)
+        errors[drift] = np.max(np.abs(angles - exact))
+    assert errors[True] < 0.01 * 0.5
+    assert errors[False] > 3 * errors[True]
 
 
 def test_a_foot_on_the_floor_gives_its_joint_the_inertia_it_turns():
@@ -221,10 +261,16 @@ def test_the_prepared_step_gives_implicit_torque():
     a = rng.normal(size=(n, n))
     m_aa = a @ a.T + n * np.eye(n)
     linear = LinearTorque(rng.normal(size=n), -rng.uniform(1, 50, n), -rng.uniform(0, 1, n), rng.normal(size=n),
-                          rng.normal(size=n))
+                          rng.normal(size=n), rate=rng.normal(0, 100, n))
     drift = rng.normal(size=n)
     step = ImplicitStep.prepare(linear, m_aa, drift, h)
-    for _ in range(5):
+    for k in range(1, 6):
         theta, omega = rng.normal(size=n), rng.normal(size=n)
-        np.testing.assert_allclose(step.torque(theta, omega), implicit_torque(linear, theta, omega, m_aa, drift, h),
+        np.testing.assert_allclose(step.torque(theta, omega, k * h),
+                                   implicit_torque(linear, theta, omega, m_aa, drift, h, elapsed=k * h),
                                    rtol=1e-10, atol=1e-12)
+    # no drift given is none: the torque of a stateless actuator, the same at every step
+    held = LinearTorque(linear.tau0, linear.stiffness, linear.damping, linear.theta0, linear.omega0)
+    still = replace(held, rate=np.zeros(n))
+    np.testing.assert_allclose(ImplicitStep.prepare(held, m_aa, drift, h).torque(theta, omega, 3 * h),
+                               implicit_torque(still, theta, omega, m_aa, drift, h, elapsed=h), rtol=1e-12)

@@ -98,8 +98,9 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
              step: float, ahead: dict[str, np.ndarray], ahead_start: dict[str, float]) -> np.ndarray:
     """A joint-interface FMU coupled to Eq 12's one-joint load with the master's linearly
     implicit coupling (``plant/coupling.py``): at each communication point the torque τ0 and its
-    K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, then the load integrated in 1 ms substeps with the
-    linearised torque evaluated at the end of each (stable for any actuator stiffness)."""
+    K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, the FMU stepped and its torque's drift τ̇ over the step read,
+    then the load integrated in 1 ms substeps with the linearised torque evaluated at the end of
+    each (stable for any actuator stiffness)."""
     v = spec.variables
     previews = spec.roles[3:]
     inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]], start,
@@ -123,9 +124,10 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
             stiffness, rate = inst.derivative(0, 1), inst.derivative(0, 2)
             q0, w0 = q, w
             inst.step(step, push_inputs=False)
-            for _ in range(substeps):
-                w = eq12_implicit_rate(w, dt, tau0 + stiffness * (q - q0) - rate * w0, stiffness * dt + rate,
-                                       load[k], damping, inertia)
+            drift = (inst.output(0) - tau0) / step  # the FMU stepped first: its states' share (coupling.py)
+            for i in range(1, substeps + 1):
+                w = eq12_implicit_rate(w, dt, tau0 + drift * i * dt + stiffness * (q - q0) - rate * w0,
+                                       stiffness * dt + rate, load[k], damping, inertia)
                 q += dt * w
     finally:
         inst.close()

@@ -140,7 +140,7 @@ def _replay_plan(instances: list[FmuInstance]):
     table = np.zeros(offsets[-1])
     sources = [np.arange(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
     # no joints: the replay reads the outputs but drives no torque
-    return sources, [[] for _ in instances], table, np.zeros(0), np.zeros(0), np.zeros(0)
+    return sources, [[] for _ in instances], table, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
 
 
 def one_fmu(path: Path, steps: int) -> dict:

@@ -2,7 +2,8 @@
  *
  * The master's lockstep exchanges with every actuator instance at every communication point:
  * inputs in (SetReal), outputs out (GetReal), optionally each joint's dtau/dtheta and dtau/domega
- * (GetDirectionalDerivative), then DoStep.  From Python that is three or more ctypes calls per
+ * (GetDirectionalDerivative), then DoStep and, with the derivatives, each torque again (GetReal)
+ * for its drift over the step at the held inputs.  From Python that is three or more ctypes calls per
  * instance, about 0.8 us each, which for six DC joints at a 0.25 ms physics step cost as much as
  * the FMUs' own work and a third of PyBullet's step.  Here the same calls, in the same order and
  * on the same buffers, are made from C: the results are bit for bit those of the Python path
@@ -54,6 +55,12 @@ static int set_inputs(const int64_t* p) {
     return p[P_FMI3] ? PTR(set3_f, p[P_SET])(component, vr, n, values, n) : PTR(set2_f, p[P_SET])(component, vr, n, values);
 }
 
+/* one output (value reference vr) into *value, apart from the instance's out_values */
+static int get_one(const int64_t* p, uint32_t vr, double* value) {
+    void* component = PTR(void*, p[P_COMPONENT]);
+    return p[P_FMI3] ? PTR(get3_f, p[P_GET])(component, &vr, 1, value, 1) : PTR(get2_f, p[P_GET])(component, &vr, 1, value);
+}
+
 static int get_outputs(const int64_t* p) {
     void* component = PTR(void*, p[P_COMPONENT]);
     const size_t n = (size_t)p[P_N_OUT];
@@ -83,15 +90,16 @@ static int do_step(const int64_t* p, double* time, double h, const int64_t* trai
     return status;
 }
 
-/* exchange(plan, n, times, signals, torque, stiffness, damping, h, linearise, trail) -> None or
- * (instance, call, status).  plan: n x P_WIDTH int64; times: each instance's time (advanced by h);
- * signals: the flat (role, joint) table each instance's inputs are gathered from; torque,
- * stiffness, damping: per joint; trail: 0 or the address of three addresses (index int, call
- * int, time double) written before each DoStep, as FmuInstance.step writes Trail. */
+/* exchange(plan, n, times, signals, torque, stiffness, damping, rate, h, linearise, trail) -> None
+ * or (instance, call, status).  plan: n x P_WIDTH int64; times: each instance's time (advanced by
+ * h); signals: the flat (role, joint) table each instance's inputs are gathered from; torque,
+ * stiffness, damping, rate (the torque's drift over the step, (tau after - tau before) / h): per
+ * joint; trail: 0 or the address of three addresses (index int, call int, time double) written
+ * before each DoStep, as FmuInstance.step writes Trail. */
 static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 10) {
-        PyErr_SetString(PyExc_TypeError, "exchange takes 10 arguments");
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "exchange takes 11 arguments");
         return NULL;
     }
     const int64_t* plan = PyLong_AsVoidPtr(args[0]);
@@ -101,9 +109,10 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
     double* torque = PyLong_AsVoidPtr(args[4]);
     double* stiffness = PyLong_AsVoidPtr(args[5]);
     double* damping = PyLong_AsVoidPtr(args[6]);
-    const double h = PyFloat_AsDouble(args[7]);
-    const int linearise = PyObject_IsTrue(args[8]);
-    const int64_t* trail = PyLong_AsVoidPtr(args[9]);
+    double* rate = PyLong_AsVoidPtr(args[7]);
+    const double h = PyFloat_AsDouble(args[8]);
+    const int linearise = PyObject_IsTrue(args[9]);
+    const int64_t* trail = PyLong_AsVoidPtr(args[10]);
     if (PyErr_Occurred()) return NULL;
 
     for (Py_ssize_t i = 0; i < n; i++) {
@@ -131,6 +140,14 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
             }
         }
         if ((status = do_step(p, &times[i], h, trail)) > 1) return Py_BuildValue("(nii)", i, CALL_STEP, status);
+        if (linearise) {  /* the FMU stepped first: how its states moved each torque */
+            for (int64_t j = 0; j < p[P_N_JOINTS]; j++) {
+                const int64_t* row = joints + 4 * j;
+                double after;
+                if ((status = get_one(p, out_vr[row[1]], &after)) > 1) return Py_BuildValue("(nii)", i, CALL_GET, status);
+                rate[row[0]] = (after - torque[row[0]]) / h;
+            }
+        }
     }
     Py_RETURN_NONE;
 }

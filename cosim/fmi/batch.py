@@ -2,8 +2,9 @@
 
 At each communication point the master gathers every instance's inputs from one signal table,
 sets them, reads the outputs, takes each joint's torque (and, for the implicit coupling, its
-dtau/dtheta and dtau/domega) and steps the instance.  Made from Python these are three or more
-ctypes calls per instance, about 0.8 us each; ``_batch.c`` makes the same calls, in the same
+dtau/dtheta and dtau/domega), steps the instance and, for the implicit coupling, reads the torque
+again for its drift over the step.  Made from Python these are three or more ctypes calls per
+instance, about 0.8 us each; ``_batch.c`` makes the same calls, in the same
 order and on the same buffers, in one call from Python, so the results are bit for bit the
 same (tests/test_batch.py).  The extension is optional: where it was not compiled (no C compiler
 when the package was installed) or cannot serve the instances (Model Exchange, which the master
@@ -55,14 +56,16 @@ class InstanceBatch:
     """The plan of one exchange over ``instances`` (instantiated and initialised): instance i's
     inputs are ``signals.ravel()[sources[i]]``; ``joints[i]`` lists, per joint it drives, (joint
     index, torque's output slot, theta's input slot, omega's input slot); torques (and, when
-    linearising, stiffness and damping) are written to the given per-joint arrays.  An instance
+    linearising, stiffness, damping and the torque's drift over the step, read after it) are
+    written to the given per-joint arrays.  An instance
     belongs to the batch made last over it: its clock becomes that batch's, and the plan holds
     raw pointers, so a batch must not be called once its instances are closed."""
 
     def __init__(self, instances: list[FmuInstance], sources: list[np.ndarray], joints: list[list[tuple]],
-                 signals: np.ndarray, torque: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
+                 signals: np.ndarray, torque: np.ndarray, stiffness: np.ndarray, damping: np.ndarray,
+                 rate: np.ndarray):
         self.instances = instances
-        self._keep = [signals, torque, stiffness, damping]  # the buffers the plan points into
+        self._keep = [signals, torque, stiffness, damping, rate]  # the buffers the plan points into
         self.times = np.array([i.time for i in instances], dtype=np.float64)
         plan = np.zeros((len(instances), len(PLAN_FIELDS)), dtype=np.int64)
         for row, inst, src, js in zip(plan, instances, sources, joints):
@@ -97,7 +100,7 @@ class InstanceBatch:
         for k, inst in enumerate(instances):
             inst._clock = self.times[k:k + 1]
         self._args = (plan.ctypes.data, len(instances), self.times.ctypes.data, signals.ctypes.data,
-                      torque.ctypes.data, stiffness.ctypes.data, damping.ctypes.data)
+                      torque.ctypes.data, stiffness.ctypes.data, damping.ctypes.data, rate.ctypes.data)
 
     @classmethod
     def for_instances(cls, instances: list[FmuInstance], *args, linearise: bool = False) -> "InstanceBatch | None":
@@ -134,5 +137,6 @@ class InstanceBatch:
     def of_one(cls, inst: FmuInstance) -> "InstanceBatch | None":
         """A batch of one instance for ``series`` (its inputs set from the rows given there)."""
         n = len(inst.input_vars)
-        return cls.for_instances([inst], [np.arange(n)], [[]], np.zeros(n), np.zeros(0), np.zeros(0), np.zeros(0))
+        return cls.for_instances([inst], [np.arange(n)], [[]], np.zeros(n), np.zeros(0), np.zeros(0), np.zeros(0),
+                                 np.zeros(0))
 

@@ -130,6 +130,10 @@ class FmuInstance:
         self.output_values = np.zeros(len(outputs))
         self._in_ptr = self.input_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._out_ptr = self.output_values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        # output(): one value, apart from output_values
+        self._one_vr = [(ctypes.c_uint32 * 1)(v.value_reference) for v in self.output_vars]
+        self._one = (ctypes.c_double * 1)()
+        self._one_ptr = ctypes.cast(self._one, ctypes.POINTER(ctypes.c_double))
         self.log: deque[str] = deque(maxlen=20)
         # the instance's time, in an array so that a batch (batch.py) can advance it from C
         self._clock = np.zeros(1)
@@ -377,6 +381,15 @@ class FmuInstance:
             self.input_values[input_index] = value
             self.set_inputs()
         return (sides[0] - sides[1]) / (2 * delta)
+
+    def output(self, index: int) -> float:
+        """One output now (``index`` into this instance's outputs), read without touching
+        ``output_values`` (what observers see of the communication point)."""
+        try:
+            self._get(self._one_vr[index], 1, self._one_ptr)
+        except Exception as exc:  # noqa: BLE001
+            raise self._fail("reading the outputs", exc) from None
+        return self._one[0]
 
     def outputs(self) -> np.ndarray:
         """The outputs now, in the order given at construction (a buffer overwritten by the next call)."""

@@ -70,7 +70,7 @@ class FmuDrive:
         self.implicit = coupling == "implicit"
         self.torque = np.zeros(len(JOINTS))
         n = len(JOINTS)
-        self.linear = LinearTorque(self.torque, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+        self.linear = LinearTorque(self.torque, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), rate=np.zeros(n))
         self._command = Command(linear=self.linear) if self.implicit else Command(torque=self.torque)
         self._batch: InstanceBatch | None = None  # made by reset, once the instances exist
         # per actuator and joint: the instance's inputs that carry its angle and rate
@@ -103,7 +103,8 @@ class FmuDrive:
         # the extension is compiled and serves every instance
         self._batch = InstanceBatch.for_instances(
             [w[0] for w in self._wiring], [w[1] for w in self._wiring], self._probes,
-            self._signals, self.torque, self.linear.stiffness, self.linear.damping, linearise=self.implicit)
+            self._signals, self.torque, self.linear.stiffness, self.linear.damping, self.linear.rate,
+            linearise=self.implicit)
 
     def _start_pose_inputs(self) -> None:
         """Every instance's inputs for the robot in its start pose at rest, the previews the
@@ -134,8 +135,9 @@ class FmuDrive:
     def exchange(self, q_ref: np.ndarray, q: np.ndarray, qd: np.ndarray, h: float, linearise: bool = True,
                  q_ahead: np.ndarray | None = None, tau_ahead: np.ndarray | None = None) -> None:
         """One communication point: inputs in, outputs out (held), step the instances by h;
-        with the implicit coupling (and ``linearise``) each torque's K and D too.  The previews
-        default to the present reference and the start's torque."""
+        with the implicit coupling (and ``linearise``) each torque's K and D too, and, read after
+        the step, its drift over the step at the held inputs (τ̇, ``plant/coupling.py``).  The
+        previews default to the present reference and the start's torque."""
         signals = self._signals
         signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in SIGNALS order
         if self._previewed:  # (no instance reads the preview rows otherwise)
@@ -171,6 +173,9 @@ class FmuDrive:
                     linear.stiffness[joint] = instance.derivative(slot, theta_in)
                     linear.damping[joint] = instance.derivative(slot, omega_in)
             instance.step(h, push_inputs=False)
+            if self.implicit and linearise:  # the FMU stepped first: how its states moved the torque
+                for joint, slot in pairs:
+                    linear.rate[joint] = (instance.output(slot) - torque[joint]) / h
 
     def hold(self, steps: int) -> None:
         """The fixture's experiment: every instance sees the start pose at rest (the previews the

@@ -139,6 +139,7 @@ class BipedPlant:
         self._torque = np.zeros(len(JOINTS))
         self._torque_mode = False  # the last step applied torques (True) or position targets
         self._step_point, self._step = None, None  # the implicit coupling's prepared step, per communication point
+        self._steps_since = 0  # physics steps taken since that communication point
         dofs = len(self.base_index) + len(self.joint_index)
         self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
         # observe(): PyBullet's joint states of the base's 3 and the 6 actuated joints, in that
@@ -197,8 +198,10 @@ class BipedPlant:
             m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
             # held with K and D over the communication step: implicit_torque, prepared
             self._step = ImplicitStep.prepare(linear, m_aa, drift, self.settings.time_step)
-            self._step_point = linear.point
-        return self._step.torque(self._q_all[actuated], self._qd_all[actuated])
+            self._step_point, self._steps_since = linear.point, 0
+        self._steps_since += 1  # the torque at the end of this step, so many steps after the point
+        return self._step.torque(self._q_all[actuated], self._qd_all[actuated],
+                                 self._steps_since * self.settings.time_step)
 
     def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:
         """Rows x and up of the Jacobian of every foot point touching the floor, over all the

@@ -5,13 +5,19 @@ An explicit coupling holds each FMU's torque over a step; a stiff actuator (a si
 oscillates or diverges at 1 ms.  Here, at each communication point the master linearises every
 actuator's torque in its joint's angle and rate,
 
-    τ ≈ τ0 + K·(θ − θ0) + D·(ω − ω0),  K = ∂τ/∂θ, D = ∂τ/∂ω  (the FMU's directional derivatives),
+    τ ≈ τ0 + τ̇·(t − t0) + K·(θ − θ0) + D·(ω − ω0),  K = ∂τ/∂θ, D = ∂τ/∂ω  (the FMU's directional
+                                                     derivatives),
 
-and at every physics step the plant evaluates it at the *end* of the step (backward Euler in the
-joint's stiffness and damping), using the robot's joint-space mass matrix M and bias forces c
-(gravity, Coriolis): with semi-implicit Euler, ω⁺ = ω + h·M⁻¹(Sᵀτ − c) and θ⁺ = θ + h·ω⁺, so
+where τ̇ is how the FMU's own states move its torque over the communication step H with its inputs
+held: the FMU steps first, and (τ(t0 + H) − τ0)/H is read from it before the plant steps (a lag's
+or an SMA wire's state, a delay's history; zero for a stateless PD).  At every physics step the
+plant evaluates it at the *end* of the step (backward Euler in the joint's stiffness and damping),
+using the robot's joint-space mass matrix M and bias forces c (gravity, Coriolis): with
+semi-implicit Euler, ω⁺ = ω + h·M⁻¹(Sᵀτ − c) and θ⁺ = θ + h·ω⁺, so
 
-    (I − h·Q·[M⁻¹]ₐₐ)·τ = τ0 + K·(θ − θ0) − D·ω0 + Q·(ω − h·[M⁻¹c]ₐ),  Q = diag(h·K + D),
+    (I − h·Q·[M⁻¹]ₐₐ)·τ = τ0 + τ̇·s + K·(θ − θ0) − D·ω0 + Q·(ω − h·[M⁻¹c]ₐ),  Q = diag(h·K + D),
+
+s the time from the communication point to the end of the step,
 
 a 6×6 solve (a is the actuated joints), with M⁻¹ restricted to the motions that keep the feet's
 contact points still (``joint_response``).  The robot's response ([M⁻¹]ₐₐ and [M⁻¹c]ₐ, with the
@@ -21,10 +27,14 @@ over a macro step (where the FMUs exchange at every physics step, it is the pres
 the stable-PD formulation of Tan, Liu and Turk (2011) with the actuator's own K and D, and a
 linearly implicit co-simulation coupling in the sense of Arnold and of Kübler and Schiehlen: the
 stiffness and damping are integrated implicitly, the FMU's own states (a wire's temperature)
-stay explicit over the communication step.  What the prediction leaves out: contacts that begin
-or end within the step, friction limits, and the torque's change through the FMU's states within
-a step (an SMA joint's martensite fraction, which a deflection moves: 20 ms after one the joint
-pushes back with 0.28-0.40 of its elastic K, benchmarks/sma_stiffness.py).
+explicitly, FMU first (as a Gauss-Seidel co-simulation orders its subsystems): their drift over
+the step at the held inputs is τ̇.  Without τ̇ (the torque's state part held over the step, and
+the change it made only seen at the next point) the SMA walk exchanging every 1 ms left the
+0.125 ms one by up to 16 % of a joint's range before the fall; with it, 2-6 % (README).  What
+the prediction leaves out: contacts that begin or end within the step, friction limits, the
+reference's motion within the step (held, like every input), and how the FMU's states answer the
+joint's motion *within* the step (an SMA joint's martensite fraction, which a deflection moves: 20
+ms after one the joint pushes back with 0.28-0.40 of its elastic K, benchmarks/sma_stiffness.py).
 """
 
 from __future__ import annotations
@@ -44,6 +54,7 @@ class LinearTorque:
     theta0: np.ndarray
     omega0: np.ndarray
     point: int = 0          # which communication point this is (the plant takes its response there)
+    rate: np.ndarray | None = None  # τ̇, N·m/s: the FMU's torque drift over the step at held inputs (None: 0)
 
 
 def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None, bias: np.ndarray,
@@ -75,13 +86,16 @@ def joint_response(mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None,
 
 
 def implicit_torque(linear: LinearTorque, theta: np.ndarray, omega: np.ndarray, m_aa: np.ndarray,
-                    drift: np.ndarray, h: float) -> np.ndarray:
+                    drift: np.ndarray, h: float, elapsed: float | None = None) -> np.ndarray:
     """The torques that the linearised actuators apply over a step of ``h`` from (θ, ω), evaluated
-    at the end of the step (see the module); ``m_aa`` and ``drift`` the joints' response to their
-    torques and to the bias forces (``joint_response``)."""
+    at the end of the step, ``elapsed`` after the communication point (h: the first step; see the
+    module); ``m_aa`` and ``drift`` the joints' response to their torques and to the bias forces
+    (``joint_response``)."""
     q, system = _step_system(linear, m_aa, h)
     rhs = (linear.tau0 + linear.stiffness * (theta - linear.theta0) - linear.damping * linear.omega0
            + q * (omega - h * drift))
+    if linear.rate is not None:
+        rhs = rhs + linear.rate * (h if elapsed is None else elapsed)
     return np.linalg.solve(system, rhs)
 
 
@@ -95,14 +109,16 @@ def _step_system(linear: LinearTorque, m_aa: np.ndarray, h: float) -> tuple[np.n
 
 @dataclass(frozen=True)
 class ImplicitStep:
-    """``implicit_torque`` prepared once per communication point: with K, D, the response and h
-    held over the communication step, the torque is affine in the step's (θ, ω),
+    """``implicit_torque`` prepared once per communication point: with K, D, τ̇, the response and h
+    held over the communication step, the torque is affine in the step's (θ, ω) and in s, the time
+    from the communication point to the end of the step,
 
-        τ = A⁻¹·(τ0 − K·θ0 − D·ω0 − h·Q·[C·c]ₐ) + A⁻¹·K·θ + A⁻¹·Q·ω,  A = I − h·Q·[C]ₐₐ,
+        τ = A⁻¹·(τ0 − K·θ0 − D·ω0 − h·Q·[C·c]ₐ) + A⁻¹·τ̇·s + A⁻¹·K·θ + A⁻¹·Q·ω,  A = I − h·Q·[C]ₐₐ,
 
     so each physics step costs two 6×6 products instead of a solve (the same torques to rounding)."""
 
     offset: np.ndarray      # A⁻¹·(τ0 − K·θ0 − D·ω0 − h·Q·[C·c]ₐ)
+    by_time: np.ndarray     # A⁻¹·τ̇
     by_theta: np.ndarray    # A⁻¹·diag(K)
     by_omega: np.ndarray    # A⁻¹·diag(Q)
 
@@ -110,13 +126,16 @@ class ImplicitStep:
     def prepare(cls, linear: LinearTorque, m_aa: np.ndarray, drift: np.ndarray, h: float) -> "ImplicitStep":
         q, system = _step_system(linear, m_aa, h)
         n = len(q)
-        rhs = np.zeros((n, 2 * n + 1))  # one solve for the three: [constant | diag(K) | diag(Q)]
+        rhs = np.zeros((n, 2 * n + 2))  # one solve for the four: [constant | τ̇ | diag(K) | diag(Q)]
         rhs[:, 0] = linear.tau0 - linear.stiffness * linear.theta0 - linear.damping * linear.omega0 - h * q * drift
-        rhs[np.arange(n), 1 + np.arange(n)] = linear.stiffness
-        rhs[np.arange(n), 1 + n + np.arange(n)] = q
+        if linear.rate is not None:
+            rhs[:, 1] = linear.rate
+        rhs[np.arange(n), 2 + np.arange(n)] = linear.stiffness
+        rhs[np.arange(n), 2 + n + np.arange(n)] = q
         x = np.linalg.solve(system, rhs)
-        return cls(x[:, 0], x[:, 1:n + 1], x[:, n + 1:])
+        return cls(x[:, 0], x[:, 1], x[:, 2:n + 2], x[:, n + 2:])
 
-    def torque(self, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        return self.offset + self.by_theta @ theta + self.by_omega @ omega
+    def torque(self, theta: np.ndarray, omega: np.ndarray, elapsed: float) -> np.ndarray:
+        """At the end of a step ``elapsed`` after the communication point."""
+        return self.offset + self.by_time * elapsed + self.by_theta @ theta + self.by_omega @ omega
 
