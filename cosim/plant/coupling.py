@@ -30,7 +30,8 @@ stiffness and damping are integrated implicitly, the FMU's own states (a wire's 
 explicitly, FMU first (as a Gauss-Seidel co-simulation orders its subsystems): their drift over
 the step at the held inputs is τ̇.  Without τ̇ (the torque's state part held over the step, and
 the change it made only seen at the next point) the SMA walk exchanging every 1 ms left the
-0.125 ms one by up to 16 % of a joint's range before the fall; with it, 2-6 % (README).  What
+finest one (0.0625 ms) by 6-15 % of five joints' ranges before the fall; with it, by 3-6 %
+(README: the sixth, a swinging foot's undamped mode, is 19-20 % off with both).  What
 the prediction leaves out: contacts that begin or end within the step, friction limits, the
 reference's motion within the step (held, like every input), and how the FMU's states answer the
 joint's motion *within* the step (an SMA joint's martensite fraction, which a deflection moves: 20
