@@ -75,3 +75,34 @@ def test_the_sma_joints_warm_up_holds_the_starts_previews():
     two = joint_trajectory(spec, sized, 0.02, t, reference, load_, step=0.005, warmup=3.0, planned=later)
     assert one[0] == two[0]
     assert np.max(np.abs(one - two)) > 1e-3
+
+
+def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
+    """A foreign joint-interface FMU with a state of its own (FirstOrderLagJoint without its
+    standalone sibling: a 20 ms lag held by a stiff PD) on Eq 12's load, exchanging every 5 ms:
+    the fast path reads the torque's drift over each step after the FMU's step (coupling.py's τ̇)
+    and follows solve_ivp of the same system (the reference held over each step, as the FMU sees
+    it) within 0.5 mrad of a 0.3 rad swing (measured 0.1; holding the lag's share of the torque
+    over the step instead, 2.8)."""
+    import dataclasses
+
+    from scipy.integrate import solve_ivp
+
+    from cosim.actuation.load import MIN_DAMPING, eq12_damping
+
+    kp, kd, inertia, d, step = 100.0, 0.05, 1e-4, 2.2e-6, 0.005
+    lag = eq17_response_time(d)
+    assert 0.019 < lag < 0.021
+    spec = actuator_specs(load(PAPER, LAG + ["actuators.knee_r.parameters.K_p=100",
+                                             "actuators.knee_r.parameters.K_d=0.05"])["actuators"])["knee_r"]
+    spec = dataclasses.replace(spec, standalone=None)  # as a foreign FMU: the coupled load
+    t = np.linspace(0, 3, 3001)
+    reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
+    real = joint_trajectory(spec, {"d": d}, inertia, t, reference, 0.2 * np.ones_like(t), step=step, warmup=0.0)
+    c_r = max(MIN_DAMPING, eq12_damping(kp, inertia))
+    held = lambda s: np.interp(np.floor(s / step + 1e-9) * step, t, reference)  # noqa: E731
+    # the lag starts from its own start value, 0 (no warm-up)
+    sol = solve_ivp(lambda s, y: [y[1], (kp * (y[2] - y[0]) - (kd + c_r) * y[1] - 0.2) / inertia, (held(s) - y[2]) / lag],
+                    (0, 3), [reference[0], 0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12, max_step=2e-4)
+    after = t > 0.1  # past the start (the lag jumps from 0 to the reference's 0.4 rad: five lag times)
+    assert np.max(np.abs(real[after] - sol.y[0][after])) < 5e-4
