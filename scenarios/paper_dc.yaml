@@ -1,11 +1,14 @@
 # yaml-language-server: $schema=../cosim/data/scenario.schema.json
 # The paper's robot with fast actuators: a DC-motor joint (PD position loop, torque limit) on
 # every joint, in lockstep with the PyBullet biped.  `cosim simulate scenarios/paper_dc.yaml`
-# walks the whole pattern.  PyBullet's contact needs its 0.25 ms step; the coupling is explicit
-# (torque held over a communication step), so the FMUs exchange at every step: the PD's damping
-# must stay below 2 I/h for the foot's small inertia.  The implicit coupling gives the same walk
-# (within 1.3 % of each joint's range, measured) and lets the FMUs exchange every 1 ms (tested),
-# but costs 1.3-1.8 times as much here (README, the co-simulation).
+# walks the whole pattern.  K_p = 50 N.m/rad (30 is the least that walks, README); K_d damps each
+# joint's swing mode at a damping ratio of 0.7: 2 * 0.7 * sqrt(K_p * I), I the inertia of the
+# segments the joint swings (the thigh, shank and foot about the hip, 1.9e-3 kg.m2; shank and
+# foot about the knee, 3.0e-4; the foot about the ankle, 1.6e-5).  PyBullet's contact needs its
+# 0.25 ms step; the coupling is explicit (torque held over a communication step) and the FMUs
+# exchange at every step, which is stable while K_d < 2 I / h.  The implicit coupling gives the
+# same walk exchanging every 1 ms (`--set plant.coupling=implicit --set
+# plant.communication_step=0.001`, tested) but costs more here (README, the co-simulation).
 name: paper_dc
 robot:
   height: 0.40        # m
@@ -26,9 +29,9 @@ plant:
   communication_step: 0.00025 # s
   coupling: explicit
 actuators:
-  hip_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
-  knee_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
-  ankle_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
-  hip_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
-  knee_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
-  ankle_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1, tau_max: 5.0}}
+  hip_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.43, tau_max: 5.0}}
+  knee_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.17, tau_max: 5.0}}
+  ankle_r: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.04, tau_max: 5.0}}
+  hip_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.43, tau_max: 5.0}}
+  knee_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.17, tau_max: 5.0}}
+  ankle_l: {fmu: fmus/DCMotorJoint.fmu, parameters: {K_p: 50.0, K_d: 0.04, tau_max: 5.0}}

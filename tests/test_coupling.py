@@ -226,8 +226,36 @@ def test_at_the_dc_walks_step_the_two_couplings_give_the_same_walk(tmp_path):
         assert np.max(np.abs(explicit - implicit)) <= 0.02 * np.ptp(implicit), j
 
 
+def test_paper_dcs_damping_gains_damp_each_joints_swing_mode_at_0_7():
+    """paper_dc.yaml's K_d are chosen for damping, not for the explicit coupling's stability:
+    2·0.7·√(K_p·I) with I the inertia about the joint of the segments it swings, from Winter's
+    segments (the parallel axis theorem, written out here), to the two digits the scenario gives."""
+    from cosim.model.body import body_model
+    from cosim.scenario import load
+
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml")
+    body = body_model(scenario["robot"]["height"], scenario["robot"]["mass"])
+    thigh, shank, foot = (body.segments[f"{n}_r"] for n in ("thigh", "shank", "foot"))
+    # standing straight: the thigh hangs from the hip, the shank from the knee; the foot's CoM
+    # lies ahead of and below the ankle (halfway along the sole, half the ankle's height up)
+    ahead, below = 0.5 * body.foot_length - body.heel_to_ankle, 0.5 * body.ankle_height
+    foot_com = np.hypot(ahead, below)
+    segment = lambda s, r: s.mass * (s.radius_of_gyration ** 2 + r ** 2)  # noqa: E731
+    ankle = segment(foot, foot_com)
+    knee = segment(shank, shank.com_from_proximal * shank.length) + segment(foot, np.hypot(
+        ahead, body.shank_length + below))
+    hip = (segment(thigh, thigh.com_from_proximal * thigh.length)
+           + segment(shank, body.thigh_length + shank.com_from_proximal * shank.length)
+           + segment(foot, np.hypot(ahead, body.thigh_length + body.shank_length + below)))
+    for joint, inertia in (("hip", hip), ("knee", knee), ("ankle", ankle)):
+        for leg in "rl":
+            p = scenario["actuators"][f"{joint}_{leg}"]["parameters"]
+            assert p["K_d"] == pytest.approx(2 * 0.7 * np.sqrt(p["K_p"] * inertia), abs=0.006), joint
+
+
 def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_path):
-    """Issue 11's stiff-gain case: the DC motors (K_p 50 N·m/rad) exchange with the master every
+    """Issue 11's stiff-gain case: the DC motors (K_p 50 N·m/rad, K_d chosen for damping: each
+    joint's swing mode at a damping ratio of 0.7, paper_dc.yaml) exchange with the master every
     1 ms while PyBullet steps at 0.25 ms (its contact needs that step, whatever the coupling).
     Implicit: the robot walks the whole pattern, every joint within 2 % of its range in the
     pattern of the walk that exchanges at every physics step, with no oscillation (under 1 % of

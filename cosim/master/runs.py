@@ -25,7 +25,7 @@ from .wiring import build_actuators, communication_ratio
 WARMUP = 2.0  # s the drives warm the wires with the robot held in its start pose
 # PyBullet's solver iterations.  Ideal tracking puts six position motors into the solver's
 # problem beside the contacts: fewer than 100 let planned-stable patterns fall.  Runs driven by the
-# actuators' torques leave it the contacts alone: on paper_dc's walk, 10, 20, 30, 50 and 100
+# actuators' torques leave it the contacts alone: on paper_dc's walk (K_d 0.1), 10, 20, 30, 50 and 100
 # iterations all stay within 0.07 % of each joint's range of the walk at 400 (measured; 20 costs
 # 0.65 of 100's wall time)
 TORQUE_SOLVER_ITERATIONS = 100  # ideal-tracking runs (the torques, plant.mode ideal)
