@@ -279,6 +279,40 @@ def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_
         assert share_above(walk.table["time"], walk.table[j]) < 0.01, j
 
 
+@pytest.mark.parametrize("points", [0, 2, 4, 16])
+def test_the_compiled_step_at_a_point_is_numpys(points, monkeypatch):
+    """ImplicitStep.at_point in C (_coupling.c, LAPACK's dgesv from SciPy) against joint_response
+    and prepare in numpy (COSIM_NO_BATCH=1), on a biped-sized mass matrix with 0 to 16 contact rows
+    (8 sole points of the paper's contact on two feet), with and without a drift."""
+    from cosim.plant import coupling
+    from cosim.plant.coupling import ImplicitStep
+
+    if coupling._coupling is None:
+        pytest.skip("the optional extension was not built")
+    rng = np.random.default_rng(points)
+    n, h, actuated = 9, 2.5e-4, np.arange(3, 9)
+    a = rng.normal(size=(n, n))
+    mass = a @ a.T + 0.1 * np.eye(n)
+    jacobian = rng.normal(size=(points, n)) if points else None
+    bias = rng.normal(size=n)
+    for rate in (None, rng.normal(0, 50, 6)):
+        linear = LinearTorque(rng.normal(size=6), -rng.uniform(1, 50, 6), -rng.uniform(0, 1, 6), rng.normal(size=6),
+                              rng.normal(size=6), rate=rate)
+        monkeypatch.delenv("COSIM_NO_BATCH", raising=False)
+        assert coupling._dgesv() is not None
+        compiled = ImplicitStep.at_point(mass, jacobian, bias, actuated, linear, h)
+        monkeypatch.setenv("COSIM_NO_BATCH", "1")
+        assert coupling._dgesv() is None
+        plain = ImplicitStep.at_point(mass, jacobian, bias, actuated, linear, h)
+        for field in ("offset", "by_time", "by_theta", "by_omega"):
+            want = getattr(plain, field)
+            np.testing.assert_allclose(getattr(compiled, field), want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
+        assert np.abs(plain.by_theta).max() > 0 and (rate is None) == (np.abs(plain.by_time).max() == 0)
+    with pytest.raises(ValueError, match="mass has the wrong size"):
+        monkeypatch.delenv("COSIM_NO_BATCH", raising=False)
+        ImplicitStep.at_point(np.eye(8), jacobian, np.ones(n), actuated, linear, h)
+
+
 def test_the_prepared_step_gives_implicit_torque():
     """ImplicitStep (prepared once per communication point, the plant's) against implicit_torque
     (the definition) on random stiffnesses, dampings, a random SPD response and states."""

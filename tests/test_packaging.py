@@ -38,8 +38,10 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
                    "cosim/bundle/fmus/manifest.json", "cosim/bundle/modelica/SMAActuators.mo",
                    "cosim/bundle/scenarios/paper.yaml", "cosim/data/scenario.schema.json", "cosim/fmubuild/c/core.c"):
         assert member in names, member
-    # the master's batched FMU exchange, compiled (gcc is here; without a compiler it is skipped)
-    assert any(n.startswith("cosim/fmi/_batch") and n.endswith(".so") for n in names), sorted(names)
+    # the master's batched FMU exchange and the implicit coupling's step, compiled (gcc is here;
+    # without a compiler they are skipped)
+    for extension in ("cosim/fmi/_batch", "cosim/plant/_coupling"):
+        assert any(n.startswith(extension) and n.endswith(".so") for n in names), sorted(names)
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
@@ -56,11 +58,12 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
     def run(*args):
         return subprocess.run(cosim + list(map(str, args)), capture_output=True, text=True, cwd=elsewhere, env=env)
 
-    where = subprocess.run([str(py), "-c", "import cosim, cosim.fmi.bundled as b, cosim.fmi.batch as c; "
-                            "print(cosim.__file__, b.FMU_DIR, c.compiled())"],
+    where = subprocess.run([str(py), "-c", "import cosim, cosim.fmi.bundled as b, cosim.fmi.batch as c, "
+                            "cosim.plant.coupling as i; print(cosim.__file__, b.FMU_DIR, i._dgesv() is not None, "
+                            "c.compiled())"],
                            capture_output=True, text=True, cwd=elsewhere, env=env).stdout
     assert str(env_dir) in where and str(ROOT) not in where, where  # the installed copy, not the checkout
-    assert where.split()[-1] == "True", where
+    assert where.split()[-2:] == ["True", "True"], where
     r = run("run", "paper", "--set", "filter.resolution=0.03", "--workers", "2", "--out", "out", "--quiet")
     assert r.returncode == 3, r.stderr  # the too-fast verdict: it ran
     assert len((elsewhere / "out" / "surface.csv").read_text().splitlines()) == 1 + 9

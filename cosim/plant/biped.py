@@ -20,7 +20,7 @@ import numpy as np
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
-from .coupling import ImplicitStep, LinearTorque, joint_response
+from .coupling import ImplicitStep, LinearTorque
 from .urdf import BASE_JOINTS, biped_urdf
 
 CONTACT_MODELS = ("pybullet", "paper")
@@ -195,9 +195,9 @@ class BipedPlant:
             q, qd = list(self._q_all), list(self._qd_all)
             mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
             bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
-            m_aa, drift = joint_response(mass, self._contact_jacobian(q, qd), bias, actuated)
-            # held with K and D over the communication step: implicit_torque, prepared
-            self._step = ImplicitStep.prepare(linear, m_aa, drift, self.settings.time_step)
+            # the response, held with K and D over the communication step: implicit_torque, prepared
+            self._step = ImplicitStep.at_point(mass, self._contact_jacobian(q, qd), bias, actuated, linear,
+                                               self.settings.time_step)
             self._step_point, self._steps_since = linear.point, 0
         self._steps_since += 1  # the torque at the end of this step, so many steps after the point
         return self._step.torque(self._q_all[actuated], self._qd_all[actuated],

@@ -40,9 +40,17 @@ ms after one the joint pushes back with 0.28-0.40 of its elastic K, benchmarks/s
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import os
 from dataclasses import dataclass
 
 import numpy as np
+
+try:
+    from . import _coupling
+except ImportError:  # not compiled: ImplicitStep.at_point computes in numpy
+    _coupling = None
 
 
 @dataclass
@@ -136,7 +144,58 @@ class ImplicitStep:
         x = np.linalg.solve(system, rhs)
         return cls(x[:, 0], x[:, 1], x[:, 2:n + 2], x[:, n + 2:])
 
+    @classmethod
+    def at_point(cls, mass_matrix: np.ndarray, contact_jacobian: np.ndarray | None, bias: np.ndarray,
+                 actuated: np.ndarray, linear: LinearTorque, h: float) -> "ImplicitStep":
+        """``joint_response``, then ``prepare``: what the plant computes at each communication point.
+        In one C call (``_coupling.c``: the same equations, LAPACK's dgesv from SciPy for the three
+        solves) where the extension is compiled, since here numpy's per-call cost exceeds the work
+        (about 100 µs of the 175 the lockstep spent at a point); else in numpy.  Equal to rounding
+        (tested)."""
+        dgesv = _dgesv()
+        if dgesv is None:
+            m_aa, drift = joint_response(mass_matrix, contact_jacobian, bias, actuated)
+            return cls.prepare(linear, m_aa, drift, h)
+        n, k = len(bias), len(actuated)
+        m = 0 if contact_jacobian is None else len(contact_jacobian)
+        out = np.empty(2 * k + 2 * k * k)
+        work = np.empty(n * n + n * (k + 1 + m) + m * m + m * (k + 1) + k * k + k * (2 * k + 2))
+        info = _coupling.prepare(dgesv, np.ascontiguousarray(mass_matrix, dtype=np.float64),
+                                 np.ascontiguousarray(bias, dtype=np.float64),
+                                 np.ascontiguousarray(contact_jacobian, dtype=np.float64) if m else None,
+                                 np.ascontiguousarray(actuated, dtype=np.int64), linear.tau0, linear.stiffness,
+                                 linear.damping, linear.theta0, linear.omega0, linear.rate, float(h), out, work,
+                                 np.empty(n + m + k, dtype=np.intc))
+        if info:
+            raise np.linalg.LinAlgError(f"the implicit coupling's solve failed (LAPACK dgesv info {info})")
+        return cls(out[:k], out[k:2 * k], out[2 * k:2 * k + k * k].reshape(k, k), out[2 * k + k * k:].reshape(k, k))
+
     def torque(self, theta: np.ndarray, omega: np.ndarray, elapsed: float) -> np.ndarray:
         """At the end of a step ``elapsed`` after the communication point."""
         return self.offset + self.by_time * elapsed + self.by_theta @ theta + self.by_omega @ omega
 
+
+
+@functools.lru_cache(maxsize=None)
+def _lapack_dgesv() -> int | None:
+    """The address of LAPACK's dgesv as SciPy exports it for Cython (``scipy.linalg.cython_lapack``),
+    or None where that is missing."""
+    try:
+        from scipy.linalg import cython_lapack
+
+        capsule = cython_lapack.__pyx_capi__["dgesv"]
+    except (ImportError, AttributeError, KeyError):
+        return None
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype, api.PyCapsule_GetName.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    return api.PyCapsule_GetPointer(capsule, api.PyCapsule_GetName(capsule)) or None
+
+
+def _dgesv() -> int | None:
+    """dgesv's address for the C path, or None for numpy's: not compiled, no SciPy LAPACK, or
+    ``COSIM_NO_BATCH=1`` (which turns off every C path of cosim)."""
+    if _coupling is None or os.environ.get("COSIM_NO_BATCH", "") not in ("", "0"):
+        return None
+    return _lapack_dgesv()

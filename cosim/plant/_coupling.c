@@ -1,0 +1,201 @@
+/* The implicit coupling's preparation at a communication point in one call from Python.
+ *
+ * cosim/plant/coupling.py defines it in numpy: joint_response (the plant's M^-1 restricted to
+ * motions that keep the feet's contact points still, at the actuated joints) and
+ * ImplicitStep.prepare (the step's matrix A = I - h Q [C]aa and the four right-hand sides).  There
+ * the matrices are 9 x 9 and 6 x 6, and each numpy call costs more than its flops: the two took
+ * about 100 of the 175 us the lockstep spends at each communication point.  Here the same
+ * equations, in the same order, with LAPACK's dgesv for the three solves -- SciPy's LAPACK,
+ * reached through the function pointer SciPy exports for Cython (scipy.linalg.cython_lapack), so
+ * no linear algebra is written here -- and plain loops for the small products.  Results equal
+ * numpy's to rounding (tests/test_coupling.py compares the two).
+ *
+ * Arrays are numpy's, C order, float64; LAPACK's are column-major, built in ``work``.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <string.h>
+
+typedef void (*dgesv_f)(int* n, int* nrhs, double* a, int* lda, int* ipiv, double* b, int* ldb, int* info);
+
+/* The equations of coupling.py's joint_response and ImplicitStep.prepare (see there); ``out`` is
+ * offset k | by_time k | by_theta k x k | by_omega k x k, C order. */
+static int solve(dgesv_f dgesv, const int n, const int k, const int m, const double* mass, const double* bias,
+                 const double* jac, const int64_t* actuated, const double* tau0, const double* stiffness,
+                 const double* damping, const double* theta0, const double* omega0, const double* rate,
+                 const double h, double* out, double* work, int* ipiv) {
+    const int cols = k + 1 + m;  /* [S | c | J^T]: the actuated joints' unit torques, the bias, the contact rows */
+    const int rhs = 2 * k + 2;   /* [constant | rate | diag(K) | diag(Q)] */
+    double* mc = work;             /* n x n, overwritten by its LU */
+    double* x = mc + n * n;        /* n x cols: M^-1 [S | c | J^T] */
+    double* a = x + n * cols;      /* m x m: J M^-1 J^T */
+    double* y = a + m * m;         /* m x (k + 1): J M^-1 [S | c], then a^-1 times it */
+    double* am = y + m * (k + 1);  /* k x k: A */
+    double* r = am + k * k;        /* k x rhs */
+    int info = 0, nrhs;
+    int nn = n, mm = m, kk = k;  /* LAPACK takes every size by address */
+
+    /* joint_response: M X = [S | c | J^T] */
+    memcpy(mc, mass, sizeof(double) * (size_t)n * n);  /* symmetric: C order is column-major */
+    memset(x, 0, sizeof(double) * (size_t)n * cols);
+    for (int j = 0; j < k; j++) x[actuated[j] + j * n] = 1.0;
+    for (int i = 0; i < n; i++) x[i + k * n] = bias[i];
+    for (int c = 0; c < m; c++)
+        for (int i = 0; i < n; i++) x[i + (k + 1 + c) * n] = jac[c * n + i];
+    nrhs = cols;
+    dgesv(&nn, &nrhs, mc, &nn, ipiv, x, &nn, &info);
+    if (info) return info;
+    if (m > 0) {
+        /* a = J M^-1 J^T, regularised as coupling.py does (two points of one sole are redundant) */
+        double trace = 0.0;
+        for (int c = 0; c < m; c++)
+            for (int rr = 0; rr < m; rr++) {
+                double s = 0.0;
+                for (int l = 0; l < n; l++) s += jac[rr * n + l] * x[l + (k + 1 + c) * n];
+                a[rr + c * m] = s;
+            }
+        for (int i = 0; i < m; i++) trace += a[i + i * m];
+        for (int i = 0; i < m; i++) a[i + i * m] += 1e-9 * trace / m;
+        for (int c = 0; c <= k; c++)
+            for (int rr = 0; rr < m; rr++) {
+                double s = 0.0;
+                for (int l = 0; l < n; l++) s += jac[rr * n + l] * x[l + c * n];
+                y[rr + c * m] = s;
+            }
+        nrhs = k + 1;
+        dgesv(&mm, &nrhs, a, &mm, ipiv, y, &mm, &info);
+        if (info) return info;
+        /* the response less what the contacts take: X[:, :k+1] -= (M^-1 J^T) Y */
+        for (int c = 0; c <= k; c++)
+            for (int l = 0; l < n; l++) {
+                double s = 0.0;
+                for (int rr = 0; rr < m; rr++) s += x[l + (k + 1 + rr) * n] * y[rr + c * m];
+                x[l + c * n] -= s;
+            }
+    }
+
+    /* ImplicitStep.prepare: A = I - h Q [C]aa, Q = diag(h K + D), and its four right-hand sides */
+    memset(r, 0, sizeof(double) * (size_t)k * rhs);
+    for (int i = 0; i < k; i++) {
+        const double q = h * stiffness[i] + damping[i];
+        const double drift = x[actuated[i] + k * n];
+        for (int j = 0; j < k; j++) am[i + j * k] = (i == j) - h * q * x[actuated[i] + j * n];
+        r[i] = tau0[i] - stiffness[i] * theta0[i] - damping[i] * omega0[i] - h * q * drift;
+        r[i + k] = rate ? rate[i] : 0.0;
+        r[i + (2 + i) * k] = stiffness[i];
+        r[i + (2 + k + i) * k] = q;
+    }
+    nrhs = rhs;
+    dgesv(&kk, &nrhs, am, &kk, ipiv, r, &kk, &info);
+    if (info) return info;
+    double* offset = out;
+    double* by_time = out + k;
+    double* by_theta = out + 2 * k;
+    double* by_omega = out + 2 * k + k * k;
+    for (int i = 0; i < k; i++) {
+        offset[i] = r[i];
+        by_time[i] = r[i + k];
+        for (int j = 0; j < k; j++) {
+            by_theta[i * k + j] = r[i + (2 + j) * k];
+            by_omega[i * k + j] = r[i + (2 + k + j) * k];
+        }
+    }
+    return 0;
+}
+
+/* numpy arrays reach C through the buffer protocol (a pointer and a length, no copy): their
+ * addresses through ``ndarray.ctypes`` would cost about 1 us each, more than the work below */
+enum { MASS, BIAS, JAC, ACTUATED, TAU0, STIFFNESS, DAMPING, THETA0, OMEGA0, RATE, OUT, WORK, IPIV, N_ARRAYS };
+static const char* const NAMES[N_ARRAYS] = {"mass", "bias", "jacobian", "actuated", "tau0", "stiffness", "damping",
+                                            "theta0", "omega0", "rate", "out", "work", "ipiv"};
+/* the argument position of each array (h sits between rate and out) */
+static const int POSITION[N_ARRAYS] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 13, 14};
+
+static void release(Py_buffer* views, int n) {
+    for (int i = 0; i < n; i++)
+        if (views[i].obj) PyBuffer_Release(&views[i]);
+}
+
+/* prepare(dgesv, mass, bias, jacobian, actuated, tau0, stiffness, damping, theta0, omega0, rate,
+ *         h, out, work, ipiv) -> info
+ * dgesv: LAPACK's address; mass n x n, bias n, jacobian m x n or None (no contact), actuated k
+ * int64 indices into the n degrees of freedom; per joint (k): tau0, stiffness K, damping D,
+ * theta0, omega0, rate (tau's drift, or None); out: offset k | by_time k | by_theta k x k |
+ * by_omega k x k; work: scratch doubles; ipiv: scratch C ints (n + m + k).  Returns LAPACK's info
+ * of the first solve that fails (0: all solved). */
+static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 15) {
+        PyErr_SetString(PyExc_TypeError, "prepare takes 15 arguments");
+        return NULL;
+    }
+    dgesv_f dgesv = (dgesv_f)PyLong_AsVoidPtr(args[0]);
+    const double h = PyFloat_AsDouble(args[11]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer v[N_ARRAYS];
+    memset(v, 0, sizeof(v));
+    for (int i = 0; i < N_ARRAYS; i++) {
+        PyObject* o = args[POSITION[i]];
+        if (o == Py_None && (i == JAC || i == RATE)) continue;
+        const int writable = i == OUT || i == WORK || i == IPIV;
+        if (PyObject_GetBuffer(o, &v[i], PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0) {
+            release(v, i);
+            return NULL;
+        }
+        const Py_ssize_t item = i == ACTUATED ? (Py_ssize_t)sizeof(int64_t) : i == IPIV ? (Py_ssize_t)sizeof(int)
+                                                                                        : (Py_ssize_t)sizeof(double);
+        if (v[i].itemsize != item) {
+            release(v, i + 1);
+            PyErr_Format(PyExc_TypeError, "prepare: %s has items of %zd bytes, not %zd", NAMES[i], v[i].itemsize, item);
+            return NULL;
+        }
+    }
+    const int n = (int)(v[BIAS].len / (Py_ssize_t)sizeof(double));
+    const int k = (int)(v[ACTUATED].len / (Py_ssize_t)sizeof(int64_t));
+    const int m = v[JAC].obj ? (int)(v[JAC].len / (Py_ssize_t)sizeof(double) / n) : 0;
+    const Py_ssize_t per_joint = (Py_ssize_t)k * (Py_ssize_t)sizeof(double);
+    const char* wrong = NULL;
+    if (v[MASS].len != (Py_ssize_t)n * n * (Py_ssize_t)sizeof(double)) wrong = "mass";
+    else if (v[JAC].obj && v[JAC].len != (Py_ssize_t)m * n * (Py_ssize_t)sizeof(double)) wrong = "jacobian";
+    else if (v[TAU0].len != per_joint || v[STIFFNESS].len != per_joint || v[DAMPING].len != per_joint
+             || v[THETA0].len != per_joint || v[OMEGA0].len != per_joint || (v[RATE].obj && v[RATE].len != per_joint))
+        wrong = "a per-joint array";
+    else if (v[OUT].len != (Py_ssize_t)(2 * k + 2 * k * k) * (Py_ssize_t)sizeof(double)) wrong = "out";
+    else if (v[IPIV].len < (Py_ssize_t)(n + m + k) * (Py_ssize_t)sizeof(int)) wrong = "ipiv";
+    else if (v[WORK].len < (Py_ssize_t)(n * n + n * (k + 1 + m) + m * m + m * (k + 1) + k * k + k * (2 * k + 2))
+                               * (Py_ssize_t)sizeof(double))
+        wrong = "work";
+    if (wrong) {
+        release(v, N_ARRAYS);
+        PyErr_Format(PyExc_ValueError, "prepare: %s has the wrong size (n = %d, k = %d, m = %d)", wrong, n, k, m);
+        return NULL;
+    }
+    const double* mass = v[MASS].buf;
+    const double* bias = v[BIAS].buf;
+    const double* jac = v[JAC].buf;
+    const int64_t* actuated = v[ACTUATED].buf;
+    const double* tau0 = v[TAU0].buf;
+    const double* stiffness = v[STIFFNESS].buf;
+    const double* damping = v[DAMPING].buf;
+    const double* theta0 = v[THETA0].buf;
+    const double* omega0 = v[OMEGA0].buf;
+    const double* rate = v[RATE].buf;
+    double* out = v[OUT].buf;
+    double* work = v[WORK].buf;
+    int* ipiv = v[IPIV].buf;
+    int info = solve(dgesv, n, k, m, mass, bias, jac, actuated, tau0, stiffness, damping, theta0, omega0, rate, h,
+                     out, work, ipiv);
+    release(v, N_ARRAYS);
+    return PyLong_FromLong(info);
+}
+
+static PyMethodDef methods[] = {
+    {"prepare", (PyCFunction)(void (*)(void))prepare, METH_FASTCALL,
+     "The implicit coupling's response and prepared step at a communication point (see cosim/plant/coupling.py)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_coupling", NULL, -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__coupling(void) { return PyModule_Create(&module); }
