@@ -132,6 +132,52 @@ def test_an_actuators_own_state_moves_its_torque_within_the_communication_step()
     assert errors[False] > 3 * errors[True]
 
 
+@pytest.mark.parametrize("contact", ["pybullet", "paper"])
+def test_the_contact_jacobian_moves_the_contact_points(contact, paper, tmp_path):
+    """The plant's contact Jacobian (the implicit coupling's prediction holds these points still):
+    J·q̇ is each contact point's velocity as PyBullet's own link state gives it (v_CoM + ω × r),
+    for random joint rates with the robot standing on the floor.  PyBullet's calculateJacobian
+    takes its point from the URDF link frame's origin: from the CoM, as its documentation reads,
+    the rows belonged to points 16 mm away, and this test failed by 0.07 m/s."""
+    from dataclasses import replace as with_
+
+    from cosim.master.reference import Reference
+    from cosim.master.runs import plant_settings
+    from cosim.plant.biped import BipedPlant
+
+    s, pattern = paper
+    reference = Reference.from_pattern(pattern, 2.5e-4)
+    plant = BipedPlant(s.body, with_(plant_settings(s.scenario), contact=contact), tmp_path / "biped.urdf")
+    try:
+        plant.reset(reference.q[0], 0 * reference.qd[0], reference.base[0], 0 * reference.base_rate[0])
+        for _ in range(40):  # settle onto the floor
+            plant.step(position=reference.q[0])
+        pb, c = plant.pb, plant.client
+        rng = np.random.default_rng(7)
+        rates = rng.normal(0.0, 2.0, len(plant._q_all))
+        for j, rate in enumerate(rates):
+            pb.resetJointState(plant.robot, j, float(plant._q_all[j]), float(rate), physicsClientId=c)
+        plant.observe()
+        q, qd = list(plant._q_all), list(plant._qd_all)
+        jacobian = plant._contact_jacobian(q, qd)
+        if contact == "paper":
+            points = [(link, w) for i, link in enumerate(plant.foot_links) for w in plant._foot_points(i)[0] if w[2] <= 0]
+        else:
+            points = [(p[3], p[5]) for p in pb.getContactPoints(plant.robot, plant.floor, physicsClientId=c)
+                      if p[3] in plant.foot_links]
+        assert jacobian is not None and len(jacobian) == 2 * len(points) >= 4
+        expected = []
+        for link, world in points:
+            state = pb.getLinkState(plant.robot, link, computeLinkVelocity=1, computeForwardKinematics=1,
+                                    physicsClientId=c)
+            velocity = np.array(state[6]) + np.cross(state[7], np.asarray(world) - np.array(state[0]))
+            expected += [velocity[0], velocity[2]]
+        np.testing.assert_allclose(jacobian @ qd, expected, atol=1e-6)
+        assert np.abs(expected).max() > 0.05  # the rates did move the points
+    finally:
+        plant.close()
+
+
 def test_a_foot_on_the_floor_gives_its_joint_the_inertia_it_turns():
     """joint_response: two bodies in a chain; pinning the outer one makes the joint between
     them move the inner one only (the predicted joint acceleration drops accordingly)."""

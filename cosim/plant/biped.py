@@ -216,9 +216,12 @@ class BipedPlant:
         rows = []
         zeros = [0.0] * len(q)
         for link, world in points:
-            state = pb.getLinkState(self.robot, link, physicsClientId=c)
+            # calculateJacobian's localPosition is the point from the URDF link frame's origin, in
+            # the inertial frame's axes (bullet3 issue #4668; its docs say "around its centre of
+            # mass", and from the CoM the points sat 16 mm off, the foot's CoM offset: tested)
+            state = pb.getLinkState(self.robot, link, computeForwardKinematics=1, physicsClientId=c)
             rot = np.array(pb.getMatrixFromQuaternion(state[1])).reshape(3, 3)
-            local = rot.T @ (np.asarray(world) - np.asarray(state[0]))
+            local = rot.T @ (np.asarray(world) - np.asarray(state[4]))
             linear, _ = pb.calculateJacobian(self.robot, link, list(local), q, qd, zeros, physicsClientId=c)
             linear = np.array(linear)
             rows += [linear[0], linear[2]]
