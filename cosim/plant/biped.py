@@ -220,10 +220,12 @@ class BipedPlant:
             # the inertial frame's axes (bullet3 issue #4668; its docs say "around its centre of
             # mass", and from the CoM the points sat 16 mm off, the foot's CoM offset: tested)
             state = pb.getLinkState(self.robot, link, computeForwardKinematics=1, physicsClientId=c)
-            rot = np.array(pb.getMatrixFromQuaternion(state[1])).reshape(3, 3)
-            local = rot.T @ (np.asarray(world) - np.asarray(state[4]))
-            linear, _ = pb.calculateJacobian(self.robot, link, list(local), q, qd, zeros, physicsClientId=c)
-            linear = np.array(linear)
+            r, origin = pb.getMatrixFromQuaternion(state[1]), state[4]  # r: row-major 3 x 3
+            d0, d1, d2 = world[0] - origin[0], world[1] - origin[1], world[2] - origin[2]
+            # rᵀ·d in Python floats: three numpy calls per point cost more than the whole product
+            local = [r[0] * d0 + r[3] * d1 + r[6] * d2, r[1] * d0 + r[4] * d1 + r[7] * d2,
+                     r[2] * d0 + r[5] * d1 + r[8] * d2]
+            linear, _ = pb.calculateJacobian(self.robot, link, local, q, qd, zeros, physicsClientId=c)
             rows += [linear[0], linear[2]]
         return np.array(rows) if rows else None
 
