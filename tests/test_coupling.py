@@ -354,9 +354,11 @@ def test_the_compiled_step_at_a_point_is_numpys(points, monkeypatch):
             want = getattr(plain, field)
             np.testing.assert_allclose(getattr(compiled, field), want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
         assert np.abs(plain.by_theta).max() > 0 and (rate is None) == (np.abs(plain.by_time).max() == 0)
-    with pytest.raises(ValueError, match="mass has the wrong size"):
+    with pytest.raises(ValueError, match="mass is wrong"):
         monkeypatch.delenv("COSIM_NO_BATCH", raising=False)
         ImplicitStep.at_point(np.eye(8), jacobian, np.ones(n), actuated, linear, h)
+    with pytest.raises(ValueError, match="actuated"):  # an index past the degrees of freedom writes nowhere
+        ImplicitStep.at_point(mass, jacobian, np.ones(n), np.arange(4, 10), linear, h)
 
 
 def test_the_prepared_step_gives_implicit_torque():

@@ -153,10 +153,11 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     }
     const int n = (int)(v[BIAS].len / (Py_ssize_t)sizeof(double));
     const int k = (int)(v[ACTUATED].len / (Py_ssize_t)sizeof(int64_t));
-    const int m = v[JAC].obj ? (int)(v[JAC].len / (Py_ssize_t)sizeof(double) / n) : 0;
+    const int m = v[JAC].obj && n > 0 ? (int)(v[JAC].len / (Py_ssize_t)sizeof(double) / n) : 0;
     const Py_ssize_t per_joint = (Py_ssize_t)k * (Py_ssize_t)sizeof(double);
     const char* wrong = NULL;
-    if (v[MASS].len != (Py_ssize_t)n * n * (Py_ssize_t)sizeof(double)) wrong = "mass";
+    if (n == 0 || k == 0) wrong = "bias or actuated (empty)";
+    else if (v[MASS].len != (Py_ssize_t)n * n * (Py_ssize_t)sizeof(double)) wrong = "mass";
     else if (v[JAC].obj && v[JAC].len != (Py_ssize_t)m * n * (Py_ssize_t)sizeof(double)) wrong = "jacobian";
     else if (v[TAU0].len != per_joint || v[STIFFNESS].len != per_joint || v[DAMPING].len != per_joint
              || v[THETA0].len != per_joint || v[OMEGA0].len != per_joint || (v[RATE].obj && v[RATE].len != per_joint))
@@ -166,9 +167,12 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     else if (v[WORK].len < (Py_ssize_t)(n * n + n * (k + 1 + m) + m * m + m * (k + 1) + k * k + k * (2 * k + 2))
                                * (Py_ssize_t)sizeof(double))
         wrong = "work";
+    for (int i = 0; i < k && !wrong; i++)
+        if (((const int64_t*)v[ACTUATED].buf)[i] < 0 || ((const int64_t*)v[ACTUATED].buf)[i] >= n)
+            wrong = "actuated (an index outside the degrees of freedom)";
     if (wrong) {
         release(v, N_ARRAYS);
-        PyErr_Format(PyExc_ValueError, "prepare: %s has the wrong size (n = %d, k = %d, m = %d)", wrong, n, k, m);
+        PyErr_Format(PyExc_ValueError, "prepare: %s is wrong for n = %d, k = %d, m = %d", wrong, n, k, m);
         return NULL;
     }
     const double* mass = v[MASS].buf;
