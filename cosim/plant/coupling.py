@@ -5,8 +5,9 @@ An explicit coupling holds each FMU's torque over a step; a stiff actuator (a si
 oscillates or diverges at 1 ms.  Here, at each communication point the master linearises every
 actuator's torque in its joint's angle and rate,
 
-    τ ≈ τ0 + τ̇·(t − t0) + K·(θ − θ0) + D·(ω − ω0),  K = ∂τ/∂θ, D = ∂τ/∂ω  (the FMU's directional
-                                                     derivatives),
+    τ ≈ τ0 + τ̇·(t − t0) + K·(θ − θ0) + D·(ω − ω0),
+
+K = ∂τ/∂θ and D = ∂τ/∂ω the FMU's directional derivatives,
 
 where τ̇ is how the FMU's own states move its torque over the communication step H with its inputs
 held: the FMU steps first, and (τ(t0 + H) − τ0)/H is read from it before the plant steps (a lag's
@@ -31,7 +32,7 @@ explicitly, FMU first (as a Gauss-Seidel co-simulation orders its subsystems): t
 the step at the held inputs is τ̇.  Without τ̇ (the torque's state part held over the step, and
 the change it made only seen at the next point) the SMA walk exchanging every 1 ms left the
 finest one (0.0625 ms) by 6-15 % of five joints' ranges before the fall; with it, by 3-6 %
-(README: the sixth, a swinging foot's undamped mode, is 19-20 % off with both).  What
+(README: the sixth, a swinging foot's undamped mode, is about 19 % off with both).  What
 the prediction leaves out: contacts that begin or end within the step, friction limits, the
 reference's motion within the step (held, like every input), and how the FMU's states answer the
 joint's motion *within* the step (an SMA joint's martensite fraction, which a deflection moves: 20
