@@ -1,7 +1,7 @@
 # yaml-language-server: $schema=../cosim/data/scenario.schema.json
 # The paper's robot with fast actuators: a DC-motor joint (PD position loop, torque limit) on
 # every joint, in lockstep with the PyBullet biped.  `cosim simulate scenarios/paper_dc.yaml`
-# walks the whole pattern.  K_p = 50 N.m/rad (30 is the least that walks, README); K_d damps each
+# walks the whole pattern.  K_p = 50 N.m/rad (with this K_d rule 40 falls at 5.7 s, README); K_d damps each
 # joint's swing mode at a damping ratio of 0.7: 2 * 0.7 * sqrt(K_p * I), I the inertia of the
 # segments the joint swings (the thigh, shank and foot about the hip, 1.9e-3 kg.m2; shank and
 # foot about the knee, 3.0e-4; the foot about the ankle, 1.6e-5).  PyBullet's contact needs its
