@@ -124,9 +124,9 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
             stiffness, rate = inst.derivative(0, 1), inst.derivative(0, 2)
             q0, w0 = q, w
             inst.step(step, push_inputs=False)
-            drift = (inst.output(0) - tau0) / step  # the FMU stepped first: its states' share (coupling.py)
+            tau_rate = (inst.output(0) - tau0) / step  # the FMU stepped first: its states' share (coupling.py)
             for i in range(1, substeps + 1):
-                w = eq12_implicit_rate(w, dt, tau0 + drift * i * dt + stiffness * (q - q0) - rate * w0,
+                w = eq12_implicit_rate(w, dt, tau0 + tau_rate * i * dt + stiffness * (q - q0) - rate * w0,
                                        stiffness * dt + rate, load[k], damping, inertia)
                 q += dt * w
     finally:

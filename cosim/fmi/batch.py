@@ -15,10 +15,10 @@ integrates in Python; an FMU without directional derivatives, which gets a centr
 from __future__ import annotations
 
 import ctypes
-import os
 
 import numpy as np
 
+from .. import native
 from . import instance as _instance
 from .instance import FmuInstance
 
@@ -39,7 +39,7 @@ _CALLS = (("setting the inputs", "fmi2SetReal", "fmi3SetFloat64"),
 
 def compiled() -> bool:
     """Whether the C batch was built with the package (``COSIM_NO_BATCH=1`` turns it off)."""
-    return _batch is not None and os.environ.get("COSIM_NO_BATCH", "") in ("", "0")
+    return _batch is not None and native.enabled()
 
 
 def _failure(inst: FmuInstance, call: int, status: int):

@@ -10,7 +10,8 @@
  * no linear algebra is written here -- and plain loops for the small products.  Results equal
  * numpy's to rounding (tests/test_coupling.py compares the two).
  *
- * Arrays are numpy's, C order, float64; LAPACK's are column-major, built in ``work``.
+ * Arrays are numpy's, C order, float64; LAPACK's are column-major, built in a scratch buffer this
+ * call allocates (its size follows from n, k and m).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -106,11 +107,11 @@ static int solve(dgesv_f dgesv, const int n, const int k, const int m, const dou
 
 /* numpy arrays reach C through the buffer protocol (a pointer and a length, no copy): their
  * addresses through ``ndarray.ctypes`` would cost about 1 us each, more than the work below */
-enum { MASS, BIAS, JAC, ACTUATED, TAU0, STIFFNESS, DAMPING, THETA0, OMEGA0, RATE, OUT, WORK, IPIV, N_ARRAYS };
+enum { MASS, BIAS, JAC, ACTUATED, TAU0, STIFFNESS, DAMPING, THETA0, OMEGA0, RATE, OUT, N_ARRAYS };
 static const char* const NAMES[N_ARRAYS] = {"mass", "bias", "jacobian", "actuated", "tau0", "stiffness", "damping",
-                                            "theta0", "omega0", "rate", "out", "work", "ipiv"};
+                                            "theta0", "omega0", "rate", "out"};
 /* the argument position of each array (h sits between rate and out) */
-static const int POSITION[N_ARRAYS] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 13, 14};
+static const int POSITION[N_ARRAYS] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12};
 
 static void release(Py_buffer* views, int n) {
     for (int i = 0; i < n; i++)
@@ -118,16 +119,15 @@ static void release(Py_buffer* views, int n) {
 }
 
 /* prepare(dgesv, mass, bias, jacobian, actuated, tau0, stiffness, damping, theta0, omega0, rate,
- *         h, out, work, ipiv) -> info
+ *         h, out) -> info
  * dgesv: LAPACK's address; mass n x n, bias n, jacobian m x n or None (no contact), actuated k
  * int64 indices into the n degrees of freedom; per joint (k): tau0, stiffness K, damping D,
  * theta0, omega0, rate (tau's drift, or None); out: offset k | by_time k | by_theta k x k |
- * by_omega k x k; work: scratch doubles; ipiv: scratch C ints (n + m + k).  Returns LAPACK's info
- * of the first solve that fails (0: all solved). */
+ * by_omega k x k.  Returns LAPACK's info of the first solve that fails (0: all solved). */
 static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 15) {
-        PyErr_SetString(PyExc_TypeError, "prepare takes 15 arguments");
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "prepare takes 13 arguments");
         return NULL;
     }
     dgesv_f dgesv = (dgesv_f)PyLong_AsVoidPtr(args[0]);
@@ -138,13 +138,12 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     for (int i = 0; i < N_ARRAYS; i++) {
         PyObject* o = args[POSITION[i]];
         if (o == Py_None && (i == JAC || i == RATE)) continue;
-        const int writable = i == OUT || i == WORK || i == IPIV;
+        const int writable = i == OUT;
         if (PyObject_GetBuffer(o, &v[i], PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0) {
             release(v, i);
             return NULL;
         }
-        const Py_ssize_t item = i == ACTUATED ? (Py_ssize_t)sizeof(int64_t) : i == IPIV ? (Py_ssize_t)sizeof(int)
-                                                                                        : (Py_ssize_t)sizeof(double);
+        const Py_ssize_t item = i == ACTUATED ? (Py_ssize_t)sizeof(int64_t) : (Py_ssize_t)sizeof(double);
         if (v[i].itemsize != item) {
             release(v, i + 1);
             PyErr_Format(PyExc_TypeError, "prepare: %s has items of %zd bytes, not %zd", NAMES[i], v[i].itemsize, item);
@@ -163,10 +162,6 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
              || v[THETA0].len != per_joint || v[OMEGA0].len != per_joint || (v[RATE].obj && v[RATE].len != per_joint))
         wrong = "a per-joint array";
     else if (v[OUT].len != (Py_ssize_t)(2 * k + 2 * k * k) * (Py_ssize_t)sizeof(double)) wrong = "out";
-    else if (v[IPIV].len < (Py_ssize_t)(n + m + k) * (Py_ssize_t)sizeof(int)) wrong = "ipiv";
-    else if (v[WORK].len < (Py_ssize_t)(n * n + n * (k + 1 + m) + m * m + m * (k + 1) + k * k + k * (2 * k + 2))
-                               * (Py_ssize_t)sizeof(double))
-        wrong = "work";
     for (int i = 0; i < k && !wrong; i++)
         if (((const int64_t*)v[ACTUATED].buf)[i] < 0 || ((const int64_t*)v[ACTUATED].buf)[i] >= n)
             wrong = "actuated (an index outside the degrees of freedom)";
@@ -186,11 +181,22 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     const double* omega0 = v[OMEGA0].buf;
     const double* rate = v[RATE].buf;
     double* out = v[OUT].buf;
-    double* work = v[WORK].buf;
-    int* ipiv = v[IPIV].buf;
+    /* the scratch: the five matrices of solve (see its comments) and LAPACK's pivots */
+    const size_t n_work = (size_t)n * n + (size_t)n * (k + 1 + m) + (size_t)m * m + (size_t)m * (k + 1)
+                          + (size_t)k * k + (size_t)k * (2 * k + 2);
+    double* work = PyMem_Malloc(sizeof(double) * n_work);
+    int* ipiv = PyMem_Malloc(sizeof(int) * (size_t)(n + m + k));
+    if (!work || !ipiv) {
+        PyMem_Free(work);
+        PyMem_Free(ipiv);
+        release(v, N_ARRAYS);
+        return PyErr_NoMemory();
+    }
     int info = solve(dgesv, n, k, m, mass, bias, jac, actuated, tau0, stiffness, damping, theta0, omega0, rate, h,
                      out, work, ipiv);
     release(v, N_ARRAYS);
+    PyMem_Free(work);
+    PyMem_Free(ipiv);
     return PyLong_FromLong(info);
 }
 

@@ -43,10 +43,11 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import os
 from dataclasses import dataclass
 
 import numpy as np
+
+from .. import native
 
 try:
     from . import _coupling
@@ -157,16 +158,14 @@ class ImplicitStep:
         if dgesv is None:
             m_aa, drift = joint_response(mass_matrix, contact_jacobian, bias, actuated)
             return cls.prepare(linear, m_aa, drift, h)
-        n, k = len(bias), len(actuated)
-        m = 0 if contact_jacobian is None else len(contact_jacobian)
+        k = len(actuated)
+        contacts = contact_jacobian is not None and len(contact_jacobian) > 0
         out = np.empty(2 * k + 2 * k * k)
-        work = np.empty(n * n + n * (k + 1 + m) + m * m + m * (k + 1) + k * k + k * (2 * k + 2))
         info = _coupling.prepare(dgesv, np.ascontiguousarray(mass_matrix, dtype=np.float64),
                                  np.ascontiguousarray(bias, dtype=np.float64),
-                                 np.ascontiguousarray(contact_jacobian, dtype=np.float64) if m else None,
+                                 np.ascontiguousarray(contact_jacobian, dtype=np.float64) if contacts else None,
                                  np.ascontiguousarray(actuated, dtype=np.int64), linear.tau0, linear.stiffness,
-                                 linear.damping, linear.theta0, linear.omega0, linear.rate, float(h), out, work,
-                                 np.empty(n + m + k, dtype=np.intc))
+                                 linear.damping, linear.theta0, linear.omega0, linear.rate, float(h), out)
         if info:
             raise np.linalg.LinAlgError(f"the implicit coupling's solve failed (LAPACK dgesv info {info})")
         return cls(out[:k], out[k:2 * k], out[2 * k:2 * k + k * k].reshape(k, k), out[2 * k + k * k:].reshape(k, k))
@@ -174,7 +173,6 @@ class ImplicitStep:
     def torque(self, theta: np.ndarray, omega: np.ndarray, elapsed: float) -> np.ndarray:
         """At the end of a step ``elapsed`` after the communication point."""
         return self.offset + self.by_time * elapsed + self.by_theta @ theta + self.by_omega @ omega
-
 
 
 @functools.lru_cache(maxsize=None)
@@ -197,6 +195,6 @@ def _lapack_dgesv() -> int | None:
 def _dgesv() -> int | None:
     """dgesv's address for the C path, or None for numpy's: not compiled, no SciPy LAPACK, or
     ``COSIM_NO_BATCH=1`` (which turns off every C path of cosim)."""
-    if _coupling is None or os.environ.get("COSIM_NO_BATCH", "") not in ("", "0"):
+    if _coupling is None or not native.enabled():
         return None
     return _lapack_dgesv()
