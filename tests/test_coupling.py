@@ -154,11 +154,13 @@ def test_the_contact_jacobian_moves_the_contact_points(contact, paper, tmp_path)
             plant.step(position=reference.q[0])
         pb, c = plant.pb, plant.client
         rng = np.random.default_rng(7)
-        rates = rng.normal(0.0, 2.0, len(plant._q_all))
-        for j, rate in enumerate(rates):
-            pb.resetJointState(plant.robot, j, float(plant._q_all[j]), float(rate), physicsClientId=c)
         plant.observe()
-        q, qd = list(plant._q_all), list(plant._qd_all)
+        q, _ = plant._every_dof()
+        rates = rng.normal(0.0, 2.0, len(q))
+        for j, rate in enumerate(rates):
+            pb.resetJointState(plant.robot, j, float(q[j]), float(rate), physicsClientId=c)
+        plant.observe()
+        q, qd = plant._every_dof()
         jacobian = plant._contact_jacobian(q, qd)
         if contact == "paper":
             points = [(link, w) for i, link in enumerate(plant.foot_links) for w in plant._foot_points(i)[0] if w[2] <= 0]
@@ -354,11 +356,20 @@ def test_the_compiled_step_at_a_point_is_numpys(points, monkeypatch):
             want = getattr(plain, field)
             np.testing.assert_allclose(getattr(compiled, field), want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
         assert np.abs(plain.by_theta).max() > 0 and (rate is None) == (np.abs(plain.by_time).max() == 0)
+        # each physics step's torque: one C call over the packed step against numpy's products
+        assert compiled.packed is not None and plain.packed is None
+        for k in range(1, 5):
+            theta, omega = rng.normal(size=6), rng.normal(size=6)
+            want = plain.torque(theta, omega, k * h)
+            np.testing.assert_allclose(compiled.torque(theta, omega, k * h), want, rtol=0,
+                                       atol=1e-10 * max(1.0, np.abs(want).max()))
     with pytest.raises(ValueError, match="mass is wrong"):
         monkeypatch.delenv("COSIM_NO_BATCH", raising=False)
         ImplicitStep.at_point(np.eye(8), jacobian, np.ones(n), actuated, linear, h)
     with pytest.raises(ValueError, match="actuated"):  # an index past the degrees of freedom writes nowhere
         ImplicitStep.at_point(mass, jacobian, np.ones(n), np.arange(4, 10), linear, h)
+    with pytest.raises(ValueError, match="do not fit k = 5"):  # the step's torque refuses a wrong size
+        coupling._coupling.torque(compiled.packed, np.zeros(5), np.zeros(5), 0.0, np.zeros(5))
 
 
 def test_the_prepared_step_gives_implicit_torque():

@@ -15,6 +15,7 @@ its start pose while the drives warm the wires, before the walk.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,7 +150,7 @@ class FmuDrive:
             self._batch.exchange(h, self.implicit and linearise)
         else:
             self._exchange_each(h, linearise)
-        if not np.isfinite(torque).all():  # one check per communication point, for every instance
+        if not math.isfinite(sum(torque.tolist())):  # one check per point, for every instance (NaN, inf reach the sum)
             joint = int(np.flatnonzero(~np.isfinite(torque))[0])
             a = next(a for a in self.actuators if joint in a.joints)
             raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "

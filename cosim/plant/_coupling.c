@@ -10,6 +10,8 @@
  * no linear algebra is written here -- and plain loops for the small products.  Results equal
  * numpy's to rounding (tests/test_coupling.py compares the two).
  *
+ * The per-step torque of the prepared step is here too (torque below).
+ *
  * Arrays are numpy's, C order, float64; LAPACK's are column-major, built in a scratch buffer this
  * call allocates (its size follows from n, k and m).
  */
@@ -200,9 +202,61 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     return PyLong_FromLong(info);
 }
 
+/* torque(prepared, theta, omega, elapsed, result): ImplicitStep.torque at the end of a physics
+ * step, from prepare's ``out`` (offset | by_time | by_theta | by_omega):
+ *     result = offset + by_time elapsed + by_theta theta + by_omega omega.
+ * Called at every physics step, where numpy's five calls cost about 5 us and this about 1. */
+static PyObject* torque(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "torque takes 5 arguments");
+        return NULL;
+    }
+    const double elapsed = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    static const char* const names[4] = {"prepared", "theta", "omega", "result"};
+    static const int position[4] = {0, 1, 2, 4};
+    Py_buffer v[4];
+    memset(v, 0, sizeof(v));
+    for (int i = 0; i < 4; i++) {
+        if (PyObject_GetBuffer(args[position[i]], &v[i], PyBUF_C_CONTIGUOUS | (i == 3 ? PyBUF_WRITABLE : 0)) < 0) {
+            release(v, i);
+            return NULL;
+        }
+        if (v[i].itemsize != (Py_ssize_t)sizeof(double)) {
+            release(v, i + 1);
+            PyErr_Format(PyExc_TypeError, "torque: %s has items of %zd bytes, not 8", names[i], v[i].itemsize);
+            return NULL;
+        }
+    }
+    const int k = (int)(v[1].len / (Py_ssize_t)sizeof(double));
+    const Py_ssize_t per_joint = (Py_ssize_t)k * (Py_ssize_t)sizeof(double);
+    if (k == 0 || v[2].len != per_joint || v[3].len != per_joint
+        || v[0].len != (Py_ssize_t)(2 * k + 2 * k * k) * (Py_ssize_t)sizeof(double)) {
+        release(v, 4);
+        PyErr_Format(PyExc_ValueError, "torque: prepared, theta, omega and result do not fit k = %d joints", k);
+        return NULL;
+    }
+    const double* prepared = v[0].buf;
+    const double* theta = v[1].buf;
+    const double* omega = v[2].buf;
+    double* result = v[3].buf;
+    const double* by_theta = prepared + 2 * k;
+    const double* by_omega = by_theta + k * k;
+    for (int i = 0; i < k; i++) {
+        double sum = prepared[i] + prepared[k + i] * elapsed;
+        for (int j = 0; j < k; j++) sum += by_theta[i * k + j] * theta[j] + by_omega[i * k + j] * omega[j];
+        result[i] = sum;
+    }
+    release(v, 4);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"prepare", (PyCFunction)(void (*)(void))prepare, METH_FASTCALL,
      "The implicit coupling's response and prepared step at a communication point (see cosim/plant/coupling.py)."},
+    {"torque", (PyCFunction)(void (*)(void))torque, METH_FASTCALL,
+     "The prepared step's torque at the end of a physics step (ImplicitStep.torque)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -10,6 +10,7 @@ pressure, and whether the robot has fallen.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -192,7 +193,7 @@ class BipedPlant:
         pb, c = self.pb, self.client
         actuated = self._actuated
         if linear.point != self._step_point:  # a new communication point: the robot's response there
-            q, qd = list(self._q_all), list(self._qd_all)
+            q, qd = self._every_dof()
             mass = np.array(pb.calculateMassMatrix(self.robot, q, physicsClientId=c))
             bias = np.array(pb.calculateInverseDynamics(self.robot, q, qd, [0.0] * len(q), physicsClientId=c))
             # the response, held with K and D over the communication step: implicit_torque, prepared
@@ -200,8 +201,14 @@ class BipedPlant:
                                                self.settings.time_step)
             self._step_point, self._steps_since = linear.point, 0
         self._steps_since += 1  # the torque at the end of this step, so many steps after the point
-        return self._step.torque(self._q_all[actuated], self._qd_all[actuated],
+        return self._step.torque(self._q, self._qd,  # the actuated joints, JOINTS order
                                  self._steps_since * self.settings.time_step)
+
+    def _every_dof(self) -> tuple[list, list]:
+        """Angle and rate of every degree of freedom by PyBullet's index, as last observed (the
+        mass matrix's and the Jacobians' arguments)."""
+        self._q_all[self._observed_at], self._qd_all[self._observed_at] = self._position, self._rate
+        return self._q_all.tolist(), self._qd_all.tolist()
 
     def _contact_jacobian(self, q: list, qd: list) -> np.ndarray | None:
         """Rows x and up of the Jacobian of every foot point touching the floor, over all the
@@ -215,18 +222,22 @@ class BipedPlant:
                       if p[3] in self.foot_links]
         rows = []
         zeros = [0.0] * len(q)
+        feet = {}  # per foot touching: its URDF link frame's origin and Jacobian there
         for link, world in points:
-            # calculateJacobian's localPosition is the point from the URDF link frame's origin, in
-            # the inertial frame's axes (bullet3 issue #4668; its docs say "around its centre of
-            # mass", and from the CoM the points sat 16 mm off, the foot's CoM offset: tested)
-            state = pb.getLinkState(self.robot, link, computeForwardKinematics=1, physicsClientId=c)
-            r, origin = pb.getMatrixFromQuaternion(state[1]), state[4]  # r: row-major 3 x 3
+            if link not in feet:
+                # one Jacobian per foot, at its link frame's origin (calculateJacobian's
+                # localPosition is measured from there, in the inertial frame's axes: bullet3 issue
+                # #4668; its docs say "around its centre of mass", from where the points sat 16 mm
+                # off, the foot's CoM offset: tested); a point p of the foot moves with
+                # v_o + omega x (p - o)
+                origin = pb.getLinkState(self.robot, link, computeForwardKinematics=1, physicsClientId=c)[4]
+                feet[link] = origin, pb.calculateJacobian(self.robot, link, [0.0, 0.0, 0.0], q, qd, zeros,
+                                                          physicsClientId=c)
+            origin, ((vx, _, vz), (wx, wy, wz)) = feet[link]
             d0, d1, d2 = world[0] - origin[0], world[1] - origin[1], world[2] - origin[2]
-            # rᵀ·d in Python floats: three numpy calls per point cost more than the whole product
-            local = [r[0] * d0 + r[3] * d1 + r[6] * d2, r[1] * d0 + r[4] * d1 + r[7] * d2,
-                     r[2] * d0 + r[5] * d1 + r[8] * d2]
-            linear, _ = pb.calculateJacobian(self.robot, link, local, q, qd, zeros, physicsClientId=c)
-            rows += [linear[0], linear[2]]
+            # rows x and up of v_o + omega x d, in Python floats (numpy per row costs more)
+            rows.append([a + d2 * b - d1 * e for a, b, e in zip(vx, wy, wz)])
+            rows.append([a + d1 * b - d0 * e for a, b, e in zip(vz, wx, wy)])
         return np.array(rows) if rows else None
 
     def close(self) -> None:
@@ -300,21 +311,22 @@ class BipedPlant:
 
     def observe(self) -> PlantState:
         pb, c = self.pb, self.client
-        # one conversion of PyBullet's tuples (position, rate, reaction forces, applied torque):
-        # this runs at every physics step, and per-element numpy calls cost more than the data
+        # PyBullet's tuples (position, rate, reaction forces, applied torque) read in Python
+        # floats: this runs at every physics step, where each numpy call costs more than the data
         js = pb.getJointStates(self.robot, self._observed, physicsClientId=c)
-        states = np.array([(s[0], s[1], s[3]) for s in js])
-        base, q, qd = states[:3, 0], states[3:, 0], states[3:, 1]
-        # every degree of freedom by PyBullet's index, for the implicit coupling's mass matrix
-        self._q_all[self._observed_at], self._qd_all[self._observed_at] = states[:, 0], states[:, 1]
-        applied = self._torque.copy() if self._torque_mode else states[3:, 2]
+        position, rate = [s[0] for s in js], [s[1] for s in js]
+        self._position, self._rate = position, rate  # every degree of freedom, for the implicit step
+        base = np.array(position[:3])
+        q, qd = np.array(position[3:]), np.array(rate[3:])
+        self._q, self._qd = q, qd
+        applied = self._torque.copy() if self._torque_mode else np.array([s[3] for s in js[3:]])
         reason = ""
-        if not np.isfinite(states[:, :2].sum()):  # a NaN or inf anywhere reaches the sum
+        if not math.isfinite(sum(position) + sum(rate)):  # a NaN or inf anywhere reaches the sum
             reason = "the state is not finite"
-        elif abs(base[2]) > self.settings.fall_pitch:
-            reason = f"trunk pitch {np.degrees(base[2]):.0f} deg"
-        elif base[1] < self._fall_hip:
-            reason = f"hip height {base[1] * 1000:.0f} mm"
+        elif abs(position[2]) > self.settings.fall_pitch:
+            reason = f"trunk pitch {math.degrees(position[2]):.0f} deg"
+        elif position[1] < self._fall_hip:
+            reason = f"hip height {position[1] * 1000:.0f} mm"
         return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, fallen=bool(reason),
                           fall_reason=reason)
 

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -132,6 +132,9 @@ class ImplicitStep:
     by_time: np.ndarray     # A⁻¹·τ̇
     by_theta: np.ndarray    # A⁻¹·diag(K)
     by_omega: np.ndarray    # A⁻¹·diag(Q)
+    # the four packed as _coupling.prepare wrote them, where the C path made them: then each
+    # physics step's torque is one C call (about 1 µs against numpy's 5)
+    packed: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def prepare(cls, linear: LinearTorque, m_aa: np.ndarray, drift: np.ndarray, h: float) -> "ImplicitStep":
@@ -168,10 +171,15 @@ class ImplicitStep:
                                  linear.damping, linear.theta0, linear.omega0, linear.rate, float(h), out)
         if info:
             raise np.linalg.LinAlgError(f"the implicit coupling's solve failed (LAPACK dgesv info {info})")
-        return cls(out[:k], out[k:2 * k], out[2 * k:2 * k + k * k].reshape(k, k), out[2 * k + k * k:].reshape(k, k))
+        return cls(out[:k], out[k:2 * k], out[2 * k:2 * k + k * k].reshape(k, k), out[2 * k + k * k:].reshape(k, k),
+                   packed=out)
 
     def torque(self, theta: np.ndarray, omega: np.ndarray, elapsed: float) -> np.ndarray:
         """At the end of a step ``elapsed`` after the communication point."""
+        if self.packed is not None:
+            result = np.empty(len(self.offset))
+            _coupling.torque(self.packed, theta, omega, float(elapsed), result)
+            return result
         return self.offset + self.by_time * elapsed + self.by_theta @ theta + self.by_omega @ omega
 
 
