@@ -9,7 +9,7 @@
    plant mode (``scenarios/paper_dc.yaml --plant``), each with 1 and 2 workers, and the parallel
    efficiency.
 4. The Dask executor against the process pool, both with 2 workers, on a loopback LocalCluster
-   (the fast path's full grid).
+   (the fast path's full grid; the best of two interleaved runs of each).
 5. How the fast path's time grows with the grid (7 x 7, 13 x 13, 25 x 25) and with the pattern
    length (2.5, 5 and 10 steps: the default candidate's stages).
 
@@ -99,28 +99,33 @@ def grids() -> dict[str, float]:
     return walls
 
 
-def dask_overhead() -> None:
-    from dask.distributed import LocalCluster
+def dask_overhead(repeats: int = 2) -> None:
+    from dask.distributed import Client, LocalCluster
+
+    from cosim.filter.candidate import evaluate_candidate
+    from cosim.filter.sweep import absolute_fmus
 
     # the full grid (8 s of work): on the 7 x 7 grid's 2 s the cluster's per-task latency and the
     # order its scheduler hands out the 31 heavy candidates dominated and varied (+1 to +64 %)
     scenario = load(PAPER)
     candidates = candidates_of(scenario)
-    pool = timed_sweep(scenario, candidates, executor="pool", workers=2)
+    pools, dasks = [], []
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         # every worker warm, as the pool's forked workers start from this warm process: the
         # default candidate (all its stages) run once on each
-        from dask.distributed import Client
-
-        from cosim.filter.candidate import evaluate_candidate
-        from cosim.filter.sweep import absolute_fmus
         with Client(cluster.scheduler_address) as client:
             client.run(evaluate_candidate, absolute_fmus(scenario.data), scenario.source, scenario.xed, scenario.xsd)
-        dask = timed_sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address)
+        # interleaved repeats, the best of each: one run of either moves by 15-30 % on this shared
+        # machine, as much as the goal (single runs gave +11 to +42 %, and -6 to -1 % once)
+        for _ in range(repeats):
+            pools.append(timed_sweep(scenario, candidates, executor="pool", workers=2))
+            dasks.append(timed_sweep(scenario, candidates, executor="dask", scheduler=cluster.scheduler_address))
+    pool, dask = min(pools), min(dasks)
     print(f"4. Dask (loopback LocalCluster, 2 workers) against the process pool (2 workers), fast path, "
-          f"{len(candidates)} candidates: {dask:.1f} s against {pool:.1f} s -> overhead {(dask / pool - 1) * 100:+.0f} % "
-          f"(goal <= {GOALS['dask'] * 100:.0f} %)")
+          f"{len(candidates)} candidates, best of {repeats} interleaved: {dask:.1f} s against {pool:.1f} s -> "
+          f"overhead {(dask / pool - 1) * 100:+.0f} % (goal <= {GOALS['dask'] * 100:.0f} %); runs: Dask "
+          f"{' '.join(f'{t:.1f}' for t in dasks)} s, pool {' '.join(f'{t:.1f}' for t in pools)} s")
 
 
 def scaling(thirteen_s: float) -> None:

@@ -147,6 +147,9 @@ class BipedPlant:
         # order, land at these indices of the all-dofs arrays
         self._observed = self.base_index + self.joint_index
         self._observed_at = np.array(self._observed)
+        n = len(JOINTS)  # the position motors' gains, force limits and zero rates, as PyBullet takes them
+        self._motor_gains = ([self.settings.position_gain] * n, [self.settings.velocity_gain] * n,
+                             [self.settings.max_joint_torque] * n, [0.0] * n)
         self._fall_hip = self.settings.fall_hip_fraction * self.body.standing_hip_height
         self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
         self.time = 0.0
@@ -173,12 +176,11 @@ class BipedPlant:
             torque = self._implicit(linear)
         self._torque_mode = position is None
         if position is not None:
-            n = len(JOINTS)
+            gains = self._motor_gains
             pb.setJointMotorControlArray(
-                self.robot, self.joint_index, pb.POSITION_CONTROL, targetPositions=list(position),
-                targetVelocities=list(velocity if velocity is not None else np.zeros(n)),
-                positionGains=[self.settings.position_gain] * n, velocityGains=[self.settings.velocity_gain] * n,
-                forces=[self.settings.max_joint_torque] * n, physicsClientId=c)
+                self.robot, self.joint_index, pb.POSITION_CONTROL, targetPositions=position.tolist(),
+                targetVelocities=gains[3] if velocity is None else velocity.tolist(),
+                positionGains=gains[0], velocityGains=gains[1], forces=gains[2], physicsClientId=c)
         else:
             self._torque[:] = torque
             pb.setJointMotorControlArray(self.robot, self.joint_index, pb.TORQUE_CONTROL,
