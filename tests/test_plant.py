@@ -103,6 +103,46 @@ def test_urdf_pose_matches_the_patterns_kinematics(paper, tmp_path):
     plant.close()
 
 
+def test_a_reused_world_walks_as_a_fresh_one(paper, tmp_path, monkeypatch):
+    """A closed plant leaves its PyBullet world to the next plant of the process (reset), and a
+    plant reset right after it is built skips the rebuild: the same ideal-tracking steps give the
+    same states and torques, bit for bit, in a fresh world, a reused one, and one rebuilt by a
+    second reset; a plant whose run in between differed (torques, another physics step and solver
+    iterations) leaves nothing behind."""
+    from cosim.plant import biped
+
+    s, pattern = paper
+    ref = Reference.from_pattern(pattern, 2.5e-4)
+    steps = 400  # ideal tracking: the position motors and the feet's contacts are the solver's problem
+
+    def walk(plant, resets=1):
+        for _ in range(resets):
+            plant.reset(ref.q[0], ref.qd[0], ref.base[0], ref.base_rate[0])
+            states = [np.concatenate([st.q, st.qd, st.base, st.applied_torque])
+                      for st in (plant.step(position=ref.q[k + 1], velocity=ref.qd[k + 1]) for k in range(steps))]
+        return np.array(states)
+
+    monkeypatch.setattr(biped, "_IDLE_WORLDS", (biped.os.getpid(), []))
+    fresh = BipedPlant(s.body, PlantSettings(time_step=2.5e-4, solver_iterations=20), tmp_path / "a.urdf")
+    first, twice = walk(fresh), walk(fresh, resets=2)
+    world = fresh.client
+    fresh.close()
+    assert biped._IDLE_WORLDS[1] == [world]
+    other = BipedPlant(s.body, PlantSettings(time_step=1e-3, solver_iterations=100), tmp_path / "b.urdf")
+    assert other.client == world  # the world came back, and another run used it differently
+    other.reset(ref.q[0], ref.qd[0], ref.base[0], ref.base_rate[0])
+    for _ in range(50):
+        other.step(torque=np.full(6, 0.2))
+    other.close()
+    reused = BipedPlant(s.body, PlantSettings(time_step=2.5e-4, solver_iterations=20), tmp_path / "c.urdf")
+    assert reused.client == world
+    again = walk(reused)
+    reused.close()
+    assert np.ptp(first[:, :6]) > 1e-3 and np.abs(first[:, 15:]).max() > 0.01  # it moved, under load
+    np.testing.assert_array_equal(twice, first)
+    np.testing.assert_array_equal(again, first)
+
+
 def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path):
     s, pattern = paper
     steps = int(3.0 / 1e-3)

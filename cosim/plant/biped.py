@@ -78,6 +78,33 @@ class PlantState:
     fall_reason: str = ""       # why, when fallen
 
 
+# PyBullet DIRECT worlds a closed plant left, for the next plant of this process: connecting one
+# costs about 12 ms, as much as 400 physics steps, and a filter's worker builds a plant for every
+# candidate's ideal tracking and walk.  A returned world is reset (resetSimulation), and every
+# plant sets all it uses when it builds (gravity, step, solver iterations), so nothing carries
+# over (tested: a walk in a reused world is the walk in a fresh one, bit for bit).  Kept per
+# process: a forked child starts with none of its parent's.
+_IDLE_WORLDS: tuple[int, list[int]] = (os.getpid(), [])
+_MAX_IDLE_WORLDS = 2
+
+
+def _connect(pb) -> int:
+    global _IDLE_WORLDS
+    if _IDLE_WORLDS[0] != os.getpid():
+        _IDLE_WORLDS = (os.getpid(), [])
+    idle = _IDLE_WORLDS[1]
+    return idle.pop() if idle else pb.connect(pb.DIRECT)
+
+
+def _release(pb, client: int) -> None:
+    idle = _IDLE_WORLDS[1] if _IDLE_WORLDS[0] == os.getpid() else []
+    if len(idle) < _MAX_IDLE_WORLDS and pb.isConnected(client):
+        pb.resetSimulation(physicsClientId=client)
+        idle.append(client)
+    else:
+        pb.disconnect(physicsClientId=client)
+
+
 class BipedPlant:
     """A planar biped of ``body`` in a PyBullet DIRECT (headless) world."""
 
@@ -92,7 +119,7 @@ class BipedPlant:
         self.urdf_path = Path(urdf_path)
         self.urdf_path.parent.mkdir(parents=True, exist_ok=True)
         self.urdf_path.write_text(biped_urdf(body))
-        self.client = pb.connect(pb.DIRECT)
+        self.client = _connect(pb)
         self._contact_params = settings.paper_contact.scaled_to(body.mass)
         self._build()
 
@@ -139,6 +166,7 @@ class BipedPlant:
             self._bristles = np.zeros((2, n))
         self._torque = np.zeros(len(JOINTS))
         self._torque_mode = False  # the last step applied torques (True) or position targets
+        self._fresh = True  # built and not yet reset into a pose
         self._step_point, self._step = None, None  # the implicit coupling's prepared step, per communication point
         self._steps_since = 0  # physics steps taken since that communication point
         dofs = len(self.base_index) + len(self.joint_index)
@@ -159,7 +187,9 @@ class BipedPlant:
     def reset(self, q: np.ndarray, qd: np.ndarray, base: np.ndarray, base_rate: np.ndarray) -> PlantState:
         """Put the robot in a pose: joint angles and rates, hip (x, up, trunk pitch) and its rates."""
         pb, c = self.pb, self.client
-        self._build()
+        if not self._fresh:  # (a world just built is the world a rebuild would give)
+            self._build()
+        self._fresh = False
         for j, value, rate in zip(self.base_index, base, base_rate):
             pb.resetJointState(self.robot, j, float(value), float(rate), physicsClientId=c)
         for j, value, rate in zip(self.joint_index, q, qd):
@@ -172,6 +202,7 @@ class BipedPlant:
         """One physics step under joint torques, position and velocity targets (ideal tracking), or
         linearised actuator torques solved implicitly over the step (``coupling.py``)."""
         pb, c = self.pb, self.client
+        self._fresh = False
         if linear is not None:
             torque = self._implicit(linear)
         self._torque_mode = position is None
@@ -244,7 +275,7 @@ class BipedPlant:
 
     def close(self) -> None:
         if self.client is not None:
-            self.pb.disconnect(physicsClientId=self.client)
+            _release(self.pb, self.client)
             self.client = None
 
     # ---------------------------------------------------------------- contact
