@@ -92,8 +92,10 @@ def _connect(pb) -> int:
     global _IDLE_WORLDS
     if _IDLE_WORLDS[0] != os.getpid():
         _IDLE_WORLDS = (os.getpid(), [])
-    idle = _IDLE_WORLDS[1]
-    return idle.pop() if idle else pb.connect(pb.DIRECT)
+    try:
+        return _IDLE_WORLDS[1].pop()  # (pop is atomic: threads of one process cannot share a world)
+    except IndexError:
+        return pb.connect(pb.DIRECT)
 
 
 def _release(pb, client: int) -> None:
