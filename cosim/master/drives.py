@@ -146,12 +146,16 @@ class FmuDrive:
             if tau_ahead is not None:
                 signals[4] = tau_ahead
         torque, linear = self.torque, self.linear
+        linearise = self.implicit and linearise
         if self._batch is not None:
-            self._batch.exchange(h, self.implicit and linearise)
+            self._batch.exchange(h, linearise)
         else:
             self._exchange_each(h, linearise)
-        if not math.isfinite(sum(torque.tolist())):  # one check per point, for every instance (NaN, inf reach the sum)
-            joint = int(np.flatnonzero(~np.isfinite(torque))[0])
+        # one check per point, for every instance: a NaN or inf reaches the sum (finite torques
+        # whose sum overflows do not name a joint, and pass, as each is finite)
+        bad = [] if math.isfinite(sum(torque.tolist())) else np.flatnonzero(~np.isfinite(torque))
+        if len(bad):
+            joint = int(bad[0])
             a = next(a for a in self.actuators if joint in a.joints)
             raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "
                               f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")
@@ -160,7 +164,8 @@ class FmuDrive:
             linear.point += 1
 
     def _exchange_each(self, h: float, linearise: bool) -> None:
-        """The communication point instance by instance, from Python (what the batch does in C)."""
+        """The communication point instance by instance, from Python (what the batch does in C);
+        ``linearise``: the implicit coupling's K, D and τ̇ too."""
         flat = self._signals.ravel()
         torque, linear = self.torque, self.linear
         for (instance, sources, pairs), probes in zip(self._wiring, self._probes):
@@ -169,12 +174,12 @@ class FmuDrive:
             out = instance.outputs()
             for joint, slot in pairs:
                 torque[joint] = out[slot]
-            if self.implicit and linearise:  # each joint's own stiffness and damping (no cross terms)
+            if linearise:  # each joint's own stiffness and damping (no cross terms)
                 for joint, slot, theta_in, omega_in in probes:
                     linear.stiffness[joint] = instance.derivative(slot, theta_in)
                     linear.damping[joint] = instance.derivative(slot, omega_in)
             instance.step(h, push_inputs=False)
-            if self.implicit and linearise:  # the FMU stepped first: how its states moved the torque
+            if linearise:  # the FMU stepped first: how its states moved the torque
                 for joint, slot in pairs:
                     linear.rate[joint] = (instance.output(slot) - torque[joint]) / h
 

@@ -120,6 +120,19 @@ static void release(Py_buffer* views, int n) {
         if (views[i].obj) PyBuffer_Release(&views[i]);
 }
 
+/* o's buffer into *view: C-contiguous (writable if asked), items of ``item`` bytes.  On failure the
+ * exception names the function and the array, *view holds nothing, and -1 is returned. */
+static int acquire(PyObject* o, Py_buffer* view, int writable, Py_ssize_t item, const char* function,
+                   const char* name) {
+    if (PyObject_GetBuffer(o, view, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0) return -1;
+    if (view->itemsize != item) {
+        PyErr_Format(PyExc_TypeError, "%s: %s has items of %zd bytes, not %zd", function, name, view->itemsize, item);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
 /* prepare(dgesv, mass, bias, jacobian, actuated, tau0, stiffness, damping, theta0, omega0, rate,
  *         h, out) -> info
  * dgesv: LAPACK's address; mass n x n, bias n, jacobian m x n or None (no contact), actuated k
@@ -140,15 +153,9 @@ static PyObject* prepare(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     for (int i = 0; i < N_ARRAYS; i++) {
         PyObject* o = args[POSITION[i]];
         if (o == Py_None && (i == JAC || i == RATE)) continue;
-        const int writable = i == OUT;
-        if (PyObject_GetBuffer(o, &v[i], PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0) {
-            release(v, i);
-            return NULL;
-        }
         const Py_ssize_t item = i == ACTUATED ? (Py_ssize_t)sizeof(int64_t) : (Py_ssize_t)sizeof(double);
-        if (v[i].itemsize != item) {
-            release(v, i + 1);
-            PyErr_Format(PyExc_TypeError, "prepare: %s has items of %zd bytes, not %zd", NAMES[i], v[i].itemsize, item);
+        if (acquire(o, &v[i], i == OUT, item, "prepare", NAMES[i]) < 0) {
+            release(v, i);
             return NULL;
         }
     }
@@ -219,13 +226,8 @@ static PyObject* torque(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     Py_buffer v[4];
     memset(v, 0, sizeof(v));
     for (int i = 0; i < 4; i++) {
-        if (PyObject_GetBuffer(args[position[i]], &v[i], PyBUF_C_CONTIGUOUS | (i == 3 ? PyBUF_WRITABLE : 0)) < 0) {
+        if (acquire(args[position[i]], &v[i], i == 3, (Py_ssize_t)sizeof(double), "torque", names[i]) < 0) {
             release(v, i);
-            return NULL;
-        }
-        if (v[i].itemsize != (Py_ssize_t)sizeof(double)) {
-            release(v, i + 1);
-            PyErr_Format(PyExc_TypeError, "torque: %s has items of %zd bytes, not 8", names[i], v[i].itemsize);
             return NULL;
         }
     }

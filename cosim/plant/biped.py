@@ -88,18 +88,23 @@ _IDLE_WORLDS: tuple[int, list[int]] = (os.getpid(), [])
 _MAX_IDLE_WORLDS = 2
 
 
-def _connect(pb) -> int:
+def _idle_worlds() -> list[int]:
+    """This process's idle worlds (none inherited from a parent)."""
     global _IDLE_WORLDS
     if _IDLE_WORLDS[0] != os.getpid():
         _IDLE_WORLDS = (os.getpid(), [])
+    return _IDLE_WORLDS[1]
+
+
+def _connect(pb) -> int:
     try:
-        return _IDLE_WORLDS[1].pop()  # (pop is atomic: threads of one process cannot share a world)
+        return _idle_worlds().pop()  # (pop is atomic: threads of one process cannot share a world)
     except IndexError:
         return pb.connect(pb.DIRECT)
 
 
 def _release(pb, client: int) -> None:
-    idle = _IDLE_WORLDS[1] if _IDLE_WORLDS[0] == os.getpid() else []
+    idle = _idle_worlds()
     if len(idle) < _MAX_IDLE_WORLDS and pb.isConnected(client):
         pb.resetSimulation(physicsClientId=client)
         idle.append(client)
@@ -173,8 +178,8 @@ class BipedPlant:
         self._steps_since = 0  # physics steps taken since that communication point
         dofs = len(self.base_index) + len(self.joint_index)
         self._q_all, self._qd_all = np.zeros(dofs), np.zeros(dofs)
-        # observe(): PyBullet's joint states of the base's 3 and the 6 actuated joints, in that
-        # order, land at these indices of the all-dofs arrays
+        # observe() reads PyBullet's joint states of the base's 3 and the 6 actuated joints, in
+        # that order; _every_dof() puts them at these indices of the all-dofs arrays
         self._observed = self.base_index + self.joint_index
         self._observed_at = np.array(self._observed)
         n = len(JOINTS)  # the position motors' gains, force limits and zero rates, as PyBullet takes them
