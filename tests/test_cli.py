@@ -51,6 +51,11 @@ BAD = [
     ("malformed YAML", "robot: {height: 0.4, mass: [1\ngait: {}\n", [], "malformed YAML"),
     ("missing key", "robot: {height: 0.4}\ngait: {cycle_time: 3, step_length: 0.12}\n", [], "robot.mass: missing required key"),
     ("not a mapping", "- 1\n- 2\n", [], "must be a mapping"),
+    # a step too short for the sample rate: before, an IndexError from Eq 6's differences
+    ("step shorter than its samples", "robot: {height: 0.4, mass: 1}\ngait: {cycle_time: 3, step_length: 0.12}\n",
+     ["--set", "gait.cycle_time=1e-6"], "gait.sample_rate: 1000 Hz samples the step's shortest phase"),
+    ("double support shorter than its samples", "robot: {height: 0.4, mass: 1}\ngait: {cycle_time: 3, step_length: 0.12}\n",
+     ["--set", "gait.double_support_fraction=1e-9"], "(double support Td = 3e-09 s) fewer than 3 times"),
 ]
 
 

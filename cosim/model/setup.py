@@ -34,7 +34,25 @@ def setup(scenario: Scenario) -> Setup:
         gait.check()
     except PatternError as exc:
         raise UserError(f"{scenario.source}: gait: {exc}") from None
+    _check_sampling(scenario, gait)
     return Setup(scenario, body, human, gait)
+
+
+MIN_PHASE_SAMPLES = 3  # the fewest samples in which a phase has the second derivative Eq 6 needs
+
+
+def _check_sampling(scenario: Scenario, gait: GaitParameters) -> None:
+    """Every phase of a step (double support, swing to the ankle's apex, apex to heel strike) is
+    sampled at least MIN_PHASE_SAMPLES times: the ZMP (Eq 6) differentiates the pattern twice."""
+    rate = scenario["gait"]["sample_rate"]
+    phases = {"double support Td": gait.double_support_time,
+              "swing to the apex Tm - Td": gait.apex_time - gait.double_support_time,
+              "apex to heel strike Tc - Tm": gait.cycle_time - gait.apex_time}
+    name, seconds = min(phases.items(), key=lambda item: item[1])
+    if seconds * rate < MIN_PHASE_SAMPLES:
+        raise UserError(f"{scenario.source}: gait.sample_rate: {rate:g} Hz samples the step's shortest phase "
+                        f"({name} = {seconds:.3g} s) fewer than {MIN_PHASE_SAMPLES} times; raise gait.sample_rate "
+                        f"or gait.cycle_time" + (" or gait.double_support_fraction" if name.startswith("double") else ""))
 
 
 def pattern_of(s: Setup, xed: float, xsd: float) -> Pattern:
