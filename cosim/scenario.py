@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -25,6 +26,27 @@ import jsonschema
 import yaml
 
 from .errors import UserError
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading numbers as YAML 1.2 does: PyYAML follows YAML 1.1, whose
+    float needs a dot, so ``172e6`` or ``1e-4`` (how one writes a stress or a diameter) would be a
+    string and fail the schema.  Only the float rule changes; no tags, no code."""
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def _yaml(text: str):
+    return yaml.load(text, Loader=_Loader)  # noqa: S506  (_Loader is a SafeLoader)
 
 
 class ScenarioError(UserError):
@@ -109,6 +131,17 @@ def _fill_defaults(data: dict, node_schema: dict) -> None:
             data[key] = copy.deepcopy(sub["default"])
 
 
+def _integers(data: dict, node_schema: dict) -> None:
+    """An integer key given as a whole float (``1e2``, which JSON Schema counts as an integer)
+    becomes an int: the code takes it as a count (``np.linspace``'s, ``range``'s)."""
+    for key, sub in node_schema.get("properties", {}).items():
+        value = data.get(key)
+        if isinstance(value, dict):
+            _integers(value, sub)
+        elif isinstance(value, float) and "integer" in (sub.get("type") or ()):
+            data[key] = int(value)  # (the schema has checked that it is whole)
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``gait.cycle_time=2.5`` -> (["gait", "cycle_time"], 2.5); values are parsed as YAML."""
     if "=" not in text:
@@ -118,11 +151,11 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not all(parts):
         raise ScenarioError(f"--set {text!r}: empty part in the key {key!r}")
     try:
-        value = yaml.safe_load(raw)
+        value = _yaml(raw)
     except yaml.YAMLError:
         raise ScenarioError(f"--set {key}: cannot read the value {raw!r}") from None
     if isinstance(value, str):
-        try:  # YAML 1.1 reads 1e5 as a string; on a command line it means a number
+        try:  # on a command line, nan or inf is meant as a number (and then refused as not finite)
             value = float(value)
         except ValueError:
             pass
@@ -175,8 +208,8 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
     lines = lines or {}
 
     def fail(path: tuple, message: str):
-        if path in overridden:
-            raise ScenarioError(f"--set {'.'.join(path)}: {message}")
+        if any(path[:i] in overridden for i in range(1, len(path) + 1)):  # the key, or within its value
+            raise ScenarioError(f"--set {'.'.join(map(str, path))}: {message}")
         where = source
         line = lines.get(path) or next((lines[path[:i]] for i in range(len(path) - 1, 0, -1) if path[:i] in lines), None)
         if line:
@@ -195,6 +228,7 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
         fail(*_describe(errors[0]))
     data = copy.deepcopy(data)
     _fill_defaults(data, schema())
+    _integers(data, schema())
     half_step = data["gait"]["step_length"] / 2
     for key in ("xed", "xsd"):
         value = data["control"][key]
@@ -229,7 +263,8 @@ def _sizes(data: dict):
 
 
 def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
-    """Read, override, validate.  Only ``yaml.safe_load`` is used: no tags, no code.  ``path`` is a
+    """Read, override, validate.  Only PyYAML's safe loader is used (no tags, no code), reading
+    numbers as YAML 1.2 does (``_Loader``).  ``path`` is a
     file, or the name of a shipped scenario (``paper``, see ``cosim scenarios``)."""
     from .fmi.bundled import shipped_scenarios
 
@@ -245,12 +280,12 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario ({exc.strerror})") from None
     try:
-        tree = yaml.compose(text, Loader=yaml.SafeLoader)
+        tree = yaml.compose(text, Loader=_Loader)
         size = _expanded_size(tree) if tree is not None else 0
         if size > MAX_VALUES:
             raise ScenarioError(f"{path}: the YAML expands to {size} values through its aliases "
                                 f"(at most {MAX_VALUES}): not a scenario")
-        data = yaml.safe_load(text)
+        data = _yaml(text)
         lines = _key_lines(tree)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)

@@ -199,3 +199,35 @@ def test_an_actuator_parameter_outside_the_fmus_bounds_is_one_line_and_no_output
     assert run.stderr.strip().count("\n") == 0
     assert "DCMotorJoint.fmu: parameter 'K_p' of instance knee_r: -5.0 is below its min 0.0" in run.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_numbers_in_exponent_form_are_numbers_in_a_file_and_in_an_override(tmp_path):
+    """YAML 1.2 reads 172e6 as a number; PyYAML follows YAML 1.1, where it would be the string
+    '172e6' and fail the schema (measured: `max_stress: 172e6` was refused as not a number).  A
+    whole float for an integer key is an int (np.linspace refused plant.paper_contact.segments=1e1)."""
+    from cosim.scenario import load
+
+    text = PAPER.read_text().replace("  max_voltage: 18.0   # V", "  max_voltage: 18.0   # V\n  max_stress: 86e6\n"
+                                     "  wire_diameters: [1e-4, 1.27E-4, 2.5e-4]\n  max_wires: 1e2")
+    assert "86e6" in text
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    s = load(f, ["gait.cycle_time=3e0", "actuation.wire_diameters=[5e-5, 1e-4]", "plant.paper_contact.segments=1e1"])
+    assert s["actuation"]["max_stress"] == 86e6 and isinstance(s["actuation"]["max_stress"], float)
+    assert s["gait"]["cycle_time"] == 3.0
+    assert s["actuation"]["wire_diameters"] == [5e-5, 1e-4]
+    assert s["actuation"]["max_wires"] == 100 and type(s["actuation"]["max_wires"]) is int
+    assert type(s["plant"]["paper_contact"]["segments"]) is int
+    with pytest.raises(Exception, match="max_wires"):  # not whole: not an integer
+        load(f, ["actuation.max_wires=1.55e1"])
+    # strings and integers keep their types, and a version-like string stays a string
+    assert load(PAPER)["name"] == "paper" and type(load(PAPER)["gait"]["sample_rate"]) is int
+    assert load(f, ["name=1.2.3"])["name"] == "1.2.3"
+
+
+def test_an_error_inside_an_overridden_value_names_the_override(tmp_path):
+    """A bad item of a list given with --set is the override's, not the scenario file's line."""
+    run = cosim("pattern", str(PAPER), "--set", "actuation.wire_diameters=[1e-4, -1e-4]", "--out", str(tmp_path / "o"))
+    assert run.returncode == 2 and not (tmp_path / "o").exists()
+    assert run.stderr.strip() == ("cosim: error: --set actuation.wire_diameters.1: -0.0001 is less than or equal "
+                                  "to the minimum of 0"), run.stderr
