@@ -231,3 +231,42 @@ def test_an_error_inside_an_overridden_value_names_the_override(tmp_path):
     assert run.returncode == 2 and not (tmp_path / "o").exists()
     assert run.stderr.strip() == ("cosim: error: --set actuation.wire_diameters.1: -0.0001 is less than or equal "
                                   "to the minimum of 0"), run.stderr
+
+
+@pytest.mark.parametrize("setting,expected", [
+    ("filter.speed_limit.min_cycle_time=50", "filter.speed_limit.min_cycle_time: 50 s is not below the longest cycle "
+                                              "time to try, 3 s (gait.cycle_time)"),
+    ("filter.speed_limit.max_cycle_time=0.1", "min_cycle_time: 0.3 s is not below the longest cycle time to try, "
+                                               "0.1 s (filter.speed_limit.max_cycle_time)"),
+    ("filter.speed_limit.min_cycle_time=1e-5", "filter.speed_limit.min_cycle_time = 1e-05 s: "),
+    ("filter.speed_limit.max_cycle_time=-1", "--set filter.speed_limit.max_cycle_time: -1 is less than or equal"),
+])
+def test_a_speed_limit_bracket_that_cannot_be_searched_is_refused_before_any_candidate_runs(setting, expected, tmp_path):
+    """Before, an inverted bracket ran the longest end and answered 'too fast' (exit 3), and a
+    negative longest cycle time was blamed on gait.cycle_time."""
+    run = cosim("speed-limit", str(PAPER), "--set", setting, "--out", str(tmp_path / "o"))
+    assert run.returncode == 2 and not (tmp_path / "o").exists(), run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0], run.stderr
+
+
+@pytest.mark.parametrize("status", [s.value for s in Status])
+def test_the_surface_figure_marks_every_status_without_a_warning(status):
+    """A sweep whose candidates all timed out drew no marker and matplotlib warned on stderr
+    ('No artists with labels found to put in legend'), a second line after the verdict."""
+    import warnings
+
+    import matplotlib
+    import numpy as np
+    import pandas as pd
+
+    matplotlib.use("Agg")
+    from cosim.outputs.figures import surface_figure
+
+    surface = pd.DataFrame({"xed_m": [0.0, 0.0, 0.04, 0.04], "xsd_m": [0.0, 0.04, 0.0, 0.04], "status": [status] * 4,
+                            "margin_planned_m": [0.01, np.nan, 0.02, 0.0], "margin_real_m": [0.005, np.nan, 0.01, -0.01]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = surface_figure(surface, "t")
+    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert labels == [status] + (["best"] if status == "stable" else [])

@@ -110,7 +110,8 @@ def surface_figure(surface, name: str):
     fig.colorbar(mesh, ax=axes, label="min ZMP margin (mm), clipped to the planned range")
     ax = axes[1]
     markers = {"unreachable": "x", "unstable_pattern": ".", "tracking_failed": "v", "sizing_failed": "s",
-               "fallen": "v", "fmu_error": "*", "error": "*", "unstable_real": "o", "stable": "^"}
+               "fallen": "v", "fmu_error": "*", "fmu_crash": "*", "fmu_timeout": "*", "error": "*",
+               "unstable_real": "o", "stable": "^"}
     for status, marker in markers.items():
         rows = surface[surface["status"] == status]
         if len(rows):
@@ -120,6 +121,7 @@ def surface_figure(surface, name: str):
         best = stable.loc[stable["margin_real_m"].idxmax()]
         ax.scatter([best["xsd_m"] * 100], [best["xed_m"] * 100], marker="*", s=240, color="gold", edgecolor="k",
                    label="best", zorder=5)
-    ax.legend(loc="upper right", fontsize=7)
+    if ax.get_legend_handles_labels()[0]:  # (a status without a marker would leave it empty: a warning on stderr)
+        ax.legend(loc="upper right", fontsize=7)
     fig.suptitle(f"{name}: stability over (xed, xsd)")
     return fig
