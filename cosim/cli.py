@@ -10,6 +10,16 @@ from pathlib import Path
 from .errors import UserError
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: must be at least 1")
+    return value
+
+
 def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file (see `cosim schema`)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -52,7 +62,7 @@ def parser() -> argparse.ArgumentParser:
     limit.add_argument("--workers", type=int, help="local processes (default: all cores)")
     bench = sub.add_parser("bench", help="print the co-simulation's speed ratios (lockstep overhead, FMU stepping, real-time factor)")
     bench.add_argument("scenario", nargs="?", default=Path("scenarios/paper.yaml"), type=Path)
-    bench.add_argument("--steps", type=int, default=5000, help="physics steps per measurement (default 5000)")
+    bench.add_argument("--steps", type=_positive_int, default=5000, help="physics steps per measurement (default 5000)")
     fmus = sub.add_parser("fmus", help="build, check or inspect the actuator FMUs")
     fsub = fmus.add_subparsers(dest="fmus_command", required=True)
     for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),

@@ -270,3 +270,22 @@ def test_the_surface_figure_marks_every_status_without_a_warning(status):
         fig = surface_figure(surface, "t")
     labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
     assert labels == [status] + (["best"] if status == "stable" else [])
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["run", "--workers", "0"], "--workers 0: must be at least 1"),
+    (["speed-limit", "--workers", "-3"], "--workers -3: must be at least 1"),
+    (["run", "--executor", "dask"], "--executor dask needs --scheduler ADDRESS"),
+])
+def test_an_executor_that_cannot_run_is_refused_before_the_sweep_writes(args, expected, tmp_path):
+    """Before, --workers 0 or -3 ran on every core, and dask without a scheduler left a lock
+    and sweep.json in --out."""
+    out = tmp_path / "o"
+    run = cosim(args[0], str(PAPER), *args[1:], "--out", str(out))
+    assert run.returncode == 2 and not out.exists(), run.stderr
+    assert run.stderr.strip().splitlines() == [f"cosim: error: {expected}" + run.stderr.strip().split(expected, 1)[1]]
+
+
+def test_bench_refuses_a_step_count_below_one():
+    run = cosim("bench", str(PAPER), "--steps", "0")
+    assert run.returncode == 2 and "--steps: 0: must be at least 1" in run.stderr and "Traceback" not in run.stderr

@@ -10,7 +10,7 @@ from ..scenario import Scenario
 from .candidate import CandidateResult, Status, candidate_key, grid_values
 from .journal import open_sweep
 from .report import best_of, write_filter_outputs
-from .sweep import sweep
+from .sweep import check_executor, sweep
 
 TOO_FAST_EXIT = 3
 FAILED_EXIT = 5  # no candidate that reached the actuators could be evaluated (FMU errors)
@@ -52,6 +52,7 @@ def run_filter(scenario: Scenario, out: Path, *, executor: str = "process", work
                scheduler: str | None = None, resume: bool = False, progress: bool = True) -> dict:
     """The whole filter, with its outputs in ``out``."""
     out = Path(out)
+    check_executor(executor, workers, scheduler)  # before the sweep's folder is touched
     specs = actuator_specs(scenario["actuators"])  # every mapping checked before any candidate runs
     fmus = {}
     for spec in specs.values():

@@ -8,6 +8,7 @@ the isolation costs against them."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import sys
@@ -45,13 +46,24 @@ def process_pool(workers: int):
     return run
 
 
+def check_executor(executor: str = "process", workers: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse an executor that cannot run, before a sweep writes anything (its journal, the lock)."""
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers {workers}: must be at least 1 (default: all cores)")
+    if executor == "dask":
+        try:
+            found = importlib.util.find_spec("dask.distributed") is not None
+        except ImportError:  # (no dask at all)
+            found = False
+        if not found:
+            raise UserError("--executor dask needs dask[distributed]: pip install -e '.[dask]'")
+        if not scheduler:
+            raise UserError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+
+
 def dask_cluster(scheduler: str | None):
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise UserError("--executor dask needs dask[distributed]: pip install -e '.[dask]'") from None
-    if not scheduler:
-        raise UserError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    check_executor("dask", None, scheduler)
+    from dask.distributed import Client, as_completed
 
     def run(data: dict, source: str, candidates: Candidates, keep_detail: bool) -> Iterator[CandidateResult]:
         try:
@@ -73,6 +85,7 @@ def executor_for(executor: str = "process", workers: int | None = None, schedule
     breaks it); ``serial``: this process; ``dask``: a Dask cluster."""
     from .isolation import watched_pool
 
+    check_executor(executor, workers, scheduler)
     if executor == "dask":
         return dask_cluster(scheduler)
     workers = workers or os.cpu_count() or 1
