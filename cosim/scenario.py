@@ -115,9 +115,17 @@ def _key_lines(node, path=(), seen=None) -> dict[tuple, int]:
         seen.add(id(node))
         for key_node, value_node in node.value:
             sub = path + (key_node.value,)
+            if sub in lines:  # PyYAML keeps the last silently; YAML requires unique keys
+                raise _DuplicateKey(sub, lines[sub], key_node.start_mark.line + 1)
             lines[sub] = key_node.start_mark.line + 1
             lines.update(_key_lines(value_node, sub, seen))
     return lines
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, path: tuple, first: int, again: int):
+        super().__init__(path, first, again)
+        self.path, self.first, self.again = path, first, again
 
 
 def _fill_defaults(data: dict, node_schema: dict) -> None:
@@ -287,6 +295,9 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
                                 f"(at most {MAX_VALUES}): not a scenario")
         data = _yaml(text)
         lines = _key_lines(tree)
+    except _DuplicateKey as exc:
+        raise ScenarioError(f"{path}:{exc.again}: {'.'.join(map(str, exc.path))}: given twice (first at line "
+                            f"{exc.first}); a scenario names each key once") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)

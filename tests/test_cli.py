@@ -51,6 +51,9 @@ BAD = [
     ("malformed YAML", "robot: {height: 0.4, mass: [1\ngait: {}\n", [], "malformed YAML"),
     ("missing key", "robot: {height: 0.4}\ngait: {cycle_time: 3, step_length: 0.12}\n", [], "robot.mass: missing required key"),
     ("not a mapping", "- 1\n- 2\n", [], "must be a mapping"),
+    # PyYAML kept the last of two equal keys silently
+    ("duplicate key", "robot: {height: 0.4, mass: 1}\ngait:\n  cycle_time: 3\n  step_length: 0.12\n  cycle_time: 6\n", [],
+     "s.yaml:5: gait.cycle_time: given twice (first at line 3)"),
     # a step too short for the sample rate: before, an IndexError from Eq 6's differences
     ("step shorter than its samples", "robot: {height: 0.4, mass: 1}\ngait: {cycle_time: 3, step_length: 0.12}\n",
      ["--set", "gait.cycle_time=1e-6"], "gait.sample_rate: 1000 Hz samples the step's shortest phase"),
