@@ -21,6 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import pandas as pd
 
+from .outputs.files import output_folder
 from .scenario import Scenario, apply_override, load, parse_override, resolve_fmus, validate
 
 __all__ = ["load_scenario", "pattern", "simulate", "run_filter", "SimulationResult", "FilterResult"]
@@ -76,7 +77,8 @@ def pattern(scenario: Scenario | str | Path | Mapping, xed: float | None = None,
     if out is not None:
         from .outputs.pattern import write_pattern_outputs
 
-        write_pattern_outputs(Path(out), s, plan, xed, xsd)
+        with output_folder(Path(out)):
+            write_pattern_outputs(Path(out), s, plan, xed, xsd)
     return pd.DataFrame(plan.columns)
 
 
@@ -103,7 +105,8 @@ def simulate(scenario: Scenario | str | Path | Mapping, xed: float | None = None
 
     scenario = _scenario(scenario, overrides)
     if out is not None:
-        write_simulation(scenario, Path(out), xed, xsd)
+        with output_folder(Path(out)):
+            write_simulation(scenario, Path(out), xed, xsd)
         frame = pd.read_csv(Path(out) / "simulation.csv")
         summary = json.loads((Path(out) / "summary.json").read_text())["simulation"]
         sizing = pd.DataFrame(list(summary["actuators"].values()))
@@ -141,6 +144,7 @@ def run_filter(scenario: Scenario | str | Path | Mapping, overrides: Overrides =
         return FilterResult(pd.read_csv(folder / "surface.csv"), summary["verdict"], summary.get("best"), summary)
 
     if out is not None:
-        return result(Path(out))
+        with output_folder(Path(out)):
+            return result(Path(out))
     with tempfile.TemporaryDirectory(prefix="cosim-api-") as tmp:
         return result(Path(tmp) / "run")

@@ -51,3 +51,21 @@ def test_a_dict_scenario_and_its_errors():
         cosim.load_scenario({"robot": {"height": 0.4, "mass": 1.0}})
     with pytest.raises(UserError, match=r"--set gait.cycle_time"):
         cosim.load_scenario(data, {"gait.cycle_time": -1.0})
+
+
+def test_out_is_claimed_as_the_commands_claim_it(tmp_path):
+    """``out=`` refuses a file and the filesystem root as ``--out`` does (before, the API's
+    run_filter raised FileExistsError on a file), and bad input leaves no folder behind."""
+    a_file = tmp_path / "f.txt"
+    a_file.write_text("keep")
+    for out in (a_file, Path("/")):
+        with pytest.raises(UserError, match="--out"):
+            cosim.pattern("paper", out=out)
+        with pytest.raises(UserError, match="--out"):
+            cosim.run_filter("paper", ["filter.resolution=0.04"], out=out)
+    assert a_file.read_text() == "keep"
+    with pytest.raises(UserError, match="--xed"):
+        cosim.pattern("paper", xed=0.5, out=tmp_path / "new")
+    assert not (tmp_path / "new").exists()
+    cosim.pattern("paper", out=tmp_path / "made")
+    assert (tmp_path / "made" / "trace.csv").stat().st_size > 0
