@@ -343,7 +343,7 @@ def test_missing_variable_names_the_fmu_and_the_variable():
         FmuInstance(interface, "knee_r", ["theta_demand"], ["tau"])
     with pytest.raises(FmuError, match=r"DCMotorJoint\.fmu: has no parameter 'K_q'"):
         FmuInstance(interface, "knee_r", ["theta_ref"], ["tau"], {"K_q": 1.0})
-    with pytest.raises(FmuError, match=r"'tau' is a output, not a input"):
+    with pytest.raises(FmuError, match=r"'tau' is an output, not an input"):
         FmuInstance(interface, "knee_r", ["tau"], ["tau"])
 
 

@@ -96,7 +96,8 @@ class FmuInterface:
                            f"{', '.join(self.names('input')) or 'none'}, its outputs "
                            f"{', '.join(self.names('output')) or 'none'}")
         if causality and var.causality not in causality:
-            raise FmuError(f"{self.path}: variable '{name}' is a {var.causality}, not a {' or '.join(causality)}{why}")
+            raise FmuError(f"{self.path}: variable '{name}' is {_article(var.causality)}, not "
+                           f"{' or '.join(map(_article, causality))}{why}")
         if not var.is_real:
             raise FmuError(f"{self.path}: variable '{name}' is {var.type}, cosim exchanges only real values{why}")
         return var
@@ -229,3 +230,8 @@ def describe(interface: FmuInterface) -> str:
             desc = f"  {v.description}" if v.description else ""
             lines.append(f"    {v.name}{unit}{start}{desc}")
     return "\n".join(lines)
+
+
+def _article(causality: str) -> str:
+    """'an input', 'an output', 'a parameter' (FMI's causalities, in an error message)."""
+    return f"{'an' if causality[:1] in 'aeiou' else 'a'} {causality}"
