@@ -46,7 +46,7 @@ _Loader.add_implicit_resolver(
 
 
 def _yaml(text: str):
-    return yaml.load(text, Loader=_Loader)  # noqa: S506  (_Loader is a SafeLoader)
+    return yaml.load(text, Loader=_Loader)  # (a SafeLoader: no tags, no code)
 
 
 class ScenarioError(UserError):
