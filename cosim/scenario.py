@@ -216,7 +216,9 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
     lines = lines or {}
 
     def fail(path: tuple, message: str):
-        if any(path[:i] in overridden for i in range(1, len(path) + 1)):  # the key, or within its value
+        # the key overridden, or a place within its value, or a section only an override made
+        if (any(path[:i] in overridden for i in range(1, len(path) + 1))
+                or (path not in lines and any(o[:len(path)] == path for o in overridden))):
             raise ScenarioError(f"--set {'.'.join(map(str, path))}: {message}")
         where = source
         line = lines.get(path) or next((lines[path[:i]] for i in range(len(path) - 1, 0, -1) if path[:i] in lines), None)

@@ -225,12 +225,17 @@ def test_numbers_in_exponent_form_are_numbers_in_a_file_and_in_an_override(tmp_p
     assert load(f, ["name=1.2.3"])["name"] == "1.2.3"
 
 
-def test_an_error_inside_an_overridden_value_names_the_override(tmp_path):
-    """A bad item of a list given with --set is the override's, not the scenario file's line."""
-    run = cosim("pattern", str(PAPER), "--set", "actuation.wire_diameters=[1e-4, -1e-4]", "--out", str(tmp_path / "o"))
+@pytest.mark.parametrize("setting,expected", [
+    ("actuation.wire_diameters=[1e-4, -1e-4]", "--set actuation.wire_diameters.1: -0.0001 is less than or equal to "
+                                                "the minimum of 0"),
+    ("actuators.bogus.fmu=x.fmu", "--set actuators.bogus: unknown key"),  # a section only the override made
+])
+def test_an_error_inside_an_overridden_value_names_the_override(setting, expected, tmp_path):
+    """A bad item of a list given with --set, or an unknown section an override made, is the
+    override's, not the scenario file's line (before, both named paper.yaml)."""
+    run = cosim("pattern", str(PAPER), "--set", setting, "--out", str(tmp_path / "o"))
     assert run.returncode == 2 and not (tmp_path / "o").exists()
-    assert run.stderr.strip() == ("cosim: error: --set actuation.wire_diameters.1: -0.0001 is less than or equal "
-                                  "to the minimum of 0"), run.stderr
+    assert run.stderr.strip() == f"cosim: error: {expected}", run.stderr
 
 
 @pytest.mark.parametrize("setting,expected", [
