@@ -31,10 +31,10 @@ from .errors import UserError
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader, reading numbers as YAML 1.2 does: PyYAML follows YAML 1.1, whose
     float needs a dot, so ``172e6`` or ``1e-4`` (how one writes a stress or a diameter) would be a
-    string and fail the schema.  Only the float rule changes; no tags, no code."""
+    string and fail the schema.  Only the float rule changes; no tags, no code.  (The first
+    add_implicit_resolver gives the subclass its own copy of the resolvers: SafeLoader keeps its.)"""
 
 
-_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?

@@ -13,7 +13,6 @@ from ..model.setup import setup
 from ..outputs import files
 from ..scenario import Scenario, validate
 from .run import TooFast, any_stable, run_filter
-from .sweep import check_executor
 
 
 def with_cycle_time(scenario: Scenario, cycle_time: float) -> Scenario:
@@ -42,7 +41,6 @@ def search_bounds(scenario: Scenario) -> tuple[float, float]:
 
 def speed_limit(scenario: Scenario, out: Path, **kw) -> dict:
     actuator_specs(scenario["actuators"])  # every mapping checked before any candidate runs
-    check_executor(kw.get("executor", "process"), kw.get("workers"), kw.get("scheduler"))
     sl = scenario["filter"]["speed_limit"]
     lo, hi = search_bounds(scenario)
     log = []

@@ -62,7 +62,7 @@ def check_executor(executor: str = "process", workers: int | None = None, schedu
 
 
 def dask_cluster(scheduler: str | None):
-    check_executor("dask", None, scheduler)
+    """A Dask cluster's executor (``executor_for`` has checked that dask is there and the scheduler given)."""
     from dask.distributed import Client, as_completed
 
     def run(data: dict, source: str, candidates: Candidates, keep_detail: bool) -> Iterator[CandidateResult]:
