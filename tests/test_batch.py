@@ -122,6 +122,43 @@ def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper,
     assert trails[0] == trails[1] and trails[0].startswith(f"{fmu} (instance knee_l), last call doStep at t = 0.05")
 
 
+def test_a_torque_that_is_not_finite_reads_the_same_and_names_its_joint(tmp_path, paper, monkeypatch):
+    # the batch checks each torque where it writes it; the Python path checks them after the calls
+    from cosim.fmubuild.build import build_hostile
+
+    fmu = build_hostile(ROOT / "modelica", tmp_path, "DCMotorJoint", "nan", at_time=0.05)
+    entries = {j: {"fmu": str(FMUS / "DCMotorJoint.fmu")} for j in JOINTS}
+    entries["ankle_r"] = {"fmu": str(fmu)}
+    messages = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv("COSIM_NO_BATCH", flag)
+        drive = drive_of(entries, "explicit", paper)
+        try:
+            assert (drive._batch is not None) == (flag == "0" and batch._batch is not None)
+            with pytest.raises(FmuRunError) as failure:
+                exchanges(drive, steps=100)
+            messages.append(str(failure.value))
+        finally:
+            drive.close()
+    assert messages[0] == messages[1]
+    assert "(instance ankle_r): the torque of ankle_r is not finite (nan) at t = 0.05" in messages[0]
+
+
+def test_the_batch_refuses_a_signal_row_of_another_width(paper):
+    if batch._batch is None:
+        pytest.skip("the optional extension was not built")
+    drive = drive_of(CASES["DC, FMI 2.0"], "explicit", paper)
+    try:
+        q = drive.reference.q[0]
+        assert drive._batch.exchange(1e-3, False, (q, q, np.zeros(len(JOINTS)))) is True
+        with pytest.raises(ValueError, match="row 2 is not 6 float64"):
+            drive._batch.exchange(1e-3, False, (q, q, np.zeros(5)))
+        with pytest.raises(TypeError):
+            drive._batch.exchange(1e-3, False, [q, q, q])
+    finally:
+        drive.close()
+
+
 @pytest.mark.parametrize("path", ["SMAJointStandalone.fmu", "fmi3/SMAJointStandalone.fmu"])
 def test_a_series_is_the_python_loop_of_set_get_and_step(path):
     # the fast path's standalone actuator run: one instance through its inputs, row by row

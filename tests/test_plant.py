@@ -143,6 +143,45 @@ def test_a_reused_world_walks_as_a_fresh_one(paper, tmp_path, monkeypatch):
     np.testing.assert_array_equal(again, first)
 
 
+def test_the_c_reader_of_joint_states_gives_the_python_paths_states(paper, tmp_path, monkeypatch):
+    """observe reads PyBullet's joint states from C (_states.c) where compiled: the same walk (ideal
+    tracking, then torques) gives the same states and fall, bit for bit, with COSIM_NO_BATCH=1;
+    and the reader finds a NaN or an inf in a position or a rate, whatever the other values."""
+    from cosim.plant import biped
+
+    if biped._states is None:
+        pytest.skip("the _states extension is not compiled")
+    s, pattern = paper
+    ref = Reference.from_pattern(pattern, 1e-3)
+
+    def walk():
+        plant = BipedPlant(s.body, PlantSettings(time_step=1e-3, solver_iterations=20), tmp_path / "a.urdf")
+        plant.reset(ref.q[0], ref.qd[0], ref.base[0], ref.base_rate[0])
+        states = [plant.step(position=ref.q[k + 1], velocity=ref.qd[k + 1]) for k in range(200)]
+        states += [plant.step(torque=np.full(6, 0.3)) for _ in range(1500)]  # until it falls
+        plant.close()
+        return states
+
+    monkeypatch.delenv("COSIM_NO_BATCH", raising=False)
+    c = walk()
+    monkeypatch.setenv("COSIM_NO_BATCH", "1")
+    py = walk()
+    assert any(st.fallen for st in c) and not c[0].fallen
+    assert [(st.time, st.fallen, st.fall_reason) for st in c] == [(st.time, st.fallen, st.fall_reason) for st in py]
+    for a, b in zip(c, py):
+        for x, y in zip((a.q, a.qd, a.base, a.applied_torque), (b.q, b.qd, b.base, b.applied_torque)):
+            np.testing.assert_array_equal(x, y)
+    state = tuple((0.1 * i, -0.2 * i, (0.0,) * 6, 0.5 * i) for i in range(9))
+    out = np.empty(27)
+    assert biped._states.joint_states(state, out) is True
+    np.testing.assert_array_equal(out, [v for k in (0, 1, 3) for v in (st[k] for st in state)])
+    for slot, bad in ((0, float("nan")), (1, float("inf")), (1, -float("inf"))):
+        broken = tuple(st if i != 7 else st[:slot] + (bad,) + st[slot + 1:] for i, st in enumerate(state))
+        assert biped._states.joint_states(broken, out) is False
+    with pytest.raises(ValueError, match="3 x 9"):
+        biped._states.joint_states(state, np.empty(26))
+
+
 def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path):
     s, pattern = paper
     steps = int(3.0 / 1e-3)

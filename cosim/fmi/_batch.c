@@ -18,6 +18,8 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
+#include <math.h>
 
 typedef int (*set2_f)(void*, const uint32_t*, size_t, const double*);
 typedef int (*get2_f)(void*, const uint32_t*, size_t, double*);
@@ -90,30 +92,54 @@ static int do_step(const int64_t* p, double* time, double h, const int64_t* trai
     return status;
 }
 
-/* exchange(plan, n, times, signals, torque, stiffness, damping, rate, h, linearise, trail) -> None
- * or (instance, call, status).  plan: n x P_WIDTH int64; times: each instance's time (advanced by
- * h); signals: the flat (role, joint) table each instance's inputs are gathered from; torque,
+/* exchange(plan, n, times, signals, width, torque, stiffness, damping, rate, h, linearise, trail, rows)
+ * -> finite, or (instance, call, status) for a call that failed.  plan: n x P_WIDTH int64; times:
+ * each instance's time (advanced by h); signals: the flat (role, joint) table, ``width`` joints a
+ * row, each instance's inputs are gathered from; rows: None, or a tuple of float64 arrays of
+ * ``width`` copied into the table's first rows before that (the master's live signals: the
+ * reference, the plant's angles and rates, as drives.py's Python path assigns them); torque,
  * stiffness, damping, rate (the torque's drift over the step, (tau after - tau before) / h): per
  * joint; trail: 0 or the address of three addresses (index int, call int, time double) written
- * before each DoStep, as FmuInstance.step writes Trail. */
+ * before each DoStep, as FmuInstance.step writes Trail.  finite: whether every torque read is
+ * finite (the master's check, here where the torques are written). */
 static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 11) {
-        PyErr_SetString(PyExc_TypeError, "exchange takes 11 arguments");
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "exchange takes 13 arguments");
         return NULL;
     }
     const int64_t* plan = PyLong_AsVoidPtr(args[0]);
     const Py_ssize_t n = PyLong_AsSsize_t(args[1]);
     double* times = PyLong_AsVoidPtr(args[2]);
-    const double* signals = PyLong_AsVoidPtr(args[3]);
-    double* torque = PyLong_AsVoidPtr(args[4]);
-    double* stiffness = PyLong_AsVoidPtr(args[5]);
-    double* damping = PyLong_AsVoidPtr(args[6]);
-    double* rate = PyLong_AsVoidPtr(args[7]);
-    const double h = PyFloat_AsDouble(args[8]);
-    const int linearise = PyObject_IsTrue(args[9]);
-    const int64_t* trail = PyLong_AsVoidPtr(args[10]);
+    double* signals = PyLong_AsVoidPtr(args[3]);
+    const Py_ssize_t width = PyLong_AsSsize_t(args[4]);
+    double* torque = PyLong_AsVoidPtr(args[5]);
+    double* stiffness = PyLong_AsVoidPtr(args[6]);
+    double* damping = PyLong_AsVoidPtr(args[7]);
+    double* rate = PyLong_AsVoidPtr(args[8]);
+    const double h = PyFloat_AsDouble(args[9]);
+    const int linearise = PyObject_IsTrue(args[10]);
+    const int64_t* trail = PyLong_AsVoidPtr(args[11]);
+    PyObject* rows = args[12];
     if (PyErr_Occurred()) return NULL;
+    if (rows != Py_None) {
+        if (!PyTuple_Check(rows)) {
+            PyErr_SetString(PyExc_TypeError, "exchange: rows is not a tuple");
+            return NULL;
+        }
+        for (Py_ssize_t r = 0; r < PyTuple_GET_SIZE(rows); r++) {
+            Py_buffer view;
+            if (PyObject_GetBuffer(PyTuple_GET_ITEM(rows, r), &view, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+            if (view.itemsize != (Py_ssize_t)sizeof(double) || view.len != width * (Py_ssize_t)sizeof(double)) {
+                PyBuffer_Release(&view);
+                PyErr_Format(PyExc_ValueError, "exchange: row %zd is not %zd float64", r, width);
+                return NULL;
+            }
+            memcpy(signals + r * width, view.buf, (size_t)view.len);
+            PyBuffer_Release(&view);
+        }
+    }
+    int finite = 1;
 
     for (Py_ssize_t i = 0; i < n; i++) {
         const int64_t* p = plan + i * P_WIDTH;
@@ -133,6 +159,7 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
         for (int64_t j = 0; j < p[P_N_JOINTS]; j++) {
             const int64_t* row = joints + 4 * j;
             torque[row[0]] = out_values[row[1]];
+            finite = finite && isfinite(torque[row[0]]);
             if (linearise) {
                 status = derivative(p, out_vr[row[1]], in_vr[row[2]], &stiffness[row[0]]);
                 if (status <= 1) status = derivative(p, out_vr[row[1]], in_vr[row[3]], &damping[row[0]]);
@@ -149,7 +176,7 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
             }
         }
     }
-    Py_RETURN_NONE;
+    return PyBool_FromLong(finite);
 }
 
 /* series(plan, inputs, outputs, steps, times, h, trail) -> None or (step, call, status).  One

@@ -99,7 +99,9 @@ class InstanceBatch:
         # every instance's time is its slot of ``times``: the C call advances them
         for k, inst in enumerate(instances):
             inst._clock = self.times[k:k + 1]
-        self._args = (plan.ctypes.data, len(instances), self.times.ctypes.data, signals.ctypes.data,
+        # the table's row: the joints of a (role, joint) table, or the whole of a flat one
+        self.width = signals.shape[-1] if signals.ndim == 2 else signals.size
+        self._args = (plan.ctypes.data, len(instances), self.times.ctypes.data, signals.ctypes.data, self.width,
                       torque.ctypes.data, stiffness.ctypes.data, damping.ctypes.data, rate.ctypes.data)
 
     @classmethod
@@ -113,12 +115,15 @@ class InstanceBatch:
             return None
         return cls(instances, *args)
 
-    def exchange(self, h: float, linearise: bool) -> None:
-        """One communication point of every instance (inputs from the signal table as it is now)."""
-        failed = _batch.exchange(*self._args, h, linearise and self.can_linearise, self._trail_address)
-        if failed is not None:
-            index, call, status = failed
-            raise _failure(self.instances[index], call, status)
+    def exchange(self, h: float, linearise: bool, rows: tuple[np.ndarray, ...] | None = None) -> bool:
+        """One communication point of every instance, inputs from the signal table as it is now,
+        ``rows`` (float64 arrays of the table's width) first copied into its first rows; whether
+        every torque read is finite."""
+        result = _batch.exchange(*self._args, h, linearise and self.can_linearise, self._trail_address, rows)
+        if result is True or result is False:
+            return result
+        index, call, status = result
+        raise _failure(self.instances[index], call, status)
 
     def series(self, inputs: np.ndarray, h: float) -> np.ndarray:
         """The first instance through ``len(inputs)`` communication steps of ``h``: at step k its

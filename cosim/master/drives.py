@@ -15,7 +15,6 @@ its start pose while the drives warm the wires, before the walk.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,22 +139,20 @@ class FmuDrive:
         the step, its drift over the step at the held inputs (τ̇, ``plant/coupling.py``).  The
         previews default to the present reference and the start's torque."""
         signals = self._signals
-        signals[0], signals[1], signals[2] = q_ref, q, qd  # rows in SIGNALS order
         if self._previewed:  # (no instance reads the preview rows otherwise)
             signals[3] = q_ref if q_ahead is None else q_ahead
             if tau_ahead is not None:
                 signals[4] = tau_ahead
         torque, linear = self.torque, self.linear
         linearise = self.implicit and linearise
-        if self._batch is not None:
-            self._batch.exchange(h, linearise)
+        if self._batch is not None:  # the rows in SIGNALS order copied and each torque checked in C
+            finite = self._batch.exchange(h, linearise, (q_ref, q, qd))
         else:
+            signals[0], signals[1], signals[2] = q_ref, q, qd
             self._exchange_each(h, linearise)
-        # one check per point, for every instance: a NaN or inf reaches the sum (finite torques
-        # whose sum overflows do not name a joint, and pass, as each is finite)
-        bad = [] if math.isfinite(sum(torque.tolist())) else np.flatnonzero(~np.isfinite(torque))
-        if len(bad):
-            joint = int(bad[0])
+            finite = bool(np.isfinite(torque).all())
+        if not finite:  # one check per point, for every instance
+            joint = int(np.flatnonzero(~np.isfinite(torque))[0])
             a = next(a for a in self.actuators if joint in a.joints)
             raise FmuRunError(f"{a.instance.interface.path} (instance {a.instance.name}): the torque of "
                               f"{JOINTS[joint]} is not finite ({torque[joint]}) at t = {a.instance.time - h:.6g} s")

@@ -15,14 +15,21 @@ import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from .. import native
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
 from .coupling import ImplicitStep, LinearTorque
 from .urdf import BASE_JOINTS, biped_urdf
+
+try:
+    from . import _states
+except ImportError:  # not compiled: observe reads the joint states in Python
+    _states = None
 
 CONTACT_MODELS = ("pybullet", "paper")
 
@@ -64,10 +71,11 @@ class PlantSettings:
     paper_contact: paper_contact.ContactParameters = field(default_factory=paper_contact.ContactParameters)
 
 
-@dataclass
-class PlantState:
+class PlantState(NamedTuple):
     """What the plant shows after every step, cheaply (segment CoMs and contact forces are
-    read on demand by observers: :meth:`BipedPlant.segment_coms`, :meth:`BipedPlant.contact`)."""
+    read on demand by observers: :meth:`BipedPlant.segment_coms`, :meth:`BipedPlant.contact`).
+    A NamedTuple, immutable like a frozen dataclass, built in a third of its time: one is made
+    at every physics step."""
 
     time: float
     q: np.ndarray               # joint angles in JOINTS order, our conventions (rad)
@@ -128,6 +136,8 @@ class BipedPlant:
         self.urdf_path.write_text(biped_urdf(body))
         self.client = _connect(pb)
         self._contact_params = settings.paper_contact.scaled_to(body.mass)
+        # observe's reader of PyBullet's joint states: _states.c where compiled and allowed
+        self._read_states = _states.joint_states if _states is not None and native.enabled() else None
         self._build()
 
     # ---------------------------------------------------------------- construction
@@ -351,24 +361,30 @@ class BipedPlant:
 
     def observe(self) -> PlantState:
         pb, c = self.pb, self.client
-        # PyBullet's tuples (position, rate, reaction forces, applied torque) read in Python
-        # floats: this runs at every physics step, where each numpy call costs more than the data
         js = pb.getJointStates(self.robot, self._observed, physicsClientId=c)
-        position, rate = [s[0] for s in js], [s[1] for s in js]
-        self._position, self._rate = position, rate  # every degree of freedom, for the implicit step
-        base = np.array(position[:3])
-        q, qd = np.array(position[3:]), np.array(rate[3:])
+        # the base's 3 and the 6 actuated joints' positions | rates | applied torques, in one
+        # fresh array (the state's arrays are views of it, so no later step changes them)
+        n = len(js)
+        values = np.empty(3 * n)
+        if self._read_states is not None:  # _states.c: the same floats, from C
+            finite = self._read_states(js, values)
+        else:
+            values[:n], values[n:2 * n], values[2 * n:] = ([s[0] for s in js], [s[1] for s in js],
+                                                           [s[3] for s in js])
+            finite = bool(np.isfinite(values[:2 * n]).all())
+        self._position, self._rate = values[:n], values[n:2 * n]  # every degree of freedom, for the implicit step
+        base, q, qd = values[:3], values[3:n], values[n + 3:2 * n]
         self._q, self._qd = q, qd
-        applied = self._torque.copy() if self._torque_mode else np.array([s[3] for s in js[3:]])
+        applied = self._torque.copy() if self._torque_mode else values[2 * n + 3:]
         reason = ""
-        if not math.isfinite(sum(position) + sum(rate)):  # a NaN or inf anywhere reaches the sum
+        pitch, hip = float(values[2]), float(values[1])
+        if not finite:
             reason = "the state is not finite"
-        elif abs(position[2]) > self.settings.fall_pitch:
-            reason = f"trunk pitch {math.degrees(position[2]):.0f} deg"
-        elif position[1] < self._fall_hip:
-            reason = f"hip height {position[1] * 1000:.0f} mm"
-        return PlantState(time=self.time, q=q, qd=qd, applied_torque=applied, base=base, fallen=bool(reason),
-                          fall_reason=reason)
+        elif abs(pitch) > self.settings.fall_pitch:
+            reason = f"trunk pitch {math.degrees(pitch):.0f} deg"
+        elif hip < self._fall_hip:
+            reason = f"hip height {hip * 1000:.0f} mm"
+        return PlantState(self.time, q, qd, applied, base, bool(reason), reason)
 
     def segment_coms(self) -> np.ndarray:
         """(7, 2) segment CoMs in SEGMENT_NAMES order: x and up (m)."""
