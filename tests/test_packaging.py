@@ -38,9 +38,9 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
                    "cosim/bundle/fmus/manifest.json", "cosim/bundle/modelica/SMAActuators.mo",
                    "cosim/bundle/scenarios/paper.yaml", "cosim/data/scenario.schema.json", "cosim/fmubuild/c/core.c"):
         assert member in names, member
-    # the master's batched FMU exchange and the implicit coupling's step, compiled (gcc is here;
+    # the master's batched FMU exchange, the implicit coupling's step and the plant's state reader, compiled (gcc is here;
     # without a compiler they are skipped)
-    for extension in ("cosim/fmi/_batch", "cosim/plant/_coupling"):
+    for extension in ("cosim/fmi/_batch", "cosim/plant/_coupling", "cosim/plant/_states"):
         assert any(n.startswith(extension) and n.endswith(".so") for n in names), sorted(names)
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
