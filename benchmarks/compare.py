@@ -80,8 +80,9 @@ def lockstep() -> None:
                                 8000)):
         r = lockstep_overhead(path, steps)
         print(f"   {label}, {r['steps']} steps: {r['cosim_s']:.3f} s / ({r['pybullet_alone_s']:.3f} + "
-              f"{r['fmus_alone_s']:.3f}) s = {r['ratio']:.3f} (goal <= {GOALS['lockstep']}); the replay "
-              f"ends {r['replay_drift']:.1e} from the co-simulation's robot")
+              f"{r['fmus_alone_s']:.3f}) s = {r['ratio']:.3f} (goal <= {GOALS['lockstep']}); the two replays in "
+              f"turn {r['replays_in_turn_s']:.3f} s, the master's own share {r['master_ratio']:.3f}; the replays "
+              f"end {r['replay_drift']:.1e} from the co-simulation's robot")
 
 
 def grids() -> dict[str, float]:

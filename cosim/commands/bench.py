@@ -2,7 +2,10 @@
 
 1. Lockstep overhead: wall time of the co-simulation over the sum of the wall times of PyBullet
    stepping the same steps alone (replaying the torques) and of the FMUs stepping the same steps
-   alone (replaying their inputs).  Goal <= 1.10 (issue 11; issue 15 asks 1.05).
+   alone (replaying their inputs).  Goal <= 1.10 (issue 11; issue 15 asks 1.05).  Beside it, the
+   two replays interleaved step by step as the master interleaves them (the same calls, none of
+   the master's logic): the co-simulation over that is the master's own share, apart from what
+   running PyBullet and the FMUs in turn costs either.
 2. Our master stepping one actuator FMU against ``fmpy.simulate_fmu`` and libcosimpy on the same
    FMU and the same number of steps.  Goal: not slower than simulate_fmu, several times faster
    than libcosimpy.
@@ -33,7 +36,7 @@ from ..plant.biped import BipedPlant
 from ..scenario import load
 
 
-REPEATS = 3
+REPEATS = 5  # interleaved repeats, best of each: the machine is shared
 
 
 class _Capture(Observer):
@@ -88,8 +91,9 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
         master, plant, reference, _, _ = _cosim(s, pattern, work, steps, capture)
         end_base = plant.observe().base.copy()  # where the co-simulation left the robot
         master.close()
-        cosim_walls, plant_walls, fmu_walls = [], [], []
-        for _ in range(REPEATS):  # interleaved repeats, best of each: the machine is shared
+        cosim_walls, plant_walls, fmu_walls, turn_walls = [], [], [], []
+        drift = 0.0  # the largest distance of a replayed robot from the co-simulation's, at the end
+        for _ in range(REPEATS):
             master, plant, reference, _, wall = _cosim(s, pattern, work, steps, None)
             cosim_walls.append(wall)
             # PyBullet alone, replaying the torques
@@ -98,15 +102,19 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
             for tau in capture.torques:
                 state = plant.step(torque=tau)
             plant_walls.append(time.perf_counter() - start)
-            drift = float(np.max(np.abs(state.base - end_base)))
+            drift = max(drift, float(np.max(np.abs(state.base - end_base))))
             # the FMUs alone, replaying their inputs at the communication points, the calls made
             # as the master makes them (batched from C where it batches)
             h = plant.settings.time_step * _ratio(s)
             fmu_walls.append(_fmus_alone(master.drive, capture.inputs, h))
+            wall, state = _in_turn(master.drive, plant, reference, capture, h, _ratio(s))
+            turn_walls.append(wall)
+            drift = max(drift, float(np.max(np.abs(state.base - end_base))))
             master.close()
-        cosim_wall, plant_wall, fmu_wall = min(cosim_walls), min(plant_walls), min(fmu_walls)
+        cosim_wall, plant_wall, fmu_wall, turn_wall = min(cosim_walls), min(plant_walls), min(fmu_walls), min(turn_walls)
     return {"steps": steps, "cosim_s": cosim_wall, "pybullet_alone_s": plant_wall, "fmus_alone_s": fmu_wall,
-            "ratio": cosim_wall / (plant_wall + fmu_wall), "replay_drift": drift}
+            "ratio": cosim_wall / (plant_wall + fmu_wall), "replays_in_turn_s": turn_wall,
+            "master_ratio": cosim_wall / turn_wall, "replay_drift": drift}
 
 
 def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> float:
@@ -131,6 +139,35 @@ def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> fl
                 inst.outputs()
                 inst.step(h, push_inputs=False)
     return time.perf_counter() - start
+
+
+def _in_turn(drive: FmuDrive, plant: BipedPlant, reference: Reference, capture: _Capture, h: float,
+             ratio: int) -> tuple[float, object]:
+    """Wall time of the two replays interleaved as the master runs them: at a communication point
+    the FMUs' captured inputs (as ``_fmus_alone``), then every physics step PyBullet's captured
+    torque; and the plant's last state (it must end where the co-simulation left the robot)."""
+    instances = [a.instance for a in drive.actuators]
+    for inst in instances:
+        inst.reset(0.0)
+    plan = _replay_plan(instances)
+    batched = InstanceBatch.for_instances(instances, *plan) if drive._batch is not None else None
+    table = plan[2]
+    state = plant.reset(reference.q[0], reference.qd[0], reference.base[0], reference.base_rate[0])
+    start = time.perf_counter()
+    for k, tau in enumerate(capture.torques):
+        if k % ratio == 0:
+            values = capture.inputs[k // ratio]
+            if batched is not None:
+                np.concatenate(values, out=table)
+                batched.exchange(h, False)
+            else:
+                for inst, v in zip(instances, values):
+                    inst.input_values[:] = v
+                    inst.set_inputs()
+                    inst.outputs()
+                    inst.step(h, push_inputs=False)
+        state = plant.step(torque=tau)
+    return time.perf_counter() - start, state
 
 
 def _replay_plan(instances: list[FmuInstance]):
@@ -197,7 +234,8 @@ def main(scenario_path: Path, steps: int) -> None:
     lock = lockstep_overhead(scenario_path, steps)
     print(f"lockstep overhead over {lock['steps']} steps: co-simulation {lock['cosim_s']:.3f} s / (PyBullet alone "
           f"{lock['pybullet_alone_s']:.3f} s + 6 FMUs alone {lock['fmus_alone_s']:.3f} s) = ratio {lock['ratio']:.3f} "
-          f"(goal <= 1.10)")
+          f"(goal <= 1.10); the two replays in turn {lock['replays_in_turn_s']:.3f} s, the master's own share "
+          f"{lock['master_ratio']:.3f}")
     fmu = Path("fmus") / "SMAJointActuator.fmu"
     one = one_fmu(fmu, steps)
     line = (f"one FMU ({fmu}), {one['steps']} steps: our master {one['ours_s']:.3f} s, fmpy.simulate_fmu "
