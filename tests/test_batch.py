@@ -97,12 +97,14 @@ def test_the_batch_computes_what_the_python_path_computes(case, coupling, paper,
         plain.close()
 
 
-def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper, monkeypatch):
+def _failures_of_both_paths(tmp_path, paper, monkeypatch, mode: str, joint: str) -> tuple[list, list, Path]:
+    """A hostile DC joint (``mode`` at 0.05 s) on ``joint``, the others sound, through the batch
+    and through the Python path: each path's FmuRunError message and crash trail."""
     from cosim.fmubuild.build import build_hostile
 
-    fmu = build_hostile(ROOT / "modelica", tmp_path, "DCMotorJoint", "step_error", at_time=0.05)
+    fmu = build_hostile(ROOT / "modelica", tmp_path, "DCMotorJoint", mode, at_time=0.05)
     entries = {j: {"fmu": str(FMUS / "DCMotorJoint.fmu")} for j in JOINTS}
-    entries["knee_l"] = {"fmu": str(fmu)}
+    entries[joint] = {"fmu": str(fmu)}
     messages, trails = [], []
     for flag in ("0", "1"):
         monkeypatch.setenv("COSIM_NO_BATCH", flag)
@@ -117,6 +119,11 @@ def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper,
             trails.append(trail.describe())
         finally:
             drive.close()
+    return messages, trails, fmu
+
+
+def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper, monkeypatch):
+    messages, trails, fmu = _failures_of_both_paths(tmp_path, paper, monkeypatch, "step_error", "knee_l")
     assert messages[0] == messages[1]
     assert "(instance knee_l): the step failed at t = 0.05" in messages[0] and "doStep fails" in messages[0]
     assert trails[0] == trails[1] and trails[0].startswith(f"{fmu} (instance knee_l), last call doStep at t = 0.05")
@@ -124,22 +131,7 @@ def test_a_failing_step_reads_the_same_and_the_trail_says_where(tmp_path, paper,
 
 def test_a_torque_that_is_not_finite_reads_the_same_and_names_its_joint(tmp_path, paper, monkeypatch):
     # the batch checks each torque where it writes it; the Python path checks them after the calls
-    from cosim.fmubuild.build import build_hostile
-
-    fmu = build_hostile(ROOT / "modelica", tmp_path, "DCMotorJoint", "nan", at_time=0.05)
-    entries = {j: {"fmu": str(FMUS / "DCMotorJoint.fmu")} for j in JOINTS}
-    entries["ankle_r"] = {"fmu": str(fmu)}
-    messages = []
-    for flag in ("0", "1"):
-        monkeypatch.setenv("COSIM_NO_BATCH", flag)
-        drive = drive_of(entries, "explicit", paper)
-        try:
-            assert (drive._batch is not None) == (flag == "0" and batch._batch is not None)
-            with pytest.raises(FmuRunError) as failure:
-                exchanges(drive, steps=100)
-            messages.append(str(failure.value))
-        finally:
-            drive.close()
+    messages, _, _ = _failures_of_both_paths(tmp_path, paper, monkeypatch, "nan", "ankle_r")
     assert messages[0] == messages[1]
     assert "(instance ankle_r): the torque of ankle_r is not finite (nan) at t = 0.05" in messages[0]
 
