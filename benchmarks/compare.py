@@ -66,10 +66,10 @@ def peers() -> None:
         fmu = ROOT / "fmus" / f"{model}.fmu"
         for steps in (1_000, 10_000, 100_000):
             r = one_fmu(fmu, steps)
-            line = (f"   {model} {steps:>7} steps: ours {r['ours_s']:.3f} s, simulate_fmu {r['simulate_fmu_s']:.3f} s "
-                    f"({r['simulate_fmu_s'] / r['ours_s']:.2f} x ours)")
-            if r["libcosim_s"] is not None:
-                line += f", libcosimpy {r['libcosim_s']:.3f} s ({r['libcosim_s'] / r['ours_s']:.2f} x ours)"
+            line = (f"   {model} {steps:>7} steps: ours {r.ours_s:.3f} s, simulate_fmu {r.simulate_fmu_s:.3f} s "
+                    f"({r.simulate_fmu_s / r.ours_s:.2f} x ours)")
+            if r.libcosim_s is not None:
+                line += f", libcosimpy {r.libcosim_s:.3f} s ({r.libcosim_s / r.ours_s:.2f} x ours)"
             print(line)
 
 
@@ -79,10 +79,10 @@ def lockstep() -> None:
                                ("implicit coupling, SMA joints (paper, 0.25 ms, exchanging every 1 ms)", PAPER,
                                 8000)):
         r = lockstep_overhead(path, steps)
-        print(f"   {label}, {r['steps']} steps: {r['cosim_s']:.3f} s / ({r['pybullet_alone_s']:.3f} + "
-              f"{r['fmus_alone_s']:.3f}) s = {r['ratio']:.3f} (goal <= {GOALS['lockstep']}); the two replays in "
-              f"turn {r['replays_in_turn_s']:.3f} s, the master's own share {r['master_ratio']:.3f}; the replays "
-              f"end {r['replay_drift']:.1e} from the co-simulation's robot")
+        print(f"   {label}, {r.steps} steps: {r.cosim_s:.3f} s / ({r.pybullet_alone_s:.3f} + "
+              f"{r.fmus_alone_s:.3f}) s = {r.ratio:.3f} (goal <= {GOALS['lockstep']}); the two replays in "
+              f"turn {r.replays_in_turn_s:.3f} s, the master's own share {r.master_ratio:.3f}; the replays "
+              f"end {r.replay_drift:.1e} from the co-simulation's robot")
 
 
 def grids() -> dict[str, float]:

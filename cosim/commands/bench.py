@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,52 @@ from ..scenario import load
 
 
 REPEATS = 5  # interleaved repeats, best of each: the machine is shared
+
+
+@dataclass(frozen=True)
+class LockstepOverhead:
+    """Wall times (s) of the best of the repeats: the co-simulation, PyBullet and the FMUs each
+    alone, and the two replays in turn; the largest distance (m) of a replayed robot from where
+    the co-simulation left it (0: the replays did what the co-simulation did)."""
+
+    steps: int
+    cosim_s: float
+    pybullet_alone_s: float
+    fmus_alone_s: float
+    replays_in_turn_s: float
+    replay_drift: float
+
+    @property
+    def ratio(self) -> float:
+        """The lockstep overhead: the co-simulation over PyBullet and the FMUs alone."""
+        return self.cosim_s / (self.pybullet_alone_s + self.fmus_alone_s)
+
+    @property
+    def master_ratio(self) -> float:
+        """The master's own share: the co-simulation over the same calls in turn without it."""
+        return self.cosim_s / self.replays_in_turn_s
+
+
+@dataclass(frozen=True)
+class OneFmu:
+    """Wall times (s) of one FMU through ``steps`` steps: our master, ``fmpy.simulate_fmu`` and
+    libcosimpy (None where it is not installed)."""
+
+    steps: int
+    ours_s: float
+    simulate_fmu_s: float
+    libcosim_s: float | None
+
+
+@dataclass(frozen=True)
+class RealtimeFactor:
+    simulated_s: float
+    wall_s: float
+
+    @property
+    def factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.simulated_s / self.wall_s
 
 
 class _Capture(Observer):
@@ -79,7 +125,7 @@ def _steps(s, pattern) -> int:
     return int(round(pattern.time[-1] / s.scenario["plant"]["time_step"]))
 
 
-def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
+def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
     """``steps`` physics steps of the scenario's co-simulation, with its physics and
     communication steps and its coupling, against PyBullet and the FMUs alone."""
     s = setup(load(scenario_path))
@@ -111,10 +157,7 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> dict:
             turn_walls.append(wall)
             drift = max(drift, float(np.max(np.abs(state.base - end_base))))
             master.close()
-        cosim_wall, plant_wall, fmu_wall, turn_wall = min(cosim_walls), min(plant_walls), min(fmu_walls), min(turn_walls)
-    return {"steps": steps, "cosim_s": cosim_wall, "pybullet_alone_s": plant_wall, "fmus_alone_s": fmu_wall,
-            "ratio": cosim_wall / (plant_wall + fmu_wall), "replays_in_turn_s": turn_wall,
-            "master_ratio": cosim_wall / turn_wall, "replay_drift": drift}
+    return LockstepOverhead(steps, min(cosim_walls), min(plant_walls), min(fmu_walls), min(turn_walls), drift)
 
 
 def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> float:
@@ -180,7 +223,7 @@ def _replay_plan(instances: list[FmuInstance]):
     return sources, [[] for _ in instances], table, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
 
 
-def one_fmu(path: Path, steps: int) -> dict:
+def one_fmu(path: Path, steps: int) -> OneFmu:
     """Our FmuInstance, fmpy.simulate_fmu and libcosimpy stepping one FMU ``steps`` times at 1 ms."""
     import fmpy
 
@@ -199,7 +242,6 @@ def one_fmu(path: Path, steps: int) -> dict:
     fmpy.simulate_fmu(str(path), stop_time=steps * h, step_size=h, output_interval=h, output=["tau"],
                       start_values={"theta_ref": 0.1})
     fmpy_wall = time.perf_counter() - start
-    result = {"steps": steps, "ours_s": ours, "simulate_fmu_s": fmpy_wall}
     try:
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -213,38 +255,38 @@ def one_fmu(path: Path, steps: int) -> dict:
         execution.add_observer(observer=observer)
         start = time.perf_counter()
         execution.simulate_until(target_time=int(round(steps * h * 1e9)))
-        result["libcosim_s"] = time.perf_counter() - start
+        libcosim = time.perf_counter() - start
         del index
     except ImportError:
-        result["libcosim_s"] = None
-    return result
+        libcosim = None
+    return OneFmu(steps, ours, fmpy_wall, libcosim)
 
 
-def realtime_factor(scenario_path: Path) -> dict:
+def realtime_factor(scenario_path: Path) -> RealtimeFactor:
     """Simulated seconds per wall second of the paper scenario's co-simulation (as configured)."""
     s = setup(load(scenario_path))
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
     with tempfile.TemporaryDirectory() as tmp:
         master, plant, reference, result, wall = _cosim(s, pattern, Path(tmp), _steps(s, pattern), None)
         master.close()
-    return {"simulated_s": result.time, "wall_s": wall, "factor": result.time / wall}
+    return RealtimeFactor(result.time, wall)
 
 
 def main(scenario_path: Path, steps: int) -> None:
     lock = lockstep_overhead(scenario_path, steps)
-    print(f"lockstep overhead over {lock['steps']} steps: co-simulation {lock['cosim_s']:.3f} s / (PyBullet alone "
-          f"{lock['pybullet_alone_s']:.3f} s + 6 FMUs alone {lock['fmus_alone_s']:.3f} s) = ratio {lock['ratio']:.3f} "
-          f"(goal <= 1.10); the two replays in turn {lock['replays_in_turn_s']:.3f} s, the master's own share "
-          f"{lock['master_ratio']:.3f}")
+    print(f"lockstep overhead over {lock.steps} steps: co-simulation {lock.cosim_s:.3f} s / (PyBullet alone "
+          f"{lock.pybullet_alone_s:.3f} s + 6 FMUs alone {lock.fmus_alone_s:.3f} s) = ratio {lock.ratio:.3f} "
+          f"(goal <= 1.10); the two replays in turn {lock.replays_in_turn_s:.3f} s, the master's own share "
+          f"{lock.master_ratio:.3f}")
     fmu = Path("fmus") / "SMAJointActuator.fmu"
     one = one_fmu(fmu, steps)
-    line = (f"one FMU ({fmu}), {one['steps']} steps: our master {one['ours_s']:.3f} s, fmpy.simulate_fmu "
-            f"{one['simulate_fmu_s']:.3f} s (ratio {one['simulate_fmu_s'] / one['ours_s']:.2f}x ours)")
-    if one["libcosim_s"] is not None:
-        line += f", libcosimpy {one['libcosim_s']:.3f} s (ratio {one['libcosim_s'] / one['ours_s']:.2f}x ours)"
+    line = (f"one FMU ({fmu}), {one.steps} steps: our master {one.ours_s:.3f} s, fmpy.simulate_fmu "
+            f"{one.simulate_fmu_s:.3f} s (ratio {one.simulate_fmu_s / one.ours_s:.2f}x ours)")
+    if one.libcosim_s is not None:
+        line += f", libcosimpy {one.libcosim_s:.3f} s (ratio {one.libcosim_s / one.ours_s:.2f}x ours)"
     else:
         line += ", libcosimpy not installed (pip install -e '.[test]')"
     print(line)
     rt = realtime_factor(scenario_path)
-    print(f"{scenario_path}: {rt['simulated_s']:.2f} simulated s in {rt['wall_s']:.2f} wall s = "
-          f"{rt['factor']:.2f} simulated s per wall s")
+    print(f"{scenario_path}: {rt.simulated_s:.2f} simulated s in {rt.wall_s:.2f} wall s = "
+          f"{rt.factor:.2f} simulated s per wall s")
