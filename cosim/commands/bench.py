@@ -102,17 +102,31 @@ class _Capture(Observer):
                 self.inputs.append([values.copy() for values in view.actuator_inputs])
 
 
+class _Clock(Observer):
+    """The wall time of the stepping: from the loop's start, after the plant's and the drive's
+    resets (the pose, the FMUs' reset and initialisation: 4-9 ms, once per run), to its end, as the
+    replays are timed (its own call at every step costs about 0.1 us of it)."""
+
+    wall = 0.0
+
+    def start(self, view):
+        self._started = time.perf_counter()
+
+    def finish(self, view):
+        self.wall = time.perf_counter() - self._started
+
+
 def _cosim(s, pattern, work: Path, steps: int, capture: Observer | None):
+    """The scenario's co-simulation of ``steps`` physics steps; its wall time is the stepping's."""
     settings = replace(plant_settings(s.scenario), fall_pitch=np.inf, fall_hip_fraction=-np.inf)  # run every step
     reference = Reference.from_pattern(pattern, settings.time_step)
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
     drive = FmuDrive(reference, build_actuators(actuator_specs(s.scenario["actuators"])), _ratio(s),
                      coupling=s.scenario["plant"]["coupling"])
-    master = Master(plant, reference, drive, [capture] if capture else [])
-    start = time.perf_counter()
+    clock = _Clock()
+    master = Master(plant, reference, drive, [clock] + ([capture] if capture else []))
     result = master.run(steps)
-    wall = time.perf_counter() - start
-    return master, plant, reference, result, wall
+    return master, plant, reference, result, clock.wall
 
 
 def _ratio(s) -> int:
@@ -160,27 +174,35 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
     return LockstepOverhead(steps, min(cosim_walls), min(plant_walls), min(fmu_walls), min(turn_walls), drift)
 
 
-def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> float:
-    """Wall time of the drive's instances stepping alone through the captured ``inputs``: each
-    point's inputs set, outputs read, one step (no derivatives: those are the coupling's)."""
+def _fmu_replay(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float):
+    """The drive's instances, reset, and a function that replays communication point k of the
+    captured ``inputs``: each instance's inputs set, outputs read, one step (no derivatives: those
+    are the coupling's), the calls made as the master makes them (batched from C where it batches,
+    each point's inputs copied in by the batch, as the master's rows are)."""
     instances = [a.instance for a in drive.actuators]
     for inst in instances:
         inst.reset(0.0)
     plan = _replay_plan(instances)
     batched = InstanceBatch.for_instances(instances, *plan) if drive._batch is not None else None
-    start = time.perf_counter()
     if batched is not None:
-        table = plan[2]
-        for values in inputs:
-            np.concatenate(values, out=table)
-            batched.exchange(h, False)
-    else:
-        for values in inputs:
-            for inst, v in zip(instances, values):
-                inst.input_values[:] = v
-                inst.set_inputs()
-                inst.outputs()
-                inst.step(h, push_inputs=False)
+        rows = [np.concatenate(values) for values in inputs]  # (made before any timing)
+        return lambda k: batched.exchange(h, False, (rows[k],))
+
+    def each(k: int) -> None:
+        for inst, v in zip(instances, inputs[k]):
+            inst.input_values[:] = v
+            inst.set_inputs()
+            inst.outputs()
+            inst.step(h, push_inputs=False)
+    return each
+
+
+def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> float:
+    """Wall time of the drive's instances stepping alone through the captured ``inputs``."""
+    replay = _fmu_replay(drive, inputs, h)
+    start = time.perf_counter()
+    for k in range(len(inputs)):
+        replay(k)
     return time.perf_counter() - start
 
 
@@ -189,26 +211,12 @@ def _in_turn(drive: FmuDrive, plant: BipedPlant, reference: Reference, capture: 
     """Wall time of the two replays interleaved as the master runs them: at a communication point
     the FMUs' captured inputs (as ``_fmus_alone``), then every physics step PyBullet's captured
     torque; and the plant's last state (it must end where the co-simulation left the robot)."""
-    instances = [a.instance for a in drive.actuators]
-    for inst in instances:
-        inst.reset(0.0)
-    plan = _replay_plan(instances)
-    batched = InstanceBatch.for_instances(instances, *plan) if drive._batch is not None else None
-    table = plan[2]
+    replay = _fmu_replay(drive, capture.inputs, h)
     state = plant.reset(reference.q[0], reference.qd[0], reference.base[0], reference.base_rate[0])
     start = time.perf_counter()
     for k, tau in enumerate(capture.torques):
         if k % ratio == 0:
-            values = capture.inputs[k // ratio]
-            if batched is not None:
-                np.concatenate(values, out=table)
-                batched.exchange(h, False)
-            else:
-                for inst, v in zip(instances, values):
-                    inst.input_values[:] = v
-                    inst.set_inputs()
-                    inst.outputs()
-                    inst.step(h, push_inputs=False)
+            replay(k // ratio)
         state = plant.step(torque=tau)
     return time.perf_counter() - start, state
 
