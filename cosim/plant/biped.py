@@ -74,8 +74,8 @@ class PlantSettings:
 class PlantState(NamedTuple):
     """What the plant shows after every step, cheaply (segment CoMs and contact forces are
     read on demand by observers: :meth:`BipedPlant.segment_coms`, :meth:`BipedPlant.contact`).
-    A NamedTuple, immutable like a frozen dataclass, built in a third of its time: one is made
-    at every physics step."""
+    A NamedTuple: immutable, and built in two thirds of a dataclass's time (0.4 against 0.6 us),
+    as one is made at every physics step."""
 
     time: float
     q: np.ndarray               # joint angles in JOINTS order, our conventions (rad)
