@@ -150,6 +150,7 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
         capture = _Capture(_ratio(s))
         master, plant, reference, _, _ = _cosim(s, pattern, work, steps, capture)
         end_base = plant.observe().base.copy()  # where the co-simulation left the robot
+        h = plant.settings.time_step * capture.ratio  # the communication step
         master.close()
         cosim_walls, plant_walls, fmu_walls, turn_walls = [], [], [], []
         drift = 0.0  # the largest distance of a replayed robot from the co-simulation's, at the end
@@ -165,9 +166,8 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
             drift = max(drift, float(np.max(np.abs(state.base - end_base))))
             # the FMUs alone, replaying their inputs at the communication points, the calls made
             # as the master makes them (batched from C where it batches)
-            h = plant.settings.time_step * _ratio(s)
             fmu_walls.append(_fmus_alone(master.drive, capture.inputs, h))
-            wall, state = _in_turn(master.drive, plant, reference, capture, h, _ratio(s))
+            wall, state = _in_turn(master.drive, plant, reference, capture, h)
             turn_walls.append(wall)
             drift = max(drift, float(np.max(np.abs(state.base - end_base))))
             master.close()
@@ -206,14 +206,15 @@ def _fmus_alone(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float) -> fl
     return time.perf_counter() - start
 
 
-def _in_turn(drive: FmuDrive, plant: BipedPlant, reference: Reference, capture: _Capture, h: float,
-             ratio: int) -> tuple[float, object]:
+def _in_turn(drive: FmuDrive, plant: BipedPlant, reference: Reference, capture: _Capture,
+             h: float) -> tuple[float, object]:
     """Wall time of the two replays interleaved as the master runs them: at a communication point
     the FMUs' captured inputs (as ``_fmus_alone``), then every physics step PyBullet's captured
     torque; and the plant's last state (it must end where the co-simulation left the robot)."""
     replay = _fmu_replay(drive, capture.inputs, h)
     state = plant.reset(reference.q[0], reference.qd[0], reference.base[0], reference.base_rate[0])
     start = time.perf_counter()
+    ratio = capture.ratio
     for k, tau in enumerate(capture.torques):
         if k % ratio == 0:
             replay(k // ratio)

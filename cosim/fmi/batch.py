@@ -100,8 +100,8 @@ class InstanceBatch:
         for k, inst in enumerate(instances):
             inst._clock = self.times[k:k + 1]
         # the table's row: the joints of a (role, joint) table, or the whole of a flat one
-        self.width = signals.shape[-1] if signals.ndim == 2 else signals.size
-        self._args = (plan.ctypes.data, len(instances), self.times.ctypes.data, signals.ctypes.data, self.width,
+        width = signals.shape[-1] if signals.ndim == 2 else signals.size
+        self._args = (plan.ctypes.data, len(instances), self.times.ctypes.data, signals.ctypes.data, width,
                       torque.ctypes.data, stiffness.ctypes.data, damping.ctypes.data, rate.ctypes.data)
 
     @classmethod
