@@ -222,3 +222,79 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     for j in JOINTS:
         assert share_above(t[window], stood.table[j][window]) < 0.01, j
     assert runs["before"].result.fallen and runs["before"].result.time < 8.0, runs["before"].result.describe()
+
+
+def planned_inverse_dynamics(s, pattern, time_step: float, work: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The joint torques the planned motion needs in single support, by inverse dynamics, on the
+    grid of ``time_step`` (NaN where the reference does not apply), and the floor's wrench on the
+    stance foot (x, up, pitch).  With one foot flat on the
+    floor the planar contact wrench on it (x, up, pitch) is the only unknown beside the six joint
+    torques, and the three unactuated base coordinates fix it: Q = Sᵀτ + Jᵀw, so w solves the
+    base rows, Jᵀ_b w = Q_b, and τ = Q_a − Jᵀ_a w.  Q is the rigid body's inverse dynamics
+    (PyBullet's recursive Newton-Euler) of the plan's hip, trunk (upright) and joint angles."""
+    import pybullet as pb
+
+    from cosim.master.runs import plant_settings
+    from cosim.plant.biped import BipedPlant
+
+    c, t = pattern.columns, pattern.time
+    dt = float(t[1] - t[0])
+    coordinates = np.concatenate([np.stack([c["hip_x"], c["hip_y"], np.zeros_like(t)], 1),
+                                  np.stack([c[j] for j in JOINTS], 1)], 1)  # base, then joints
+    rates = np.gradient(coordinates, dt, axis=0)
+    accelerations = np.gradient(rates, dt, axis=0)
+    plant = BipedPlant(s.body, plant_settings(s.scenario, time_step, ideal=True), work / "id.urdf")
+    order = plant.base_index + plant.joint_index  # PyBullet's index of each coordinate
+    n = len(order)
+    right, left = np.asarray(pattern.contact["r"], bool), np.asarray(pattern.contact["l"], bool)
+    grid = np.round(np.arange(int(round(t[-1] / time_step)) + 1) * time_step / dt).astype(int)
+    tau = np.full((len(grid), len(JOINTS)), np.nan)
+    wrenches = np.full((len(grid), 3), np.nan)
+    try:
+        for i, k in enumerate(grid):
+            if right[k] == left[k]:
+                continue  # double support (statically indeterminate) or neither foot down
+            leg = "r" if right[k] else "l"
+            if c[f"foot_{leg}_theta"][k] != 0.0:
+                continue  # on its heel or toe: a line contact, not a flat foot
+            state = [[0.0] * n for _ in range(3)]
+            for column, joint in enumerate(order):
+                for values, series in zip(state, (coordinates, rates, accelerations)):
+                    values[joint] = float(series[k, column])
+            q_all = np.array(pb.calculateInverseDynamics(plant.robot, *state, physicsClientId=plant.client))[order]
+            linear, angular = pb.calculateJacobian(plant.robot, plant.link_index[f"foot_{leg}"], [0.0, 0.0, 0.0],
+                                                   state[0], state[1], [0.0] * n, physicsClientId=plant.client)
+            jacobian = np.stack([np.array(linear)[0], np.array(linear)[2], np.array(angular)[1]])[:, order]
+            wrenches[i] = np.linalg.solve(jacobian[:, :3].T, q_all[:3])
+            tau[i] = q_all[3:] - jacobian[:, 3:].T @ wrenches[i]
+    finally:
+        plant.close()
+    return tau, wrenches
+
+
+def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support(paper, tmp_path):
+    """The torque stage (``pattern_torques``: PyBullet's position motors tracking the plan beside
+    the feet's contacts, 100 solver iterations) against the inverse dynamics of the plan, an
+    independent computation of the same rigid bodies, away from the landings (0.1 s from every
+    change of support) where the contact's spikes are.  Measured 2026-12-13 on three candidates:
+    2–9 % of each joint's peak RMS at 100 iterations, 10–38 % at 50; the knee, the largest
+    torque, 1–3 %."""
+    from cosim.master.runs import pattern_torques
+
+    s, pattern = paper
+    h = s.scenario["filter"]["torque_time_step"]
+    result, table = pattern_torques(s, pattern)
+    assert result.completed
+    reference, wrench = planned_inverse_dynamics(s, pattern, h, tmp_path)
+    single = ~np.isnan(reference[:, 0])
+    away = single & ~(np.convolve((~single).astype(float), np.ones(2 * int(round(0.1 / h)) + 1), "same") > 0)
+    assert away.sum() * h > 4.0  # most of 2.5 steps of 2.4 s of single support each
+    # the reference itself: the floor carries the robot's weight (its slow CoM moves little)
+    np.testing.assert_allclose(np.mean(wrench[away, 1]), s.body.masses().sum() * 9.81, rtol=0.02)
+    simulated = np.stack([table[f"tau_{j}"] for j in JOINTS], 1)[:len(away)]
+    peak = np.abs(reference[away]).max(axis=0)
+    rms = np.sqrt(np.mean((simulated[away] - reference[away]) ** 2, axis=0)) / peak
+    assert (rms < 0.15).all(), dict(zip(JOINTS, rms.round(3)))
+    knees = [JOINTS.index("knee_r"), JOINTS.index("knee_l")]
+    assert (rms[knees] < 0.05).all(), dict(zip(JOINTS, rms.round(3)))
+    assert (peak[knees] > 0.3).all()  # the knees carry the body in single support (0.53 N·m)
