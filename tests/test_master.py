@@ -276,9 +276,9 @@ def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support
     """The torque stage (``pattern_torques``: PyBullet's position motors tracking the plan beside
     the feet's contacts, 100 solver iterations) against the inverse dynamics of the plan, an
     independent computation of the same rigid bodies, away from the landings (0.1 s from every
-    change of support) where the contact's spikes are.  Measured 2026-12-13 on three candidates:
-    2–9 % of each joint's peak RMS at 100 iterations, 10–38 % at 50; the knee, the largest
-    torque, 1–3 %."""
+    change of support) where the contact's spikes are.  Measured 2026-12-13 on this pattern: 2–9 %
+    of each joint's peak RMS at 100 iterations, 11–38 % at 50; the knees, the largest torques,
+    2–3 % (the README, ideal tracking)."""
     from cosim.master.runs import pattern_torques
 
     s, pattern = paper
