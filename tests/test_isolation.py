@@ -148,3 +148,18 @@ def test_no_temporary_folder_survives_a_crash_or_a_sigterm(hostile, tmp_path):
     _, err = p.communicate(timeout=60)
     assert p.returncode == 143 and "cosim: terminated" in err, err
     assert not [q.name for q in temp.iterdir() if q.name.startswith("cosim-")]
+
+
+def test_a_users_mistake_met_in_a_worker_stops_the_sweep_with_its_message(monkeypatch):
+    """A worker that meets the scenario's own mistake (a UserError, which evaluate_candidate
+    re-raises) hands it to the parent, which raises it as a pool's worker would: not a crashed
+    worker recorded against every candidate."""
+    from cosim.errors import UserError
+    from cosim.filter import isolation
+
+    def mistake(*args, **kwargs):
+        raise UserError("actuators.knee_r.parameters.x: wrong")
+
+    monkeypatch.setattr(isolation, "evaluate_candidate", mistake)  # the forked workers inherit it
+    with pytest.raises(UserError, match="parameters.x: wrong"):
+        list(isolation.watched_pool(2, timeout=60)({}, "test", [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0)], False))

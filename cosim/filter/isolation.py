@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from typing import Iterator
 
+from ..errors import UserError
 from .candidate import CandidateResult, Status, evaluate_candidate
 
 Candidates = list[tuple[float, float]]
@@ -87,7 +88,10 @@ def _worker(conn, trail, temp_root) -> None:
             return
         data, source, xed, xsd, keep_detail = task
         trail.clear()
-        conn.send(evaluate_candidate(data, source, xed, xsd, keep_detail))
+        try:
+            conn.send(evaluate_candidate(data, source, xed, xsd, keep_detail))
+        except UserError as exc:  # the scenario's mistake: the parent stops the sweep with its message
+            conn.send(exc)
 
 
 @dataclass
@@ -169,6 +173,8 @@ def _watch(context, root: str, queue: list, limit: float, workers: int, total: i
                         result = slot.conn.recv()
                     except (EOFError, OSError):
                         result = None  # it died while answering: the sentinel says how
+                    if isinstance(result, UserError):
+                        raise result  # as a pool's worker would (evaluate_candidate re-raises it)
                     if result is not None:
                         assign(slot)
                         yield result
