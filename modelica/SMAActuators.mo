@@ -8,9 +8,14 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   end JointActuator;
 
   partial model WireMaterial "The SMA wire's diameter and thermal data, declared once for every model that needs them"
-    parameter Real d(unit = "m", min = 0) = 100e-6 "wire diameter d";
-    parameter Real rho(unit = "kg/m3", min = 0) = 6500 "density (paper appendix)";
-    parameter Real c_p(unit = "J/(kg.K)", min = 0) = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
+    // A min of 1e-60 (Modelica.Constants.small, the Modelica Standard Library's bound for a strictly
+    // positive parameter) on the quantities that divide the equations: FMI's bounds are inclusive,
+    // and with min = 0 a diameter, length, density, specific heat, resistivity, Clausius-Clapeyron
+    // slope, pulley radius or inertia of 0 passed every importer's check and gave NaN at the first
+    // step; now cosim (and any importer that checks bounds) refuses it before the run, naming it.
+    parameter Real d(unit = "m", min = 1e-60) = 100e-6 "wire diameter d";
+    parameter Real rho(unit = "kg/m3", min = 1e-60) = 6500 "density (paper appendix)";
+    parameter Real c_p(unit = "J/(kg.K)", min = 1e-60) = 837.36 "specific heat, 0.2 kcal/(kg.C) (paper appendix)";
     parameter Real h_c(unit = "W/(m2.K)", min = 0) = 150 "convection coefficient (paper appendix)";
   end WireMaterial;
 
@@ -22,19 +27,19 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   partial model SMAWire "Eq 13-16: one bundle of n SMA wires, Joule heated, cooled by convection, with stress-shifted hysteresis, minor loops and latent heat"
     extends WireMaterial;
     parameter Real n(min = 1) = 1 "number of wires n, pulling in parallel";
-    parameter Real l0(unit = "m", min = 0) = 0.1 "wire length l0";
-    parameter Real r_p(unit = "m", min = 0) = 0.005 "pulley radius r_p";
+    parameter Real l0(unit = "m", min = 1e-60) = 0.1 "wire length l0";
+    parameter Real r_p(unit = "m", min = 1e-60) = 0.005 "pulley radius r_p";
     parameter Real theta0(unit = "rad") = 0 "joint angle at which the wire has its prestrain";
     parameter Real epsilon_l(min = 0, max = 0.08) = 0.04 "prestrain (Eq 14), within the 8 % maximum strain";
     parameter Real T_inf(unit = "K", min = 0) = 293.15 "ambient temperature, 20 C (paper appendix)";
-    parameter Real resistivity_M(unit = "Ohm.m", min = 0) = 80e-8 "martensite (Flexinol)";
-    parameter Real resistivity_A(unit = "Ohm.m", min = 0) = 100e-8 "austenite (Flexinol)";
+    parameter Real resistivity_M(unit = "Ohm.m", min = 1e-60) = 80e-8 "martensite (Flexinol)";
+    parameter Real resistivity_A(unit = "Ohm.m", min = 1e-60) = 100e-8 "austenite (Flexinol)";
     parameter Real A_s(unit = "K", min = 0) = 341.15 "austenite start at zero stress, 68 C (Flexinol LT)";
     parameter Real A_f(unit = "K", min = 0) = 351.15 "austenite finish at zero stress, 78 C";
     parameter Real M_s(unit = "K", min = 0) = 325.15 "martensite start at zero stress, 52 C";
     parameter Real M_f(unit = "K", min = 0) = 315.15 "martensite finish at zero stress, 42 C";
-    parameter Real C_A(unit = "Pa/K", min = 0) = 13.8e6 "Clausius-Clapeyron slope of A_s and A_f: they rise by sigma/C_A (Liang and Rogers; Brinson)";
-    parameter Real C_M(unit = "Pa/K", min = 0) = 8e6 "Clausius-Clapeyron slope of M_s and M_f: they rise by sigma/C_M (Liang and Rogers; Brinson)";
+    parameter Real C_A(unit = "Pa/K", min = 1e-60) = 13.8e6 "Clausius-Clapeyron slope of A_s and A_f: they rise by sigma/C_A (Liang and Rogers; Brinson)";
+    parameter Real C_M(unit = "Pa/K", min = 1e-60) = 8e6 "Clausius-Clapeyron slope of M_s and M_f: they rise by sigma/C_M (Liang and Rogers; Brinson)";
     parameter Real D(unit = "Pa", min = 0) = 28e9 "elastic modulus (Eq 15), martensite (Flexinol)";
     parameter Real Theta(unit = "Pa/K") = 0.55e6 "thermoelastic tensor (Eq 15), Liang and Rogers";
     parameter Real Omega(unit = "Pa") = -1.12e9 "transformation tensor (Eq 15): -D times 4 % recoverable strain";
@@ -202,7 +207,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
 
   model SMAJointStandalone "The SMA joint actuator driving its own joint load (Eq 12)"
     extends SMADrive;
-    parameter Real I_e(unit = "kg.m2", min = 0) = 1e-4 "inertia about the joint";
+    parameter Real I_e(unit = "kg.m2", min = 1e-60) = 1e-4 "inertia about the joint";
     parameter Real c_r(unit = "N.m.s/rad", min = 0) = 1e-3 "rotational damping";
     input Real theta_ref(unit = "rad") "reference joint angle";
     input Real tau_load(unit = "N.m") "torque the joint must carry (tau_g of Eq 12)";

@@ -345,13 +345,19 @@ def test_missing_variable_names_the_fmu_and_the_variable():
         FmuInstance(interface, "knee_r", ["theta_ref"], ["tau"], {"K_q": 1.0})
     with pytest.raises(FmuError, match=r"'tau' is an output, not an input"):
         FmuInstance(interface, "knee_r", ["tau"], ["tau"])
+    with pytest.raises(FmuError, match=r"DCMotorJoint\.fmu: parameter 'K_p' of instance knee_r: nan is not a number"):
+        FmuInstance(interface, "knee_r", ["theta_ref"], ["tau"], {"K_p": float("nan")})  # NaN passes min and max
 
 
 def test_an_fmu_error_mid_run_carries_the_fmus_message():
-    inst = FmuInstance(open_fmu(STANDALONE["3.0"]), "ankle", ["theta_ref"], ["T_out"], {"d": 0.0})
+    # an absurd drift-correction rate, within its declared range: heating, the wire's state
+    # overflows once it transforms (at 0.15 s)
+    inst = FmuInstance(open_fmu(STANDALONE["3.0"]), "ankle", ["theta_ref"], ["T_out"], {"k_xi": 1e300})
     inst.reset()
+    inst.input_values[0] = 1.0
     with pytest.raises(FmuRunError, match=r"instance ankle.*state T is not finite"):
-        inst.step(1e-3)
+        for _ in range(1000):
+            inst.step(1e-3)
 
 
 # ---------------------------------------------------------------- delay(): TransportDelay FMUs

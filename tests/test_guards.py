@@ -77,9 +77,11 @@ def test_the_fall_is_in_the_trace_even_between_two_samples(paper, tmp_path):
 
 
 def test_a_sweep_whose_candidates_all_fail_in_their_fmus_says_failed_not_too_fast(tmp_path):
+    # a drift-correction rate within its declared range (min 0) but absurd: the wire's first step
+    # overflows, in every candidate (a zero diameter did this until the FMUs refused it)
     overrides = ["--set", "filter.resolution=0.03"] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
                                                                     "ankle_l")
-                                                         for a in ("--set", f"actuators.{j}.parameters.d=0")]
+                                                         for a in ("--set", f"actuators.{j}.parameters.k_xi=1e300")]
     run = cosim("run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--workers", "1", *overrides)
     assert run.returncode == 5, run.stdout + run.stderr
     assert run.stdout.startswith("FAILED") and "fmu_error" in run.stdout
@@ -197,7 +199,20 @@ def test_an_actuator_parameter_outside_the_fmus_bounds_is_one_line_and_no_output
                 "--out", str(tmp_path / "out"))
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0
-    assert "DCMotorJoint.fmu: parameter 'K_p' of instance knee_r: -5.0 is below its min 0.0" in run.stderr
+    assert "DCMotorJoint.fmu: parameter 'K_p' of actuators.knee_r.parameters: -5.0 is below its min 0.0" in run.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command, key", [("run", "actuators.hip_l.parameters.l0"),
+                                          ("simulate", "actuators.knee_r.parameters.d")])
+def test_a_zero_wire_length_or_diameter_is_refused_before_any_run(tmp_path, command, key):
+    """FMI's bounds are inclusive: the SMA FMUs declare the quantities that divide their
+    equations with min 1e-60 (Modelica.Constants.small), so a 0 that gave NaN at the first step
+    (and, in `cosim run`, a crashed worker per candidate) is the scenario's one-line mistake."""
+    run = cosim(command, "scenarios/paper.yaml", "--set", f"{key}=0", "--out", str(tmp_path / "out"))
+    assert run.returncode == 2 and run.stderr.strip().count("\n") == 0, run.stderr[-2000:]
+    joint, name = key.split(".")[1], key.split(".")[-1]
+    assert f"SMAJointActuator.fmu: parameter '{name}' of actuators.{joint}.parameters: 0.0 is not positive" in run.stderr
     assert not (tmp_path / "out").exists()
 
 

@@ -87,7 +87,8 @@ def test_a_fall_ends_the_run_cleanly(paper, tmp_path):
 
 def test_an_fmu_error_mid_run_stops_with_its_message(paper, tmp_path):
     s, pattern = paper
-    run = short_run(s, pattern, tmp_path, entries_with(s, ankle_l={"parameters": {"d": 0.0}}), seconds=0.1)
+    # an absurd drift-correction rate, within its declared range: the wire's first step overflows
+    run = short_run(s, pattern, tmp_path, entries_with(s, ankle_l={"parameters": {"k_xi": 1e300}}), seconds=0.1)
     assert run.result.status == "fmu error" and "state T is not finite" in run.result.reason
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
-from ..fmi.fmu import FmuError, FmuInterface, open_fmu
+from ..fmi.fmu import FmuError, FmuInterface, open_fmu, start_values
 from ..model.body import JOINTS
 
 ROLES = ("theta_ref", "theta", "omega")  # the joint interface's inputs; its output is "tau"
@@ -107,10 +107,18 @@ def actuator_spec(joint: str, entry: dict) -> ActuatorSpec:
         ahead = interface.variables.get(variables.get(role, role))
         if ahead is None or ahead.causality != "input":
             variables.pop(role, None)
+    parameters = dict(entry.get("parameters") or {})
+    # before any run: a value the FMU does not have, or outside its declared range, is the
+    # scenario's mistake (a zero wire diameter passed to the FMU gave NaN at its first step)
+    start_values(interface, parameters, f"actuators.{joint}.parameters")
+    standalone = _standalone(joint, entry, interface)
+    if standalone is not None:  # it takes the ones it has (ActuatorSpec.real_parameters)
+        known = {n for n, v in standalone.variables.items() if v.causality == "parameter"}
+        start_values(standalone, {k: v for k, v in parameters.items() if k in known},
+                     f"actuators.{joint}.parameters (its standalone FMU)")
     return ActuatorSpec(joint=joint, interface=interface, variables=MappingProxyType(variables), kind=entry["kind"],
-                        instance=entry.get("instance") or joint,
-                        parameters=MappingProxyType(dict(entry.get("parameters") or {})),
-                        standalone=_standalone(joint, entry, interface))
+                        instance=entry.get("instance") or joint, parameters=MappingProxyType(parameters),
+                        standalone=standalone)
 
 
 def actuator_specs(entries: dict[str, dict]) -> dict[str, ActuatorSpec]:

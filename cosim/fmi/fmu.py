@@ -15,6 +15,7 @@ import platform
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 from ..errors import UserError
 
@@ -44,7 +45,11 @@ class FmuVariable:
 
     def out_of_range(self, value: float) -> str:
         """Why ``value`` is outside the declared min/max, or "" if it is inside."""
+        if value != value:  # NaN passes every comparison
+            return "nan is not a number"
         if value < self.min:
+            if value <= 0 < self.min:  # a strictly positive quantity (e.g. min 1e-60, Modelica.Constants.small)
+                return f"{value!r} is not positive (its min is {self.min!r})"
             return f"{value!r} is below its min {self.min!r}"
         if value > self.max:
             return f"{value!r} is above its max {self.max!r}"
@@ -235,3 +240,26 @@ def describe(interface: FmuInterface) -> str:
 def _article(causality: str) -> str:
     """'an input', 'an output', 'a parameter' (FMI's causalities, in an error message)."""
     return f"{'an' if causality[:1] in 'aeiou' else 'a'} {causality}"
+
+
+def start_values(interface: FmuInterface, parameters: Mapping[str, object], owner: str) -> dict:
+    """``parameters`` as start values of ``interface``'s variables, checked: each names a
+    parameter, an input or a continuous state with a start value (e.g. a joint's start angle),
+    and is a number within the variable's declared min and max (FMI leaves that check to the
+    importer; the FMU would take the value and compute nonsense).  ``owner`` (an instance, or the
+    scenario's key) is named in the one-line error.  Returns name -> (variable, value)."""
+    checked = {}
+    for key, value in parameters.items():
+        var = interface.variables.get(key)
+        if var is None or not (var.causality in ("parameter", "input") or
+                               (var.variability == "continuous" and var.start is not None)):
+            raise FmuError(f"{interface.path}: has no parameter '{key}' (start value of {owner}); "
+                           f"its parameters are {', '.join(interface.names('parameter')) or 'none'}")
+        try:
+            checked[key] = (var, float(value))
+        except (TypeError, ValueError):
+            raise FmuError(f"{interface.path}: parameter '{key}' of {owner} needs a number, not {value!r}") from None
+        why = var.out_of_range(checked[key][1])
+        if why:
+            raise FmuError(f"{interface.path}: parameter '{key}' of {owner}: {why}")
+    return checked

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import FmuError, FmuInterface
+from .fmu import FmuInterface, start_values
 
 _EXTRACTED: dict[tuple[Path, str], str] = {}
 
@@ -108,22 +108,7 @@ class FmuInstance:
         self.identifier = interface.identifier(kind)
         self.input_vars = [interface.variable(n, ("input",), f"input of instance {name}") for n in inputs]
         self.output_vars = [interface.variable(n, ("output", "local", "calculatedParameter"), f"output of instance {name}") for n in outputs]
-        self.parameters = {}
-        for key, value in (parameters or {}).items():
-            var = interface.variables.get(key)
-            # parameters, inputs, and continuous states with a start value (e.g. a joint's start angle)
-            if var is None or not (var.causality in ("parameter", "input") or
-                                   (var.variability == "continuous" and var.start is not None)):
-                raise FmuError(f"{interface.path}: has no parameter '{key}' (start value of instance {name}); "
-                               f"its parameters are {', '.join(interface.names('parameter')) or 'none'}")
-            try:
-                self.parameters[key] = (var, float(value))
-            except (TypeError, ValueError):
-                raise FmuError(f"{interface.path}: parameter '{key}' of instance {name} needs a number, "
-                               f"not {value!r}") from None
-            why = var.out_of_range(self.parameters[key][1])
-            if why:  # the FMU would take it (FMI leaves the check to the importer) and compute nonsense
-                raise FmuError(f"{interface.path}: parameter '{key}' of instance {name}: {why}")
+        self.parameters = start_values(interface, parameters or {}, f"instance {name}")
         self._in_vr = (ctypes.c_uint32 * len(inputs))(*[v.value_reference for v in self.input_vars])
         self._out_vr = (ctypes.c_uint32 * len(outputs))(*[v.value_reference for v in self.output_vars])
         self.input_values = np.zeros(len(inputs))
