@@ -228,11 +228,11 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
 def planned_inverse_dynamics(s, pattern, time_step: float, work: Path) -> tuple[np.ndarray, np.ndarray]:
     """The joint torques the planned motion needs in single support, by inverse dynamics, on the
     grid of ``time_step`` (NaN where the reference does not apply), and the floor's wrench on the
-    stance foot (x, up, pitch).  With one foot flat on the
-    floor the planar contact wrench on it (x, up, pitch) is the only unknown beside the six joint
-    torques, and the three unactuated base coordinates fix it: Q = Sᵀτ + Jᵀw, so w solves the
-    base rows, Jᵀ_b w = Q_b, and τ = Q_a − Jᵀ_a w.  Q is the rigid body's inverse dynamics
-    (PyBullet's recursive Newton-Euler) of the plan's hip, trunk (upright) and joint angles."""
+    stance foot (x, up, pitch).  With one foot flat on the floor that planar wrench is the only
+    unknown beside the six joint torques, and the three unactuated base coordinates fix it:
+    Q = Sᵀτ + Jᵀw, so w solves the base rows, Jᵀ_b w = Q_b, and τ = Q_a − Jᵀ_a w.  Q is the rigid
+    bodies' inverse dynamics (PyBullet's recursive Newton-Euler) of the plan's hip, trunk (upright)
+    and joint angles."""
     import pybullet as pb
 
     from cosim.master.runs import plant_settings
