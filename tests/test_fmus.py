@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -358,6 +359,30 @@ def test_an_fmu_error_mid_run_carries_the_fmus_message():
     with pytest.raises(FmuRunError, match=r"instance ankle.*state T is not finite"):
         for _ in range(1000):
             inst.step(1e-3)
+
+
+def test_a_long_step_names_the_substep_where_a_state_overflowed():
+    # the same overflow reached in 1 ms steps and in one held 1 s step (an importer's warm-up):
+    # the FMU names the same substep's time, not the long step's end
+    def failure(held: bool) -> str:
+        inst = FmuInstance(open_fmu(STANDALONE["3.0"]), "ankle", ["theta_ref"], ["T_out"], {"k_xi": 1e300},
+                           max_step=1e-4)
+        inst.reset()
+        inst.input_values[0] = 1.0
+        with pytest.raises(FmuRunError) as err:
+            if held:
+                inst.step_held(1000, 1e-3, what="the warm-up")  # one step of 1 s
+            else:
+                for _ in range(1000):
+                    inst.step(1e-3)
+        inst.close()
+        return str(err.value)
+
+    fine, held = failure(False), failure(True)
+    when = re.search(r"state T is not finite \(\S+\) at t = (\S+) s", fine).group(1)
+    start = re.search(r"the step failed at t = (\S+) s", fine).group(1)
+    assert 0 < float(start) < float(when) <= float(start) + 1e-3 + 1e-12, fine
+    assert f"at t = {when} s" in held and "the warm-up failed (a step from t = 0 s to 1 s)" in held, held
 
 
 # ---------------------------------------------------------------- delay(): TransportDelay FMUs

@@ -510,6 +510,38 @@ int core_get_states(Core* c, double x[], size_t n) {
     return CORE_OK;
 }
 
+/* One classical RK4 substep of the states from ts to ts + dt, the inputs held.  The states are
+ * checked at every substep: a long step (an importer's warm-up held in one 2 s step) then names
+ * the substep where a state overflowed, not the step's end; the instance is left at that time. */
+static int rk4_substep(Core* c, double ts, double dt) {
+    const size_t nx = MODEL.nx;
+    if (eval(c, MODEL.ode, ts, c->x, c->k1)) goto failed;
+    for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k1[i];
+    if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k2)) goto failed;
+    for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k2[i];
+    if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k3)) goto failed;
+    for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + dt * c->k3[i];
+    if (eval(c, MODEL.ode, ts + dt, c->xtmp, c->k4)) goto failed;
+    for (size_t i = 0; i < nx; i++)
+        c->x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
+    for (size_t i = 0; i < nx; i++) {
+        if (!isfinite(c->x[i])) {
+            c->time = ts + dt;
+            invalidate(c);
+            core_log(c, CORE_ERROR, "logStatusError", "%s: state %s is not finite (%g) at t = %g s",
+                     MODEL.identifier, MODEL.x_names[i], c->x[i], c->time);
+            return CORE_ERROR;
+        }
+    }
+    return CORE_OK;
+failed:
+    c->time = ts;
+    invalidate(c);
+    core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed in the substep from t = %g s",
+             MODEL.identifier, ts);
+    return CORE_ERROR;
+}
+
 /* Co-simulation: the inputs are held over the step (zero-order hold) and the states advanced
  * by classical RK4 in max(cs_substeps, ceil(h / cs_max_step)) equal substeps. */
 int core_do_step(Core* c, double t, double h) {
@@ -530,34 +562,13 @@ int core_do_step(Core* c, double t, double h) {
     const double dt = steps ? h / (double)steps : 0.0;
     for (long s = 0; s < steps; s++) {
         const double ts = t + (double)s * dt;
-        if (nx) {
-            if (eval(c, MODEL.ode, ts, c->x, c->k1)) goto failed;
-            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k1[i];
-            if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k2)) goto failed;
-            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + 0.5 * dt * c->k2[i];
-            if (eval(c, MODEL.ode, ts + 0.5 * dt, c->xtmp, c->k3)) goto failed;
-            for (size_t i = 0; i < nx; i++) c->xtmp[i] = c->x[i] + dt * c->k3[i];
-            if (eval(c, MODEL.ode, ts + dt, c->xtmp, c->k4)) goto failed;
-            for (size_t i = 0; i < nx; i++)
-                c->x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
-        }
+        if (nx && rk4_substep(c, ts, dt)) return CORE_ERROR;
         if (record_history(c, ts + dt, c->x)) return CORE_ERROR;  /* the inputs held over the step */
     }
     c->time = t + h;
     invalidate(c);
-    for (size_t i = 0; i < nx; i++) {
-        if (!isfinite(c->x[i])) {
-            core_log(c, CORE_ERROR, "logStatusError", "%s: state %s is not finite (%g) at t = %g s",
-                     MODEL.identifier, MODEL.x_names[i], c->x[i], c->time);
-            return CORE_ERROR;
-        }
-    }
     check_ranges(c);
     return CORE_OK;
-failed:
-    core_log(c, CORE_ERROR, "logStatusError", "%s: evaluating the derivatives failed at t = %g s",
-             MODEL.identifier, c->time);
-    return CORE_ERROR;
 }
 
 /* ---- FMU state ---- */
