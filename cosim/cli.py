@@ -166,7 +166,10 @@ def _command(args) -> int:
         margin = summary["min_margin_m"]
         margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
         # an FMU's failure is an error message (stderr); a walk, fallen or not, is a result (stdout)
-        print(f"{summary['status']} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact): "
+        # the walk's time ahead of the reason (an FMU's message names the FMU's own time)
+        status, _, reason = summary["status"].partition(": ")
+        print(f"{status} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact)"
+              + (f": {reason}" if reason else "") + "; "
               f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
               f"min ZMP margin {margin_text}; outputs in {args.out}",
               file=sys.stderr if summary["status"].startswith("fmu error") else sys.stdout)

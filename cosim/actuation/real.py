@@ -78,7 +78,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
         inst.reset()
         # held in the start pose while the wire warms, the previews at the start's values
         inst.input_values[:] = [ref[0], load[0]] + [ahead_start[r] for r in previews]
-        inst.step_held(int(round(warmup / step)), step)
+        inst.step_held(int(round(warmup / step)), step, what="the warm-up")
         rows = np.column_stack([ref, load] + [ahead[r] for r in previews])
         batch = InstanceBatch.of_one(inst)
         if batch is not None:  # the loop below, made from C (fmi/batch.py)

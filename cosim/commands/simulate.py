@@ -85,7 +85,7 @@ def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], 
     result, torques = pattern_torques(s, pattern)
     if not result.completed:
         raise UserError(f"{s.scenario.source}: the pattern cannot be tracked to size the actuators: "
-                        f"{result.describe()} at t = {result.time:.3f} s")
+                        f"{result.explain()}")
     sizing = size_actuators(s, torques, specs)
     return sizing, sized_parameters(sizing, specs), torques
 

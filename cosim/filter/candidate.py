@@ -169,7 +169,7 @@ def pattern_stage(s: Setup, result: CandidateResult):
 def torque_stage(s: Setup, pattern, result: CandidateResult) -> dict[str, np.ndarray]:
     run, table = pattern_torques(s, pattern)
     if not run.completed:
-        raise _Stop(Status.TRACKING_FAILED, f"ideal tracking: {run.describe()} at t = {run.time:.3f} s")
+        raise _Stop(Status.TRACKING_FAILED, f"ideal tracking: {run.explain()}")
     first = int(run_up(s.gait) / s.scenario["filter"]["torque_time_step"])
     result.max_torque_Nm = {j: float(np.max(np.abs(table[f"tau_{j}"][first:]))) for j in JOINTS}
     return table
@@ -198,7 +198,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         detail.run = run
         if not run.result.completed:
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
-            raise _Stop(status, f"{run.result.describe()} at t = {run.result.time:.3f} s")
+            raise _Stop(status, run.result.explain())
         motion = trace_motion(s.body, run.table)
         result.margin_real_m = margin_after_settling(run.table["time"], motion["margin"], run_up(s.gait))
         result.min_sole_height_m = float(np.min(motion["lowest_sole_y"]))

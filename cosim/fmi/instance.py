@@ -142,9 +142,12 @@ class FmuInstance:
     def _logger3(self, env, status, category, message):
         self.log.append((message or b"").decode("utf-8", "replace"))
 
-    def _fail(self, what: str, exc: Exception | None = None) -> FmuRunError:
+    def _fail(self, what: str, exc: Exception | None = None, when: str | None = None) -> FmuRunError:
+        """``what`` failed ``when`` (default: at the instance's time, which counts the warm-up),
+        then the FMU's last log line, or the exception's text."""
         detail = self.log[-1] if self.log else (str(exc) if exc else "no message")
-        return FmuRunError(f"{self.interface.path} (instance {self.name}): {what} failed at t = {self.time:.6g} s: {detail}")
+        when = f"at t = {self.time:.6g} s" if when is None else when
+        return FmuRunError(f"{self.interface.path} (instance {self.name}): {what} failed {when}: {detail}")
 
     def _instantiate(self) -> None:
         from fmpy import fmi2, fmi3
@@ -247,8 +250,9 @@ class FmuInstance:
         except Exception as exc:  # noqa: BLE001
             raise self._fail("setting the inputs", exc) from None
 
-    def step(self, h: float, push_inputs: bool = True) -> None:
-        """Advance by ``h`` with the current ``input_values`` held over the step."""
+    def step(self, h: float, push_inputs: bool = True, what: str = "the step") -> None:
+        """Advance by ``h`` with the current ``input_values`` held over the step; a failure is
+        ``what`` failed, from the step's start to its end when the step is long."""
         if TRAIL is not None:
             TRAIL.at(self._trail, 2, self.time)
         try:
@@ -259,20 +263,22 @@ class FmuInstance:
             else:
                 self._integrate(h)
         except Exception as exc:  # noqa: BLE001  (FMICallException, or a ctypes error)
-            raise self._fail("the step", exc) from None
+            when = None if what == "the step" else f"(a step from t = {self.time:.6g} s to {self.time + h:.6g} s)"
+            raise self._fail(what, exc, when) from None
         self.time += h
 
-    def step_held(self, steps: int, h: float) -> None:
+    def step_held(self, steps: int, h: float, what: str = "the held step") -> None:
         """Advance ``steps`` communication steps of ``h`` with the current ``input_values`` held
         throughout: in one step where the FMU can vary its step size (our FMUs' RK4 then takes
         the same substeps as ``steps`` steps of ``h`` would, cs_max_step being at most h) or is
-        integrated here (Model Exchange), else step by step."""
+        integrated here (Model Exchange), else step by step.  A failure is ``what`` failed, with
+        the step's span (the FMU's own message names its time)."""
         self.set_inputs()
         if self.kind == "me" or self.variable_steps:
-            self.step(steps * h, push_inputs=False)
+            self.step(steps * h, push_inputs=False, what=what)
         else:
             for _ in range(steps):
-                self.step(h, push_inputs=False)
+                self.step(h, push_inputs=False, what=what)
 
     def _derivatives(self, t: float, x: np.ndarray) -> np.ndarray:
         f = self._fmu

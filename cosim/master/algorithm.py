@@ -46,6 +46,12 @@ class RunResult:
         """"ok", "fallen: <reason>" or "fmu error: <message>"."""
         return self.status.value + (f": {self.reason}" if self.reason else "")
 
+    def explain(self) -> str:
+        """"fallen at t = 1.234 s: <reason>": the walk's time (from the end of the warm-up)
+        ahead of the reason, whose FMU message may name the FMU's own time, which counts the
+        warm-up."""
+        return f"{self.status.value} at t = {self.time:.3f} s" + (f": {self.reason}" if self.reason else "")
+
 
 class Master:
     def __init__(self, plant: BipedPlant, reference: Reference, drive: FmuDrive | IdealTracking,

@@ -188,7 +188,7 @@ class FmuDrive:
             return
         self._start_pose_inputs()
         for instance, _, _ in self._wiring:
-            instance.step_held(steps, self.h)
+            instance.step_held(steps, self.h, what="the warm-up")
             if not np.isfinite(instance.outputs()).all():
                 raise FmuRunError(f"{instance.interface.path} (instance {instance.name}): outputs not finite after "
                                   f"the warm-up, at t = {instance.time:.6g} s")
