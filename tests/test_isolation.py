@@ -23,7 +23,7 @@ GRID = ["--set", "filter.resolution=0.02"]  # 4 x 4 candidates, 2 of which reach
 EXPECTED = {  # mode -> (status, words of the reason)
     "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = 0.05"]),
     "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance real", "last call doStep at t = 0.05"]),
-    "hang": ("fmu_timeout", ["no result after 3 s", "instance real", "last call doStep at t = 0.05"]),
+    "hang": ("fmu_timeout", ["no result after 10 s", "instance real", "last call doStep at t = 0.05"]),
     "nan": ("fmu_error", ["joint angle of knee_r is not finite (nan)"]),
     "instantiate": ("fmu_error", ["instantiation failed", "instantiation refused"]),
     "step_error": ("fmu_error", ["the step failed", "doStep fails"]),
@@ -43,9 +43,10 @@ def cosim(*args):
 @pytest.mark.parametrize("mode", sorted(EXPECTED))
 def test_a_hostile_fmu_ends_its_candidates_not_the_sweep(hostile, tmp_path, mode):
     out = tmp_path / "run"
-    # the timeout ends only the hang: the others must end by themselves, however slow the machine
+    # the timeout ends only the hang (which must reach its doStep first: 10 s leaves room on a slow
+    # or busy machine); the others must end by themselves
     r = cosim("run", DC, *GRID, "--set", f"actuators.knee_r.fmu={hostile[mode]}", "--set",
-              f"filter.candidate_timeout={3 if mode == 'hang' else 120}", "--workers", "2", "--out", out)
+              f"filter.candidate_timeout={10 if mode == 'hang' else 120}", "--workers", "2", "--out", out)
     status, words = EXPECTED[mode]
     assert r.returncode == 5, r.stderr
     message = [line for line in r.stdout.splitlines() + r.stderr.splitlines() if line.startswith("FAILED")]
@@ -95,7 +96,7 @@ def hostile_late(tmp_path_factory):
 SIMULATE = {  # mode -> (late build?, first words of the one stderr line, words it holds)
     "abort": (True, "cosim: fmu_crash: ", ["died (SIGABRT)", "instance knee_r", "doStep at t = 2.2 s"]),
     "segfault": (True, "cosim: fmu_crash: ", ["died (SIGSEGV)", "instance knee_r", "doStep at t = 2.2 s"]),
-    "hang": (True, "cosim: fmu_timeout: ", ["no result after 8 s", "instance knee_r", "doStep at t = 2.2 s"]),
+    "hang": (True, "cosim: fmu_timeout: ", ["no result after 30 s", "instance knee_r", "doStep at t = 2.2 s"]),
     # the walk's time first (0.2 s after the 2 s warm-up), then the FMU's message with its own time
     "nan": (True, "fmu error at t = 0.", ["the torque of knee_r is not finite (nan)"]),
     "step_error": (True, "fmu error at t = 0.", ["the step failed at t = 2.2", "doStep fails at t = 2.2"]),
@@ -109,7 +110,7 @@ def test_simulate_survives_a_hostile_fmu_with_the_trace_so_far(hostile, hostile_
     fmu = (hostile_late if late else hostile)[mode]
     out = tmp_path / "sim"
     r = cosim("simulate", DC, "--set", f"actuators.knee_r.fmu={fmu}", "--set", "plant.gif=false",
-              "--set", f"filter.candidate_timeout={8 if mode == 'hang' else 120}", "--out", out)
+              "--set", f"filter.candidate_timeout={30 if mode == 'hang' else 120}", "--out", out)
     assert r.returncode == 4, r.stderr
     lines = [line for line in r.stderr.splitlines() if not line.startswith("pybullet build time")]
     assert len(lines) == 1 and lines[0].startswith(first), r.stderr
