@@ -250,9 +250,10 @@ class FmuInstance:
         except Exception as exc:  # noqa: BLE001
             raise self._fail("setting the inputs", exc) from None
 
-    def step(self, h: float, push_inputs: bool = True, what: str = "the step") -> None:
-        """Advance by ``h`` with the current ``input_values`` held over the step; a failure is
-        ``what`` failed, from the step's start to its end when the step is long."""
+    def step(self, h: float, push_inputs: bool = True, what: str | None = None) -> None:
+        """Advance by ``h`` with the current ``input_values`` held over the step.  A failure is
+        "the step failed at t"; with ``what`` (a step that is part of something longer, as
+        ``step_held``'s), ``what`` failed with the step's span."""
         if TRAIL is not None:
             TRAIL.at(self._trail, 2, self.time)
         try:
@@ -263,8 +264,9 @@ class FmuInstance:
             else:
                 self._integrate(h)
         except Exception as exc:  # noqa: BLE001  (FMICallException, or a ctypes error)
-            when = None if what == "the step" else f"(a step from t = {self.time:.6g} s to {self.time + h:.6g} s)"
-            raise self._fail(what, exc, when) from None
+            if what is None:
+                raise self._fail("the step", exc) from None
+            raise self._fail(what, exc, f"(a step from t = {self.time:.6g} s to {self.time + h:.6g} s)") from None
         self.time += h
 
     def step_held(self, steps: int, h: float, what: str = "the held step") -> None:
