@@ -202,24 +202,37 @@ def test_an_unforeseen_failure_is_recorded_and_the_sweep_goes_on(monkeypatch):
 
 
 def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path):
+    """Ctrl-C in mid-sweep: the sweep is held after its 6th journaled candidate (COSIM_HOLD_SWEEP,
+    an observer of the parent) and interrupted there, so the test waits on an event, not a race
+    against the sweep's speed; the journal then holds exactly those 6, and --resume does the rest."""
     out = tmp_path / "interrupted"
+    held = tmp_path / "held"
+    env = dict(os.environ, COSIM_HOLD_SWEEP=f"6:{held}")
     proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
-                             "--set", "filter.resolution=0.02", "--workers", "2"], cwd=ROOT,
+                             "--set", "filter.resolution=0.02", "--workers", "2"], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     journal = out / "candidates.jsonl"
-    deadline = time.time() + 60
-    while time.time() < deadline and (not journal.exists() or len(journal.read_text().splitlines()) < 6):
+    deadline = time.time() + 300
+    while time.time() < deadline and not held.exists() and proc.poll() is None:
         time.sleep(0.05)
+    assert held.exists(), f"the sweep never reached its hold (exit {proc.poll()})"
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole process group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "--resume" in err
     assert err.strip().splitlines()[-1].startswith("cosim: interrupted")
-    saved = len(journal.read_text().splitlines())
-    assert 6 <= saved <= 16 and not (out / "surface.csv").exists()
+    assert len(journal.read_text().splitlines()) == 6 and not (out / "surface.csv").exists()
     resumed = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(out), "--quiet",
                               "--resume", "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True)
     assert resumed.returncode in (0, 3) and (out / "surface.csv").is_file()
     assert len(pd.read_csv(out / "surface.csv")) == 16
+
+
+def test_a_malformed_sweep_hold_is_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "cosim", "run", str(PAPER), "--out", str(tmp_path / "o"), "--quiet",
+                             "--set", "filter.resolution=0.02"], cwd=ROOT, capture_output=True, text=True,
+                            env=dict(os.environ, COSIM_HOLD_SWEEP="six"))
+    assert result.returncode == 2 and result.stderr.strip() == \
+        "cosim: error: COSIM_HOLD_SWEEP='six': expected N:PATH"
 
 
 def test_fast_path_and_full_cosimulation_agree_at_the_papers_best_pattern_with_the_delay():

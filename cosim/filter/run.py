@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 from ..actuation.spec import actuator_specs
 from ..errors import UserError
@@ -49,8 +50,10 @@ class _BestKeeper:
 
 
 def run_filter(scenario: Scenario, out: Path, *, executor: str = "process", workers: int | None = None,
-               scheduler: str | None = None, resume: bool = False, progress: bool = True) -> dict:
-    """The whole filter, with its outputs in ``out``."""
+               scheduler: str | None = None, resume: bool = False, progress: bool = True,
+               on_result: Callable[[CandidateResult], None] | None = None) -> dict:
+    """The whole filter, with its outputs in ``out``.  ``on_result`` (an observer) sees each
+    candidate's result after the journal has saved it."""
     out = Path(out)
     check_executor(executor, workers, scheduler)  # before the sweep's folder is touched
     specs = actuator_specs(scenario["actuators"])  # every mapping checked before any candidate runs
@@ -68,6 +71,8 @@ def run_filter(scenario: Scenario, out: Path, *, executor: str = "process", work
     def finished(result: CandidateResult) -> None:
         keeper.see(result)
         journal.append(result)
+        if on_result is not None:
+            on_result(result)
 
     results = list(known.values())
     results += sweep(scenario, todo, executor=executor, workers=workers, scheduler=scheduler, on_result=finished,
