@@ -163,15 +163,17 @@ def _command(args) -> int:
             print(f"cosim: {summary['status']}: {summary['reason']}; the trace up to t = {summary['end_time_s']:.3f} s "
                   f"is in {args.out}", file=sys.stderr)
             return 4
-        margin = summary["min_margin_m"]
-        margin_text = f"{margin * 1000:.2f} mm" if margin is not None else "n/a"
+        margin = summary["margin_m"]
+        margin_text = (f"{margin * 1000:.2f} mm" if margin is not None else "n/a") + \
+            (" (stable)" if summary["stable"] else f" (UNSTABLE: {summary['verdict_reason']})"
+             if summary["status"] == "ok" else "")
         # an FMU's failure is an error message (stderr); a walk, fallen or not, is a result (stdout)
         # the walk's time ahead of the reason (an FMU's message names the FMU's own time)
         status, _, reason = summary["status"].partition(": ")
         print(f"{status} at t = {summary['end_time_s']:.3f} s ({summary['mode']}, {summary['contact']} contact)"
               + (f": {reason}" if reason else "") + "; "
               f"walked {summary['walked_distance_m']:.3f} of {summary['planned_distance_m']:.3f} m, "
-              f"min ZMP margin {margin_text}; outputs in {args.out}",
+              f"windowed ZMP margin {margin_text}; outputs in {args.out}",
               file=sys.stderr if summary["status"].startswith("fmu error") else sys.stdout)
         return 0 if summary["status"] == "ok" else 4
     if args.command in ("run", "speed-limit"):

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+# The paper's heel-to-toe support polygon.  Under the default ("touching") no candidate of the
+# paper's rolling-foot gait at Tc = 3 s is stable in its plan, so tests of the stages after the
+# plan (torques, sizing, actuators, isolation, speed-ups) take the paper's rule to reach them.
+PAPERS_RULE = "evaluation.support_polygon=feet"
+
 
 def first_samples(pattern, n: int):
     """The pattern's first ``n`` samples (a short run of its start)."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers import PAPERS_RULE
 
 from cosim.scenario import load, schema
 
@@ -123,7 +124,7 @@ def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
     r = cosim("simulate", PAPER, "--set", "plant.gif=false", "--set", "gait.cycles=1", "--out", tmp_path / "s")
     assert r.returncode in (0, 4), r.stderr
     delay = ROOT / "scenarios" / "paper_delay.yaml"
-    r = cosim("run", delay, "--set", "gait.cycle_time=5.95", "--set", "filter.resolution=0.025", "--quiet",
+    r = cosim("run", delay, "--set", "gait.cycle_time=5.95", "--set", "filter.resolution=0.025", "--set", PAPERS_RULE, "--quiet",
               "--out", tmp_path / "r")
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "r" / "best" / "real.csv").is_file()

@@ -12,6 +12,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from helpers import PAPERS_RULE
 
 from cosim.filter.candidate import CandidateResult, Status
 from cosim.filter.journal import Journal
@@ -79,7 +80,7 @@ def test_the_fall_is_in_the_trace_even_between_two_samples(paper, tmp_path):
 def test_a_sweep_whose_candidates_all_fail_in_their_fmus_says_failed_not_too_fast(tmp_path):
     # a drift-correction rate within its declared range (min 0) but absurd: the wire's first step
     # overflows, in every candidate (a zero diameter did this until the FMUs refused it)
-    overrides = ["--set", "filter.resolution=0.03"] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
+    overrides = ["--set", "filter.resolution=0.03", "--set", PAPERS_RULE] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
                                                                     "ankle_l")
                                                          for a in ("--set", f"actuators.{j}.parameters.k_xi=1e300")]
     run = cosim("run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--workers", "1", *overrides)

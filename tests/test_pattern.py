@@ -69,3 +69,104 @@ def test_unreachable_candidate_raises(paper_gait, paper_body):
     tall = dataclasses.replace(paper_gait, hip_height_min=0.25, hip_height_max=0.26)
     with pytest.raises(UnreachableError):
         generate_pattern(paper_body, tall, 0.025, 0.015, 2.5, 1000)
+
+
+# ---------------------------------------------------------------- support from the feet's real state
+
+def _one_foot(body, pitch: float, code: int):
+    """One foot whose lower end touches the floor at x = 0, pitched by ``pitch`` (rad, + turns the
+    toe up), as support_interval takes it."""
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+
+    ankle = np.zeros((2, 1))
+    heel = foot_point(ankle, np.array([pitch]), heel_local(body))
+    toe = foot_point(ankle, np.array([pitch]), toe_local(body))
+    lower = heel if heel[1, 0] <= toe[1, 0] else toe
+    ankle = ankle - lower  # that end on the floor at x = 0
+    return ({"r": ankle}, {"r": np.array([pitch])}, {"r": np.array([code])},
+            foot_point(ankle, np.array([pitch]), heel_local(body))[0, 0],
+            foot_point(ankle, np.array([pitch]), toe_local(body))[0, 0])
+
+
+@pytest.mark.parametrize("degrees", [-20.0, -5.0, -1.5, -0.5, 0.0, 0.5, 1.5, 5.0, 20.0])
+@pytest.mark.parametrize("code", [TOE, FLAT])
+def test_a_foot_supports_where_it_touches_the_floor(paper_body, degrees, code):
+    """``touching``: flat (under 1 degree) heel to toe, pitched only at the end on the floor, whatever
+    the gait phase calls it; the paper's ``feet`` keeps heel to toe at every pitch."""
+    from cosim.model.motion import FLAT_FOOT_PITCH, support_interval
+
+    pitch = np.radians(degrees)
+    ankles, pitches, contact, heel_x, toe_x = _one_foot(paper_body, pitch, code)
+    lo, hi = support_interval(paper_body, ankles, pitches, contact, "touching")
+    if abs(pitch) <= FLAT_FOOT_PITCH:
+        assert (lo[0], hi[0]) == pytest.approx((min(heel_x, toe_x), max(heel_x, toe_x)))
+        assert hi[0] - lo[0] > 0.9 * (paper_body.heel_to_ankle + paper_body.ankle_to_toe)
+    else:
+        assert lo[0] == pytest.approx(0.0, abs=1e-12) and hi[0] == pytest.approx(0.0, abs=1e-12)
+        # toe up (pitch > 0, counter-clockwise) puts the heel on the floor, toe down the toe
+        assert (heel_x if pitch > 0 else toe_x) == pytest.approx(0.0, abs=1e-12)
+    lo, hi = support_interval(paper_body, ankles, pitches, contact, "feet")
+    assert (lo[0], hi[0]) == pytest.approx((min(heel_x, toe_x), max(heel_x, toe_x)))
+
+
+def test_a_swinging_foot_supports_nothing(paper_body):
+    from cosim.model.motion import support_interval
+
+    ankles, pitches, _, _, _ = _one_foot(paper_body, 0.0, FLAT)
+    lo, hi = support_interval(paper_body, ankles, pitches, {"r": np.array([SWING])}, "touching")
+    assert lo[0] == np.inf and hi[0] == -np.inf
+
+
+def test_touching_is_between_the_papers_rule_and_no_wider(paper_gait, paper_body):
+    """Every sample's touching polygon lies inside the paper's heel-to-toe one; in the first double
+    support (the rear foot rolling on its toe, the front one landing on its heel) it is the segment
+    from the rear toe to the front heel."""
+    feet = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet")
+    touching = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "touching")
+    assert np.all(touching.columns["support_min_x"] >= feet.columns["support_min_x"] - 1e-12)
+    assert np.all(touching.columns["support_max_x"] <= feet.columns["support_max_x"] + 1e-12)
+    i = 300  # inside the first double support (Td = 0.6 s): both feet pitched past 1 degree
+    assert abs(touching.columns["foot_r_theta"][i]) > np.radians(1) and abs(touching.columns["foot_l_theta"][i]) > np.radians(1)
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+
+    rear_toe = foot_point(np.array([touching.columns["ankle_r_x"], touching.columns["ankle_r_y"]])[:, i:i + 1],
+                          touching.columns["foot_r_theta"][i:i + 1], toe_local(paper_body))[0, 0]
+    front_heel = foot_point(np.array([touching.columns["ankle_l_x"], touching.columns["ankle_l_y"]])[:, i:i + 1],
+                            touching.columns["foot_l_theta"][i:i + 1], heel_local(paper_body))[0, 0]
+    assert touching.columns["support_min_x"][i] == pytest.approx(rear_toe)
+    assert touching.columns["support_max_x"][i] == pytest.approx(front_heel)
+
+
+# ---------------------------------------------------------------- non-finite samples
+
+def test_a_phase_that_begins_at_the_last_sample_gives_a_finite_margin(paper_body):
+    """At double support 0.5 of 2.5 steps the right foot's swing begins at the pattern's last
+    sample: a phase of one sample joins the one before it, so no margin sample is NaN."""
+    from pathlib import Path
+
+    from cosim.model.setup import pattern_of, setup
+    from cosim.model.zmp import phase_starts
+    from cosim.scenario import load
+
+    s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml",
+                   ["gait.double_support_fraction=0.5"]))
+    p = pattern_of(s, 0.025, 0.015)
+    assert phase_starts(p.contact)[-1] == len(p.time) - 1  # the case: a phase of one sample at the end
+    assert np.all(np.isfinite(p.columns["zmp_x"])) and np.all(np.isfinite(p.margin))
+    margin, _ = p.min_margin()
+    assert np.isfinite(margin)
+
+
+def test_a_nan_margin_is_an_error_naming_its_time(paper_gait, paper_body):
+    from cosim.model.motion import margin_after_settling
+    from cosim.model.zmp import NonFiniteSample
+
+    p = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000)
+    p.columns["zmp_x"][1234] = np.nan
+    with pytest.raises(NonFiniteSample, match=r"the planned ZMP \(Eq 6\) is not finite \(nan\) at t = 1\.234 s"):
+        p.min_margin()
+    margin = p.margin.copy()
+    margin[4321] = np.nan
+    with pytest.raises(NonFiniteSample, match=r"t = 4\.321 s"):
+        margin_after_settling(p.time, margin, 0.6)
+    assert margin_after_settling(p.time, p.margin, 0.6) == pytest.approx(p.margin[600:].min())

@@ -41,3 +41,21 @@ def test_rotating_body_shifts_zmp_forward_for_counterclockwise_acceleration():
 def test_margin_sign():
     m = stability_margin(np.array([0.05, 0.0, 0.2]), np.array([0.0, 0.01, 0.0]), np.array([0.1, 0.1, 0.1]))
     assert m == pytest.approx([0.05, -0.01, -0.1])
+
+
+def test_phases_shorter_than_the_stencil_join_a_neighbour():
+    from cosim.model.zmp import phase_bounds
+
+    assert phase_bounds(20, [10]) == [(0, 10), (10, 20)]
+    assert phase_bounds(20, [19]) == [(0, 20)]           # a phase at the last sample
+    assert phase_bounds(20, [2]) == [(0, 20)]             # the first phase too short: it joins the next
+    assert phase_bounds(20, [8, 9, 10]) == [(0, 10), (10, 20)]  # a foot bouncing for two samples: it joins the phase before
+    assert phase_bounds(3, []) == [(0, 3)]
+
+
+def test_second_derivative_has_no_nan_once_phases_are_merged():
+    from cosim.model.zmp import phasewise_second_derivative
+
+    t = np.arange(50) * 0.01
+    out = phasewise_second_derivative(t ** 2, 0.01, [10, 11, 49])
+    assert np.all(np.isfinite(out)) and out == pytest.approx(np.full(50, 2.0))

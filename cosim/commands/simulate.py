@@ -21,6 +21,7 @@ from ..model.kinematics import segment_orientations
 from ..model.motion import cop_zmp_rms, run_up, trace_motion
 from ..model.pattern import Pattern
 from ..model.setup import Setup, requested_pattern
+from ..model.verdict import walk_verdict
 from ..outputs import figures, files
 from ..outputs.columns import fmu_columns_of
 from ..outputs.pattern import write_pattern_outputs
@@ -62,7 +63,7 @@ def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | 
         sizing, parameters, torques = _sizing(s, pattern, specs)
     run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
                            parameters=parameters, frames_every=frames_every, torques=torques)
-    motion = trace_motion(s.body, run.table)
+    motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
     return Simulated(s, pattern, xed, xsd, run, motion, sizing, simulation_summary(s, pattern, run, motion, sizing),
                      fmu_columns_of(specs) if specs else {})
 
@@ -94,19 +95,24 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
     t = run.table
     planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
     walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
-    margin = motion.get("margin", np.array([np.nan]))
     start = run_up(s.gait)
-    finite = np.isfinite(margin) & (t["time"][:len(margin)] >= start) if len(t["time"]) else np.isfinite(margin)
-    i = int(np.argmin(np.where(finite, margin, np.inf))) if finite.any() else 0
+    verdict = walk_verdict(t, motion, run.result.completed, run.result.explain() if not run.result.completed else "",
+                           start) if motion else None
+    finite = (lambda v: v if v is not None and np.isfinite(v) else None)
     return {"simulation": {
         "mode": s.scenario["plant"]["mode"], "contact": s.scenario["plant"]["contact"],
         "status": run.result.describe(), "fallen": run.result.fallen,
         "end_time_s": run.result.time, "planned_distance_m": planned, "walked_distance_m": walked,
         "max_abs_torque_Nm": {j: float(np.max(np.abs(t[f"tau_{j}"]))) if len(t["time"]) else None for j in JOINTS},
-        "min_margin_m": float(margin[i]) if finite.any() else None,
+        # the walk's one verdict (cosim.model.verdict): the windowed margin, the feet's tilt and slip
+        "stable": bool(verdict and verdict.stable),
+        "verdict_reason": verdict.reason if verdict else run.result.explain(),
+        "margin_m": finite(verdict.margin_m) if verdict else None,
+        "margin_time_s": finite(verdict.margin_time_s) if verdict else None,
+        "min_margin_m": finite(verdict.min_margin_m) if verdict else None,
         "margin_ignores_first_s": start,
-        "min_margin_time_s": float(t["time"][i]) if finite.any() else None,
-        "stable": bool(finite.any() and margin[finite].min() > 0 and run.result.completed),
+        "max_foot_tilt_rad": finite(verdict.max_tilt_rad) if verdict else None,
+        "max_foot_slip_m": finite(verdict.max_slip_m) if verdict else None,
         "cop_zmp_rms_single_support_m": cop_zmp_rms(t, motion) if motion else None,
         "actuators": {j: v.as_row() for j, v in sizing.items()},
     }}

@@ -32,6 +32,8 @@ from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_sample
 from ..model.body import JOINTS
 from ..model.kinematics import UnreachableError
+from ..model.verdict import walk_verdict
+from ..model.zmp import NonFiniteSample
 from ..model.motion import margin_after_settling, run_up, trace_motion
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
@@ -199,9 +201,13 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         if not run.result.completed:
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
             raise _Stop(status, run.result.explain())
-        motion = trace_motion(s.body, run.table)
-        result.margin_real_m = margin_after_settling(run.table["time"], motion["margin"], run_up(s.gait))
+        motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
+        verdict = walk_verdict(run.table, motion, True, "", run_up(s.gait))
+        result.margin_real_m = verdict.margin_m
+        result.max_slip_m = verdict.max_slip_m
         result.min_sole_height_m = float(np.min(motion["lowest_sole_y"]))
+        if not verdict.stable:
+            raise _Stop(Status.UNSTABLE_REAL, verdict.reason)
         return
     inertia = eq12_inertia(s.body)
     h = f["torque_time_step"]
@@ -234,6 +240,9 @@ def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, keep_det
     result = CandidateResult(xed_m=float(xed), xsd_m=float(xsd))
     try:
         detail = _evaluate(context_for(data, source), result)
+    except NonFiniteSample as exc:  # this candidate's numbers, not the scenario's mistake
+        result.status, result.reason = Status.ERROR, str(exc)
+        return result
     except UserError:  # the scenario's own mistakes stop the sweep with their one-line message
         raise
     except _Stop as stop:

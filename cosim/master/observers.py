@@ -31,7 +31,7 @@ class RunView:
         self.actuator_inputs = [_read_only(a.instance.input_values) for a in actuators]
         self._plant = plant
 
-    def contact(self) -> tuple[np.ndarray, float]:
+    def contact(self):
         return self._plant.contact()
 
     def segment_coms(self) -> np.ndarray:
@@ -66,15 +66,16 @@ class TraceRecorder(Observer):
         self.names = (["time"] + [f"{j}_ref" for j in JOINTS] + list(JOINTS) + [f"{j}_rate" for j in JOINTS]
                       + [f"tau_{j}" for j in JOINTS] + ["base_x", "base_y", "trunk_pitch"] + view.record_names
                       + ["contact_r_fx", "contact_r_fy", "contact_l_fx", "contact_l_fy", "zmp_cop_x"]
+                      + ["contact_r_xmin", "contact_r_xmax", "contact_l_xmin", "contact_l_xmax"]
                       + [f"{s}_{c}" for s in SEGMENT_NAMES for c in ("x", "y")]  # BipedPlant.segment_coms order
                       + ["fallen"])
 
     def observe(self, step, state, view):
         if step % self.every and not state.fallen:  # the fall itself is always in the trace
             return
-        forces, cop = view.contact()
+        forces, cop, extent = view.contact()
         row = np.concatenate([[state.time], view.reference.q[step], state.q, state.qd, state.applied_torque,
-                              state.base, *view.actuator_outputs, forces.ravel(), [cop], view.segment_coms().ravel(),
+                              state.base, *view.actuator_outputs, forces.ravel(), [cop], extent.ravel(), view.segment_coms().ravel(),
                               [1.0 if state.fallen else 0.0]])
         self.rows.append(row)
         if self.spill is not None and (len(self.rows) - self._spilled >= self.SPILL_EVERY or state.fallen):

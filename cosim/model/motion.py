@@ -13,38 +13,64 @@ import numpy as np
 from .body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, segment_orientations,
                          segment_positions, toe_local)
-from .zmp import GRAVITY, phase_starts, stability_margin, zmp_of_segments
+from .zmp import GRAVITY, NonFiniteSample, check_finite, phase_starts, stability_margin, zmp_of_segments
 
 # contact codes per foot
 SWING, TOE, HEEL, FLAT = 0, 1, 2, 3
-SUPPORT_POLYGONS = ("feet", "contact_points")
+SUPPORT_POLYGONS = ("touching", "feet", "contact_points")
+DEFAULT_POLYGON = "touching"
+FLAT_FOOT_PITCH = np.radians(1.0)  # rad: a foot pitched less than this is flat (its far end within
+# about 1 mm of the floor on the paper's 6 cm foot, the contact's own depth)
 CONTACT_THRESHOLD = 0.02  # of the weight: a simulated foot carrying less is not in contact
 SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
 
 
 def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict,
-                     polygon: str = "feet"):
+                     polygon: str = DEFAULT_POLYGON):
     """Support polygon (its x extent) from the feet touching the floor.
 
-    ``"feet"`` (the paper's convention, the default): every foot in contact counts from its heel
-    to its toe (their projections on the floor), so in double support the polygon spans both
-    feet.  ``"contact_points"`` is stricter: a foot rolling over its toe or heel supports only at
-    that point, a flat foot from heel to toe.
+    ``"touching"`` (the default): a foot supports where it touches the floor, read from its own
+    pitch: flat (|pitch| <= ``FLAT_FOOT_PITCH``) from heel to toe, pitched past that only at its
+    lower end.  ``"feet"`` (the paper's convention, kept to reproduce it; not conservative): every
+    foot in contact counts from its heel to its toe, so in double support the polygon spans both
+    feet even while the front one lands on its heel and the rear one rolls on its toe.
+    ``"contact_points"``: a foot coded by its gait phase as rolling over its toe or heel supports
+    only at that point (even while it is still flat), a flat-coded one from heel to toe.
     """
     if polygon not in SUPPORT_POLYGONS:
         raise ValueError(f"support polygon must be one of {SUPPORT_POLYGONS}, got {polygon!r}")
     lo = np.full(next(iter(contact.values())).shape, np.inf)
     hi = np.full_like(lo, -np.inf)
     for leg in contact:
-        heel_x = foot_point(ankles[leg], pitches[leg], heel_local(body))[0]
-        toe_x = foot_point(ankles[leg], pitches[leg], toe_local(body))[0]
+        heel = foot_point(ankles[leg], pitches[leg], heel_local(body))
+        toe = foot_point(ankles[leg], pitches[leg], toe_local(body))
+        heel_x, toe_x = heel[0], toe[0]
         c = contact[leg]
         if polygon == "feet":
             first, last = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
+        elif polygon == "touching":
+            flat = np.abs(pitches[leg]) <= FLAT_FOOT_PITCH
+            edge = np.where(heel[1] <= toe[1], heel_x, toe_x)  # the end nearer the floor
+            first = np.where(flat, np.minimum(heel_x, toe_x), edge)
+            last = np.where(flat, np.maximum(heel_x, toe_x), edge)
         else:
             first = np.where(c == TOE, toe_x, heel_x)
             last = np.where(c == HEEL, heel_x, toe_x)
         on = c != SWING
+        lo = np.where(on, np.minimum(lo, first), lo)
+        hi = np.where(on, np.maximum(hi, last), hi)
+    return lo, hi
+
+
+def contact_interval(contact: dict, extent: dict):
+    """Support polygon (its x extent) of a simulated walk from the points where the floor pushes
+    on each foot (the plant's contact points): ``extent[leg]`` is (first x, last x) of a foot's
+    loaded points, NaN where it carries none; ``contact[leg]`` whether it carries load."""
+    lo = np.full(next(iter(contact.values())).shape, np.inf)
+    hi = np.full_like(lo, -np.inf)
+    for leg, on in contact.items():
+        first, last = extent[leg]
+        on = (on != SWING) & np.isfinite(first) & np.isfinite(last)
         lo = np.where(on, np.minimum(lo, first), lo)
         hi = np.where(on, np.maximum(hi, last), hi)
     return lo, hi
@@ -57,7 +83,7 @@ def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta:
 
 
 def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np.ndarray,
-                   legs: dict, contact: dict, polygon: str = "feet",
+                   legs: dict, contact: dict, polygon: str = DEFAULT_POLYGON,
                    starts: list[int] | None = None) -> dict[str, np.ndarray]:
     """Trace columns of a sagittal motion given by the hip path, the trunk orientation and the
     legs' segment orientations: joint angles, segment CoMs and orientations, ZMP, margin.
@@ -86,10 +112,12 @@ def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np
     return cols
 
 
-def trace_motion(body: BodyModel, table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def trace_motion(body: BodyModel, table: dict[str, np.ndarray],
+                 polygon: str = DEFAULT_POLYGON) -> dict[str, np.ndarray]:
     """Kinematic ZMP (Eq 6) of a simulated motion (a plant trace: joint angles, trunk pitch,
-    segment CoMs, contact forces), its support polygon from the feet that carry load, the
-    margin, and the segment orientations."""
+    segment CoMs, contact forces and points), its support polygon from the feet that carry load
+    (``touching``: from the points where the floor pushes on them; the other rules from the
+    feet's simulated pitch), the margin, and the segment orientations."""
     t = table["time"]
     out = {}
     if len(t) < 3:
@@ -113,7 +141,11 @@ def trace_motion(body: BodyModel, table: dict[str, np.ndarray]) -> dict[str, np.
         out[f"contact_{leg}"] = on.astype(float)
     zmp = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
                np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]), np.stack([theta[n] for n in SEGMENT_NAMES]), contact)
-    lo, hi = support_interval(body, ankles, pitches, contact, "feet")
+    if polygon == "touching":  # where the floor pushes on each foot, as the plant reports it
+        lo, hi = contact_interval(contact, {leg: (table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"])
+                                            for leg in LEGS})
+    else:
+        lo, hi = support_interval(body, ankles, pitches, contact, polygon)
     out["zmp_x"] = zmp
     out["support_min_x"], out["support_max_x"] = lo, hi
     out["margin"] = stability_margin(zmp, lo, hi)
@@ -131,9 +163,15 @@ def run_up(gait) -> float:
     return max(SETTLE, gait.double_support_time)
 
 
-def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float) -> float:
-    keep = (time >= start) & np.isfinite(margin)
-    return float(np.min(margin[keep])) if keep.any() else float("nan")
+def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, what: str = "the ZMP margin") -> float:
+    """The smallest margin from ``start`` on (-inf where no foot supports); a NaN sample there is
+    an error naming it (``NonFiniteSample``), and so is a window with no sample."""
+    keep = time >= start
+    if not keep.any():
+        raise NonFiniteSample(f"{what}: no sample after t = {start:.3f} s (the run ended at "
+                              f"t = {time[-1] if len(time) else 0.0:.3f} s)")
+    check_finite(time[keep], margin[keep], what, infinite_ok=True)
+    return float(np.min(margin[keep]))
 
 
 def single_support(motion: dict) -> np.ndarray:

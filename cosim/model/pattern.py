@@ -13,7 +13,8 @@ import numpy as np
 
 from .body import LEGS, BodyModel
 from .kinematics import leg_inverse_kinematics
-from .motion import FLAT, HEEL, SWING, TOE, motion_columns
+from .motion import DEFAULT_POLYGON, FLAT, HEEL, SWING, TOE, motion_columns
+from .zmp import check_finite
 from .trajectory import AnkleTrajectory, GaitParameters, ankle_trajectory, hip_trajectory
 
 # Each foot's period starts (toe roll) this many steps after t = 0: right at 0, left a step
@@ -34,6 +35,9 @@ class Pattern:
         return self.columns["margin"]
 
     def min_margin(self) -> tuple[float, float]:
+        """The smallest margin and its time; a NaN sample is an error (``NonFiniteSample``)."""
+        check_finite(self.time, self.columns["zmp_x"], "the planned ZMP (Eq 6)")
+        check_finite(self.time, self.margin, "the planned ZMP margin", infinite_ok=True)
         i = int(np.argmin(self.margin))
         return float(self.margin[i]), float(self.time[i])
 
@@ -58,7 +62,7 @@ def foot_motion(ankle_path: AnkleTrajectory, time: np.ndarray, leg: str):
 
 
 def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: float,
-                     cycles: float, sample_rate: float, polygon: str = "feet") -> Pattern:
+                     cycles: float, sample_rate: float, polygon: str = DEFAULT_POLYGON) -> Pattern:
     """The pattern of (xed, xsd): trajectories, joint angles by inverse kinematics, ZMP."""
     time = sample_times(gait.cycle_time, cycles, sample_rate)
     hip = hip_trajectory(gait, xed, xsd).evaluate(time)[0]

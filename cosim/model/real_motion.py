@@ -40,8 +40,8 @@ the filter does not accept a real motion that puts a sole more than ``SOLE_TOLER
 into the floor.
 
 Support: the stance foot flat in single support, each foot at its pivot in double support (a
-foot supports only where it touches the floor); the polygon rule (``feet`` or
-``contact_points``) is the scenario's, as for the plan.  A periodic motion shifted in time as a
+foot supports only where it touches the floor); the polygon rule (``touching``, ``feet`` or
+``contact_points``) is the scenario's, as for the plan, and reads each foot's rebuilt pitch.  A periodic motion shifted in time as a
 whole is reconstructed shifted, and the legs enter symmetrically; the tests check both.
 """
 
@@ -54,7 +54,7 @@ import numpy as np
 
 from .body import LEGS, BodyModel
 from .kinematics import down, foot_point, heel_local, segment_orientations, toe_local
-from .motion import FLAT, HEEL, SWING, TOE, motion_columns
+from .motion import DEFAULT_POLYGON, FLAT, HEEL, SWING, TOE, motion_columns
 from .zmp import phase_starts
 
 TOUCH = 1e-12  # m: a sole point this close to the floor is on it (round-off)
@@ -232,7 +232,7 @@ class _Walker:
 
 
 def real_motion_from_joints(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray],
-                            start_hip_x: float, double_support_time: float, polygon: str = "feet",
+                            start_hip_x: float, double_support_time: float, polygon: str = DEFAULT_POLYGON,
                             rear_leg: str = "r") -> RealMotion:
     """The motion the real joint angles make of the robot on the floor, from the start pose (a
     double support with ``rear_leg`` behind, the hip at ``start_hip_x``); see the module."""

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import UserError
+
 GRAVITY = 9.81  # m/s^2
 
 
@@ -50,18 +52,50 @@ def phase_starts(contact: dict[str, np.ndarray]) -> list[int]:
     return [int(i) for i in np.flatnonzero(np.any(touching[:, 1:] != touching[:, :-1], axis=0)) + 1]
 
 
+STENCIL = 4  # samples: the one-sided stencil of ``second_derivative``
+
+
+def phase_bounds(n: int, starts: list[int]) -> list[tuple[int, int]]:
+    """The contact phases of ``n`` samples beginning at ``starts``, as (first, end) index pairs;
+    a phase shorter than the ``STENCIL`` (a foot bouncing for a sample or two, a phase that
+    begins at the run's last sample) joins the phase before it, the first one the phase after."""
+    cuts = [0] + sorted({int(s) for s in starts if 0 < s < n}) + [n]
+    phases = [[a, b] for a, b in zip(cuts[:-1], cuts[1:])]
+    merged: list[list[int]] = []
+    for a, b in phases:
+        if merged and (b - a < STENCIL or merged[-1][1] - merged[-1][0] < STENCIL):
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    return [(a, b) for a, b in merged]
+
+
 def phasewise_second_derivative(values: np.ndarray, dt: float, starts: list[int]) -> np.ndarray:
-    """Second time derivative within each contact phase (phases begin at ``starts``): a stencil
-    never straddles a contact change, where a foot's touchdown or lift-off can make the velocity
-    jump (an impact, whose impulse Eq 6 does not describe).  A phase shorter than the 4-point
-    one-sided stencil has no acceleration of its own: NaN (a margin leaves such samples out)."""
+    """Second time derivative within each contact phase (phases begin at ``starts``, merged by
+    ``phase_bounds``): a stencil never straddles a lasting contact change, where a foot's
+    touchdown or lift-off can make the velocity jump (an impact, whose impulse Eq 6 does not
+    describe).  Only a run shorter than the stencil has no derivative (NaN)."""
     v = np.asarray(values, float)
     out = np.full_like(v, np.nan)
-    bounds = [0] + [int(s) for s in starts if 0 < s < v.shape[-1]] + [v.shape[-1]]
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        if b - a >= 4:
+    for a, b in phase_bounds(v.shape[-1], list(starts)):
+        if b - a >= STENCIL:
             out[..., a:b] = second_derivative(v[..., a:b], dt)
     return out
+
+
+class NonFiniteSample(UserError, ValueError):
+    """A margin, verdict or summary would be computed from a sample that is not finite: one line
+    naming the quantity and the time (exit 2); a sweep records it as that candidate's error."""
+
+
+def check_finite(time: np.ndarray, values: np.ndarray, what: str, infinite_ok: bool = False) -> None:
+    """Refuse a NaN sample (and an infinite one unless ``infinite_ok``: a margin is -inf where no
+    foot supports, a verdict of its own), naming what it is, the first such time and sample."""
+    values = np.asarray(values, float)
+    bad = np.isnan(values) if infinite_ok else ~np.isfinite(values)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise NonFiniteSample(f"{what} is not finite ({values[k]}) at t = {time[k]:.3f} s (sample {k} of {len(values)})")
 
 
 def zmp_of_segments(masses: np.ndarray, inertias: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,

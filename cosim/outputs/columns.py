@@ -33,6 +33,8 @@ RULES: list[tuple[str, str, str, str]] = [
      "there is no polygon)", "evaluation"),
     ("zmp_cop_x", "m", "centre of pressure of the contact forces (blank without contact)", "plant"),
     ("contact_(?P<f>r|l)_(?P<c>fx|fy)", "N", "contact force on foot {f}, component {c}", "plant"),
+    ("contact_(?P<f>r|l)_(?P<c>xmin|xmax)", "m", "{c}: first or last x of the points where the floor pushes on "
+     "foot {f} (blank where it carries none)", "plant"),
     ("contact_(?P<f>r|l)", "1", "contact code of foot {f}: 0 swing, 1 toe, 2 heel, 3 flat", "evaluation"),
     ("fallen", "1", "1 once the robot has fallen", "plant"),
     ("lowest_sole_y", "m", "height of the lowest sole corner (negative: below the floor)", "kinematics"),

@@ -71,6 +71,14 @@ class PlantSettings:
     paper_contact: paper_contact.ContactParameters = field(default_factory=paper_contact.ContactParameters)
 
 
+class ContactReading(NamedTuple):
+    """The floor's push on the feet at one instant."""
+
+    forces: np.ndarray  # (2, 2): legs r, l; x and up (N)
+    cop: float          # x of the centre of pressure (m); NaN without contact
+    extent: np.ndarray  # (2, 2): legs r, l; first and last x of the foot's loaded points (m), NaN if none
+
+
 class PlantState(NamedTuple):
     """What the plant shows after every step, cheaply (segment CoMs and contact forces are
     read on demand by observers: :meth:`BipedPlant.segment_coms`, :meth:`BipedPlant.contact`).
@@ -197,6 +205,7 @@ class BipedPlant:
                              [self.settings.max_joint_torque] * n, [0.0] * n)
         self._fall_hip = self.settings.fall_hip_fraction * self.body.standing_hip_height
         self._paper_forces, self._paper_moment, self._paper_normal = np.zeros((2, 2)), 0.0, 0.0
+        self._paper_extent = np.full((2, 2), np.nan)
         self.time = 0.0
 
     # ---------------------------------------------------------------- the two verbs
@@ -317,6 +326,7 @@ class BipedPlant:
         pb, c, p = self.pb, self.client, self._contact_params
         n = p.segments
         self._paper_forces = np.zeros((2, 2))
+        self._paper_extent = np.full((2, 2), np.nan)
         self._paper_moment = 0.0
         self._paper_normal = 0.0
         for i, link in enumerate(self.foot_links):
@@ -333,14 +343,17 @@ class BipedPlant:
                                       [float(world[k, 0]), float(world[k, 1]), float(world[k, 2])],
                                       pb.WORLD_FRAME, physicsClientId=c)
             self._paper_forces[i] = F.sum(), N.sum()
+            loaded = world[N > 0, 0]
+            self._paper_extent[i] = (loaded.min(), loaded.max()) if loaded.size else (np.nan, np.nan)
             self._paper_moment += float(np.sum(N * world[:, 0]))
             self._paper_normal += float(N.sum())
 
-    def _contact_forces(self):
+    def _contact_forces(self) -> "ContactReading":
+        extent = np.full((2, 2), np.nan)
         if self.settings.contact == "paper":
             normal = self._paper_normal
             cop = self._paper_moment / normal if normal > 1e-9 else float("nan")
-            return self._paper_forces.copy(), cop
+            return ContactReading(self._paper_forces.copy(), cop, self._paper_extent.copy())
         pb, c = self.pb, self.client
         forces = np.zeros((2, 2))
         moment = normal = 0.0
@@ -354,8 +367,11 @@ class BipedPlant:
             forces[leg] += (fx, fn)
             moment += fn * position[0]
             normal += fn
+            if fn > 0:
+                x = position[0]
+                extent[leg] = (np.fmin(extent[leg, 0], x), np.fmax(extent[leg, 1], x))
         cop = moment / normal if normal > 1e-9 else float("nan")
-        return forces, cop
+        return ContactReading(forces, cop, extent)
 
     # ---------------------------------------------------------------- observation
 
@@ -391,8 +407,8 @@ class BipedPlant:
         links = self.pb.getLinkStates(self.robot, self.segment_links, physicsClientId=self.client)
         return np.array([[s[0][0], s[0][2]] for s in links])
 
-    def contact(self) -> tuple[np.ndarray, float]:
-        """Ground force on each foot ((2, 2): legs r, l; x and up, N) and the centre of pressure x."""
+    def contact(self) -> "ContactReading":
+        """Ground force on each foot, the centre of pressure and where each foot is loaded."""
         return self._contact_forces()
 
     def render(self, width: int = 480, height: int = 320, target_x: float = 0.0) -> np.ndarray:

@@ -1,0 +1,130 @@
+"""The one stability verdict of a simulated walk (a plant trace), used by ``cosim simulate``,
+``cosim run --plant`` and the benchmarks alike.
+
+A walk is stable when all of these hold, from the end of the run-up (``motion.run_up``) on:
+
+* it completed: the robot did not fall (trunk pitch or hip height past the plant's limits) and no
+  FMU failed;
+* no loaded foot turned away from its planned pitch by more than ``TILT_LIMIT`` (a foot whose ZMP
+  leaves its sole tips about an edge: the motion the ZMP criterion is there to exclude);
+* no foot slid on the floor by more than ``SLIP_LIMIT`` while carrying load;
+* the **windowed margin** is positive: the margin of the ZMP's running median over ``WINDOW``
+  (centred) against the support polygon.  An impact (a touchdown in a stiff soft contact) moves the
+  kinematic ZMP for a few milliseconds; a median over 50 ms cannot follow a spike shorter than half
+  of it, so impacts do not decide the verdict, a ZMP that stays outside does.
+
+The raw minimum margin is reported beside it, for comparison.  Pure functions over the trace's
+columns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .body import JOINTS, LEGS
+from .kinematics import segment_orientations
+from .motion import stability_margin
+from .zmp import NonFiniteSample, check_finite
+
+WINDOW = 0.05          # s: the ZMP's running median
+TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
+SLIP_LIMIT = 0.01      # m: a loaded foot slid this far on the floor has slipped
+
+
+@dataclass(frozen=True)
+class WalkVerdict:
+    stable: bool
+    reason: str                # why not (empty when stable)
+    completed: bool            # no fall, no FMU failure
+    margin_m: float            # windowed margin's minimum from the run-up on (-inf: no foot on the floor)
+    margin_time_s: float
+    min_margin_m: float        # the raw margin's minimum over the same samples
+    max_tilt_rad: float        # largest turn of a loaded foot away from its planned pitch
+    max_slip_m: float          # largest slide of a loaded foot's contact point
+
+    def as_dict(self) -> dict:
+        return dict(vars(self))
+
+
+def running_median(time: np.ndarray, values: np.ndarray, window: float = WINDOW) -> np.ndarray:
+    """The centred running median of uniformly sampled ``values`` over ``window`` seconds."""
+    if len(time) < 2:
+        return np.asarray(values, float).copy()
+    n = max(1, int(round(window / float(time[1] - time[0]))))
+    return pd.Series(np.asarray(values, float)).rolling(n, center=True, min_periods=1).median().to_numpy()
+
+
+def foot_tilt(table: dict, motion: dict) -> np.ndarray:
+    """Per sample, the largest turn of a loaded foot away from its planned pitch (rad); 0 where
+    no foot is loaded.  The planned pitch is the reference joints' foot with the trunk upright."""
+    n = len(table["time"])
+    planned = segment_orientations(np.zeros(n), {j: table[f"{j}_ref"] for j in JOINTS})
+    tilt = np.zeros(n)
+    for leg in LEGS:
+        on = motion[f"contact_{leg}"] > 0
+        turn = np.abs(motion[f"foot_{leg}_theta"] - planned[leg]["foot"])
+        tilt = np.where(on, np.maximum(tilt, turn), tilt)
+    return tilt
+
+
+def foot_slip(table: dict) -> np.ndarray:
+    """Per sample, how far a loaded foot's contact point has slid since it was set down: while
+    the same points carry it (its heel and toe, or one of them), their x should stay put."""
+    n = len(table["time"])
+    slip = np.zeros(n)
+    for leg in LEGS:
+        lo, hi = table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"]
+        loaded = np.isfinite(lo) & np.isfinite(hi)
+        # which points carry it: one (a rolling foot) or two far apart (a flat one)
+        kind = np.where(loaded, np.where(hi - lo > 1e-3, 2, 1), 0)
+        start = 0
+        for k in range(1, n + 1):
+            if k == n or kind[k] != kind[start]:
+                if kind[start]:
+                    seg = slice(start, k)
+                    drift = np.maximum(np.abs(lo[seg] - lo[start]), np.abs(hi[seg] - hi[start]))
+                    slip[seg] = np.maximum(slip[seg], drift)
+                start = k
+    return slip
+
+
+def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start: float) -> WalkVerdict:
+    """The verdict of a simulated walk: ``table`` is the plant's trace, ``motion`` its
+    ``trace_motion``; ``completed`` and ``failure`` are the run's (a fall or an FMU error);
+    ``start`` the end of the run-up.  A NaN sample in the window is an error (``NonFiniteSample``)."""
+    t = table["time"]
+    keep = t >= start
+    nothing = float("nan")
+    if not completed or not keep.any():
+        reason = failure or f"the walk ended at t = {t[-1] if len(t) else 0.0:.3f} s, before its run-up did"
+        return WalkVerdict(False, reason, completed, nothing, nothing, nothing, nothing, nothing)
+    tw = t[keep]
+    zmp = motion["zmp_x"][keep]
+    check_finite(tw, zmp, "the simulated ZMP (Eq 6)")
+    lo, hi = motion["support_min_x"][keep], motion["support_max_x"][keep]
+    raw = stability_margin(zmp, lo, hi)
+    windowed = stability_margin(running_median(tw, zmp), lo, hi)
+    check_finite(tw, windowed, "the windowed ZMP margin", infinite_ok=True)
+    i = int(np.argmin(windowed))
+    tilt = foot_tilt(table, motion)[keep]
+    slip = foot_slip(table)[keep]
+    reason = ""
+    if not windowed[i] > 0:
+        reason = ("no foot is on the floor" if np.isneginf(windowed[i]) else
+                  f"the ZMP (a {WINDOW * 1000:g} ms running median) leaves the support polygon by "
+                  f"{-windowed[i] * 1000:.1f} mm") + f" at t = {tw[i]:.3f} s"
+    elif tilt.max() > TILT_LIMIT:
+        k = int(np.argmax(tilt))
+        reason = f"a loaded foot tips {np.degrees(tilt[k]):.1f} deg from its planned pitch at t = {tw[k]:.3f} s " \
+                 f"(limit {np.degrees(TILT_LIMIT):g} deg)"
+    elif slip.max() > SLIP_LIMIT:
+        k = int(np.argmax(slip))
+        reason = f"a loaded foot slides {slip[k] * 1000:.1f} mm at t = {tw[k]:.3f} s (limit {SLIP_LIMIT * 1000:g} mm)"
+    return WalkVerdict(not reason, reason, True, float(windowed[i]), float(tw[i]), float(raw.min()),
+                       float(tilt.max()), float(slip.max()))
+
+
+__all__ = ["NonFiniteSample", "SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict"]

@@ -1,0 +1,100 @@
+"""The one stability verdict of a simulated walk (cosim.model.verdict), on synthetic traces whose
+answer is known, and on walks of the plant that fall and that do not."""
+
+import numpy as np
+import pytest
+
+from cosim.model.body import JOINTS, LEGS
+from cosim.model.kinematics import segment_orientations
+from cosim.model.verdict import SLIP_LIMIT, TILT_LIMIT, WINDOW, running_median, walk_verdict
+from cosim.model.zmp import NonFiniteSample
+
+RATE = 1000.0
+
+
+def _walk(seconds=2.0):
+    """A flat double stance on feet from x = -0.05 to 0.05 m, the ZMP at 0: 50 mm of margin."""
+    t = np.arange(int(seconds * RATE) + 1) / RATE
+    n = len(t)
+    table = {"time": t}
+    for j in JOINTS:
+        table[f"{j}_ref"] = np.full(n, 0.1 if j.startswith("knee") else 0.0)
+    planned = segment_orientations(np.zeros(n), {j: table[f"{j}_ref"] for j in JOINTS})
+    motion = {"zmp_x": np.zeros(n), "support_min_x": np.full(n, -0.05), "support_max_x": np.full(n, 0.05)}
+    for leg, x in (("r", -0.05), ("l", 0.0)):
+        table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"] = np.full(n, x), np.full(n, x + 0.05)
+        motion[f"contact_{leg}"] = np.ones(n)
+        motion[f"foot_{leg}_theta"] = planned[leg]["foot"].copy()
+    return table, motion
+
+
+def test_a_steady_stance_is_stable_with_its_margin():
+    table, motion = _walk()
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.reason == "" and v.margin_m == pytest.approx(0.05) and v.min_margin_m == pytest.approx(0.05)
+    assert v.max_tilt_rad == pytest.approx(0.0, abs=1e-12) and v.max_slip_m == 0.0
+
+
+def test_an_impact_spike_does_not_decide_but_a_lasting_excursion_does():
+    table, motion = _walk()
+    spike = (table["time"] >= 1.0) & (table["time"] < 1.0 + 0.4 * WINDOW)  # shorter than half the window
+    motion["zmp_x"][spike] = 0.2
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.min_margin_m == pytest.approx(-0.15) and v.margin_m == pytest.approx(0.05)
+    lasting = (table["time"] >= 1.0) & (table["time"] < 1.0 + 2 * WINDOW)
+    motion["zmp_x"][lasting] = 0.2
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert not v.stable and v.margin_m == pytest.approx(-0.15) and "leaves the support polygon by 150.0 mm" in v.reason
+
+
+def test_a_fall_is_unstable_whatever_the_margin():
+    table, motion = _walk()
+    v = walk_verdict(table, motion, False, "fallen at t = 1.310 s: trunk pitch 57 deg", 0.1)
+    assert not v.stable and not v.completed and v.reason.startswith("fallen at t = 1.310 s")
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_a_tipping_foot_is_unstable(leg):
+    table, motion = _walk()
+    motion[f"foot_{leg}_theta"][1500:] += 1.5 * TILT_LIMIT
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert not v.stable and "tips 7.5 deg" in v.reason and v.max_tilt_rad == pytest.approx(1.5 * TILT_LIMIT)
+    motion[f"contact_{leg}"][1500:] = 0  # a swinging foot may turn as it likes
+    assert walk_verdict(table, motion, True, "", 0.1).stable
+
+
+def test_a_sliding_foot_is_unstable_and_a_new_footing_is_not_a_slide():
+    table, motion = _walk()
+    drift = np.clip((table["time"] - 1.0) * 0.05, 0, None)  # 5 cm/s from t = 1 s
+    table["contact_r_xmin"] = table["contact_r_xmin"] + drift
+    table["contact_r_xmax"] = table["contact_r_xmax"] + drift
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert not v.stable and "slides" in v.reason and v.max_slip_m == pytest.approx(0.05, abs=1e-6)
+    table, motion = _walk()
+    table["contact_r_xmin"][1000:1010] = np.nan  # lifted ...
+    table["contact_r_xmax"][1000:1010] = np.nan
+    table["contact_r_xmin"][1010:] += 0.1  # ... and set down 10 cm further on
+    table["contact_r_xmax"][1010:] += 0.1
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.max_slip_m < SLIP_LIMIT
+
+
+def test_no_foot_on_the_floor_is_unstable_and_a_nan_is_an_error():
+    table, motion = _walk()
+    motion["support_min_x"][1200:1300], motion["support_max_x"][1200:1300] = np.inf, -np.inf
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert not v.stable and v.reason.startswith("no foot is on the floor at t = 1.2")
+    table, motion = _walk()
+    motion["zmp_x"][777] = np.nan
+    with pytest.raises(NonFiniteSample, match=r"the simulated ZMP \(Eq 6\) is not finite \(nan\) at t = 0\.777 s"):
+        walk_verdict(table, motion, True, "", 0.1)
+
+
+def test_the_running_median_is_time_shift_and_mirror_invariant():
+    rng = np.random.default_rng(3)
+    t = np.arange(500) / RATE
+    z = rng.normal(size=500)
+    m = running_median(t, z)
+    assert running_median(t + 7.0, z) == pytest.approx(m)
+    assert running_median(t, -z) == pytest.approx(-m)
+    assert running_median(t, np.full(500, 0.3)) == pytest.approx(np.full(500, 0.3))
