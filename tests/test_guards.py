@@ -310,3 +310,12 @@ def test_an_executor_that_cannot_run_is_refused_before_the_sweep_writes(args, ex
 def test_bench_refuses_a_step_count_below_one():
     run = cosim("bench", str(PAPER), "--steps", "0")
     assert run.returncode == 2 and "--steps: 0: must be at least 1" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_flat_feet_with_a_roll_angle_is_one_line(tmp_path):
+    run = cosim("pattern", str(PAPER), "--set", "gait.feet=flat", "--set", "gait.human.toe_off_angle=0.3",
+                "--out", str(tmp_path / "o"))
+    assert run.returncode == 2 and not (tmp_path / "o").exists()
+    assert run.stderr.strip().splitlines() == [
+        f"cosim: error: {PAPER}: gait.human.toe_off_angle = 0.3 rad contradicts gait.feet = flat (its feet have no "
+        "roll; leave it out, or set gait.feet: rolling)"]

@@ -12,7 +12,7 @@ TRACE_COLUMNS = (
     + [f"{s}_{c}" for s in ("trunk", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l")
        for c in ("x", "y", "theta")]
     + ["hip_x", "hip_y", "ankle_r_x", "ankle_r_y", "ankle_l_x", "ankle_l_y",
-       "zmp_x", "support_min_x", "support_max_x", "margin"])
+       "zmp_x", "support_min_x", "support_max_x", "margin", "evaluated"])
 
 
 def test_ik_round_trip():
@@ -141,7 +141,8 @@ def test_touching_is_between_the_papers_rule_and_no_wider(paper_gait, paper_body
 
 def test_a_phase_that_begins_at_the_last_sample_gives_a_finite_margin(paper_body):
     """At double support 0.5 of 2.5 steps the right foot's swing begins at the pattern's last
-    sample: a phase of one sample joins the one before it, so no margin sample is NaN."""
+    sample: a phase of one sample, an instant with no Eq 6 value, which the margin leaves out by
+    name (the ``evaluated`` column) rather than reading NaN as a verdict."""
     from pathlib import Path
 
     from cosim.model.setup import pattern_of, setup
@@ -152,9 +153,10 @@ def test_a_phase_that_begins_at_the_last_sample_gives_a_finite_margin(paper_body
                    ["gait.double_support_fraction=0.5"]))
     p = pattern_of(s, 0.025, 0.015)
     assert phase_starts(p.contact)[-1] == len(p.time) - 1  # the case: a phase of one sample at the end
-    assert np.all(np.isfinite(p.columns["zmp_x"])) and np.all(np.isfinite(p.margin))
-    margin, _ = p.min_margin()
-    assert np.isfinite(margin)
+    assert p.columns["evaluated"].tolist() == [1.0] * (len(p.time) - 1) + [0.0]  # that sample is an instant
+    assert np.all(np.isfinite(p.columns["zmp_x"][:-1])) and np.isnan(p.columns["zmp_x"][-1])
+    margin, when = p.min_margin()
+    assert np.isfinite(margin) and margin == pytest.approx(np.min(p.margin[:-1])) and when < p.time[-1]
 
 
 def test_a_nan_margin_is_an_error_naming_its_time(paper_gait, paper_body):

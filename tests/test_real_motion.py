@@ -122,3 +122,41 @@ def test_support_passes_when_the_chain_puts_the_foot_down(long_walk):
     assert len(real) == len(planned) - 1 or len(real) == len(planned)
     np.testing.assert_allclose(real[:2], planned[:2] + 0.7, atol=1.5e-3)
     assert set(np.unique(motion.contact["l"])) <= {SWING, TOE, HEEL, 3}
+
+
+# ---------------------------------------------------------------- flat feet
+
+@pytest.fixture(scope="module")
+def flat_walk():
+    """A flat-footed gait on short steps (6 cm: a front heel stands behind the rear toe, the feet
+    side by side) at Tc = 6 s, the paper's delay actuators."""
+    s = setup(load(ROOT / "scenarios" / "flat.yaml"))
+    return s, pattern_of(s, 0.01, 0.01)
+
+
+def test_flat_feet_the_plans_own_joints_give_the_plan_back(flat_walk):
+    s, pattern = flat_walk
+    assert np.abs(pattern.columns["foot_r_theta"]).max() < 1e-12  # flat from landing to lift-off
+    motion = rebuild(s, pattern, {j: pattern.columns[j] for j in JOINTS})
+    for column in ["hip_x", "hip_y", "trunk_theta"] + [f"{n}_{c}" for n in SEGMENT_NAMES for c in ("x", "y")]:
+        assert motion.columns[column] == pytest.approx(pattern.columns[column], abs=1e-12), column
+    assert motion.min_sole_height > -1e-12 and motion.max_slip < 1e-12
+    for leg in ("r", "l"):  # the rear foot supports until it lifts, as planned
+        assert np.mean((motion.contact[leg] != SWING) == (pattern.contact[leg] != SWING)) > 0.999
+    evaluated = (motion.columns["evaluated"] > 0) & (pattern.columns["evaluated"] > 0)
+    assert motion.columns["margin"][evaluated] == pytest.approx(pattern.columns["margin"][evaluated], abs=1e-9)
+
+
+def test_flat_feet_the_delayed_chain_stays_on_the_floor_where_the_plant_walks(flat_walk, tmp_path):
+    """The paper's delay on flat feet: the fast path's rebuilt chain keeps every sole within 1 mm of
+    the floor (it put one 38 mm under when it took the front heel for the rear foot's), and the
+    full co-simulation walks the same pattern to its end."""
+    from cosim.commands.simulate import run_simulation
+    from cosim.filter import absolute_fmus, evaluate_candidate
+
+    s, pattern = flat_walk
+    fast = evaluate_candidate(absolute_fmus(s.scenario.data), s.scenario.source, 0.01, 0.01)
+    assert fast.min_sole_height_m >= -1e-3, fast
+    sim = run_simulation(load(ROOT / "scenarios" / "flat.yaml", ["plant.gif=false"]), tmp_path, 0.01, 0.01, frames=False)
+    assert sim.run.result.completed and sim.summary["simulation"]["walked_distance_m"] > \
+        0.9 * sim.summary["simulation"]["planned_distance_m"]

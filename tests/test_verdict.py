@@ -23,6 +23,7 @@ def _walk(seconds=2.0):
     motion = {"zmp_x": np.zeros(n), "support_min_x": np.full(n, -0.05), "support_max_x": np.full(n, 0.05)}
     for leg, x in (("r", -0.05), ("l", 0.0)):
         table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"] = np.full(n, x), np.full(n, x + 0.05)
+        table[f"contact_{leg}_fy"] = np.full(n, 4.9)
         motion[f"contact_{leg}"] = np.ones(n)
         motion[f"foot_{leg}_theta"] = planned[leg]["foot"].copy()
     return table, motion
@@ -59,7 +60,10 @@ def test_a_tipping_foot_is_unstable(leg):
     motion[f"foot_{leg}_theta"][1500:] += 1.5 * TILT_LIMIT
     v = walk_verdict(table, motion, True, "", 0.1)
     assert not v.stable and "tips 7.5 deg" in v.reason and v.max_tilt_rad == pytest.approx(1.5 * TILT_LIMIT)
-    motion[f"contact_{leg}"][1500:] = 0  # a swinging foot may turn as it likes
+    table[f"contact_{leg}_fy"][1500:] = 1.0  # a lightly loaded foot (landing) may turn as it likes ...
+    assert walk_verdict(table, motion, True, "", 0.1).stable
+    table[f"contact_{leg}_fy"][1500:] = 4.9
+    motion[f"contact_{leg}"][1500:] = 0  # ... and so may a swinging one
     assert walk_verdict(table, motion, True, "", 0.1).stable
 
 

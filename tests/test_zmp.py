@@ -43,19 +43,13 @@ def test_margin_sign():
     assert m == pytest.approx([0.05, -0.01, -0.1])
 
 
-def test_phases_shorter_than_the_stencil_join_a_neighbour():
-    from cosim.model.zmp import phase_bounds
+def test_phases_shorter_than_the_stencil_are_instants():
+    from cosim.model.zmp import instants, phasewise_second_derivative
 
-    assert phase_bounds(20, [10]) == [(0, 10), (10, 20)]
-    assert phase_bounds(20, [19]) == [(0, 20)]           # a phase at the last sample
-    assert phase_bounds(20, [2]) == [(0, 20)]             # the first phase too short: it joins the next
-    assert phase_bounds(20, [8, 9, 10]) == [(0, 10), (10, 20)]  # a foot bouncing for two samples: it joins the phase before
-    assert phase_bounds(3, []) == [(0, 3)]
-
-
-def test_second_derivative_has_no_nan_once_phases_are_merged():
-    from cosim.model.zmp import phasewise_second_derivative
-
+    assert not instants(20, [10]).any()
+    assert np.flatnonzero(instants(20, [19])).tolist() == [19]         # a phase at the last sample
+    assert np.flatnonzero(instants(20, [2])).tolist() == [0, 1]         # the first phase too short
+    assert np.flatnonzero(instants(20, [8, 9, 10])).tolist() == [8, 9]  # a foot bouncing for two samples
     t = np.arange(50) * 0.01
     out = phasewise_second_derivative(t ** 2, 0.01, [10, 11, 49])
-    assert np.all(np.isfinite(out)) and out == pytest.approx(np.full(50, 2.0))
+    assert np.isnan(out[[10, 49]]).all() and out[~instants(50, [10, 11, 49])] == pytest.approx(np.full(48, 2.0))

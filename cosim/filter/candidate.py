@@ -224,7 +224,8 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])
     detail.real_joints, detail.real_motion = real, motion.columns
-    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], run_up(s.gait))
+    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], run_up(s.gait),
+                                                 motion.columns["evaluated"])
     result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
     if motion.min_sole_height < -SOLE_TOLERANCE:
         k = int(np.argmin(motion.columns["lowest_sole_y"]))

@@ -13,7 +13,7 @@ import numpy as np
 from .body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, segment_orientations,
                          segment_positions, toe_local)
-from .zmp import GRAVITY, NonFiniteSample, check_finite, phase_starts, stability_margin, zmp_of_segments
+from .zmp import GRAVITY, NonFiniteSample, check_finite, instants, phase_starts, stability_margin, zmp_of_segments
 
 # contact codes per foot
 SWING, TOE, HEEL, FLAT = 0, 1, 2, 3
@@ -62,14 +62,20 @@ def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
     return lo, hi
 
 
-def contact_interval(contact: dict, extent: dict):
-    """Support polygon (its x extent) of a simulated walk from the points where the floor pushes
-    on each foot (the plant's contact points): ``extent[leg]`` is (first x, last x) of a foot's
-    loaded points, NaN where it carries none; ``contact[leg]`` whether it carries load."""
+def contact_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict, extent: dict):
+    """Support polygon (its x extent) of a simulated walk by the ``touching`` rule: a loaded foot
+    (``contact[leg]``) flat within ``FLAT_FOOT_PITCH`` supports heel to toe, as in the plan; a
+    pitched one where the floor pushes on it, ``extent[leg]`` (first x, last x of its loaded
+    contact points, NaN where none: the plant's contact points)."""
     lo = np.full(next(iter(contact.values())).shape, np.inf)
     hi = np.full_like(lo, -np.inf)
     for leg, on in contact.items():
         first, last = extent[leg]
+        flat = np.abs(pitches[leg]) <= FLAT_FOOT_PITCH
+        heel_x = foot_point(ankles[leg], pitches[leg], heel_local(body))[0]
+        toe_x = foot_point(ankles[leg], pitches[leg], toe_local(body))[0]
+        first = np.where(flat, np.minimum(heel_x, toe_x), first)
+        last = np.where(flat, np.maximum(heel_x, toe_x), last)
         on = (on != SWING) & np.isfinite(first) & np.isfinite(last)
         lo = np.where(on, np.minimum(lo, first), lo)
         hi = np.where(on, np.maximum(hi, last), hi)
@@ -77,9 +83,11 @@ def contact_interval(contact: dict, extent: dict):
 
 
 def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
-         contact: dict, starts: list[int] | None = None) -> np.ndarray:
-    return zmp_of_segments(body.masses(), body.inertias(), x, y, theta, float(time[1] - time[0]),
-                           phase_starts(contact) if starts is None else starts)
+         contact: dict, starts: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eq 6's ZMP and where it is evaluated (1; 0 at the ``zmp.instants`` of a contact change)."""
+    starts = phase_starts(contact) if starts is None else starts
+    zmp = zmp_of_segments(body.masses(), body.inertias(), x, y, theta, float(time[1] - time[0]), starts)
+    return zmp, (~instants(len(time), starts)).astype(float)
 
 
 def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np.ndarray,
@@ -102,13 +110,15 @@ def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np
     cols["hip_x"], cols["hip_y"] = hip
     for leg in LEGS:
         cols[f"ankle_{leg}_x"], cols[f"ankle_{leg}_y"] = pos[f"ankle_{leg}"]
-    zmp = _eq6(body, time, np.stack([pos[n][0] for n in SEGMENT_NAMES]), np.stack([pos[n][1] for n in SEGMENT_NAMES]),
-               np.stack([orient[n] for n in SEGMENT_NAMES]), contact, starts)
+    zmp, evaluated = _eq6(body, time, np.stack([pos[n][0] for n in SEGMENT_NAMES]),
+                          np.stack([pos[n][1] for n in SEGMENT_NAMES]), np.stack([orient[n] for n in SEGMENT_NAMES]),
+                          contact, starts)
     ankles = {leg: pos[f"ankle_{leg}"] for leg in LEGS}
     feet = {leg: legs[leg]["foot"] for leg in LEGS}
     lo, hi = support_interval(body, ankles, feet, contact, polygon)
     cols["zmp_x"], cols["support_min_x"], cols["support_max_x"] = zmp, lo, hi
     cols["margin"] = stability_margin(zmp, lo, hi)
+    cols["evaluated"] = evaluated
     return cols
 
 
@@ -139,16 +149,18 @@ def trace_motion(body: BodyModel, table: dict[str, np.ndarray],
         on = table[f"contact_{leg}_fy"] > CONTACT_THRESHOLD * weight
         contact[leg] = np.where(on, FLAT, SWING)
         out[f"contact_{leg}"] = on.astype(float)
-    zmp = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
-               np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]), np.stack([theta[n] for n in SEGMENT_NAMES]), contact)
+    zmp, evaluated = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
+                          np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]),
+                          np.stack([theta[n] for n in SEGMENT_NAMES]), contact)
     if polygon == "touching":  # where the floor pushes on each foot, as the plant reports it
-        lo, hi = contact_interval(contact, {leg: (table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"])
-                                            for leg in LEGS})
+        lo, hi = contact_interval(body, ankles, pitches, contact,
+                                  {leg: (table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"]) for leg in LEGS})
     else:
         lo, hi = support_interval(body, ankles, pitches, contact, polygon)
     out["zmp_x"] = zmp
     out["support_min_x"], out["support_max_x"] = lo, hi
     out["margin"] = stability_margin(zmp, lo, hi)
+    out["evaluated"] = evaluated
     for name, values in theta.items():
         out[f"{name}_theta"] = values
     # the sole's corners (the contact spheres' centres are at the sole's height less their radius)
@@ -163,10 +175,14 @@ def run_up(gait) -> float:
     return max(SETTLE, gait.double_support_time)
 
 
-def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, what: str = "the ZMP margin") -> float:
-    """The smallest margin from ``start`` on (-inf where no foot supports); a NaN sample there is
-    an error naming it (``NonFiniteSample``), and so is a window with no sample."""
+def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, evaluated: np.ndarray | None = None,
+                          what: str = "the ZMP margin") -> float:
+    """The smallest margin from ``start`` on (-inf where no foot supports) over the samples where
+    Eq 6 is ``evaluated`` (not the instants of a contact change); a NaN sample among them is an
+    error naming it (``NonFiniteSample``), and so is a window with no sample."""
     keep = time >= start
+    if evaluated is not None:
+        keep &= np.asarray(evaluated) > 0
     if not keep.any():
         raise NonFiniteSample(f"{what}: no sample after t = {start:.3f} s (the run ended at "
                               f"t = {time[-1] if len(time) else 0.0:.3f} s)")

@@ -36,9 +36,10 @@ class Pattern:
 
     def min_margin(self) -> tuple[float, float]:
         """The smallest margin and its time; a NaN sample is an error (``NonFiniteSample``)."""
-        check_finite(self.time, self.columns["zmp_x"], "the planned ZMP (Eq 6)")
-        check_finite(self.time, self.margin, "the planned ZMP margin", infinite_ok=True)
-        i = int(np.argmin(self.margin))
+        evaluated = self.columns["evaluated"] > 0  # not at the instants of a contact change
+        check_finite(self.time, self.columns["zmp_x"], "the planned ZMP (Eq 6)", where=evaluated)
+        check_finite(self.time, self.margin, "the planned ZMP margin", infinite_ok=True, where=evaluated)
+        i = int(np.argmin(np.where(evaluated, self.margin, np.inf)))
         return float(self.margin[i]), float(self.time[i])
 
 

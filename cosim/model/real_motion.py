@@ -155,10 +155,12 @@ class _Walker:
 
     def _double(self, k: int) -> None:
         c = self.chain
-        if c.xs[self.front.leg][self.front.name][k] < c.xs[self.rear.leg][self.rear.name][k]:
-            # the chain has put the front foot's pivot behind the rear one's: they change roles
+        if c.xs[self.front.leg]["ankle"][k] < c.xs[self.rear.leg]["ankle"][k]:
+            # the chain has put the front foot behind the rear one: they change roles (by the
+            # ankles: on short steps a front heel can stand behind the rear toe, feet side by side)
             self.rear, self.front = self.front, self.rear
             self.front_least = math.inf
+            self.breaks.append(k)  # the pivots change: a new contact phase for Eq 6's derivatives
         w = _smooth((self.time[k] - self.touchdown) / self.td) if self.td > 0 else 1.0
         hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
         rear = self.rear
@@ -181,7 +183,8 @@ class _Walker:
             # (it turns it back up): the weight is on it, and from the next sample on it stands
             # flat about its pivot while the rear foot leaves the floor
             self.slips.append(slip)
-            self._begin_single(self.front)
+            self._begin_single(self.front, self.rear)
+            self.breaks.append(k + 1)  # the front foot settles flat from the next sample: a new phase
         else:
             self.slips[-1] = max(self.slips[-1], slip)
         self.hip[:, k], self.theta[k] = hip, theta
@@ -193,11 +196,14 @@ class _Walker:
             return FLAT
         return HEEL if pivot.name == "heel" else TOE
 
-    def _begin_single(self, pivot: _Pivot) -> None:
-        """Single support on the foot of ``pivot``, flat, the pivot it came down about staying put."""
+    def _begin_single(self, pivot: _Pivot, rear: _Pivot | None = None) -> None:
+        """Single support on the foot of ``pivot``, flat, the pivot it came down about staying put;
+        the ``rear`` foot still touches the floor (and supports) until the chain lifts it off."""
         self.stance, self.airborne, self.swing_low, self.descending = pivot.leg, False, math.inf, False
         local = heel_local(self.chain.body) if pivot.name == "heel" else toe_local(self.chain.body)
         self.anchor = (float(pivot.floor_x - local[0]), float(-local[1]))
+        self.rear_floor_x = None if rear is None else rear.floor_x
+        self.rear_name = None if rear is None else rear.name
 
     def _single(self, k: int) -> None:
         c, s = self.chain, self.stance
@@ -209,6 +215,17 @@ class _Walker:
         low = min(heights, key=heights.get)
         lowest, before, was_descending = heights[low], self.swing_low, self.descending
         self.swing_low, self.descending = lowest, lowest < before
+        if not self.airborne and lowest <= TOUCH and self.rear_floor_x is not None:
+            # the rear foot has not yet left the floor (a flat-footed double support: the weight
+            # is on the front foot, flat, and the rear one still supports where it touches, or is
+            # pressed into, the floor); its pivot sliding over the floor is the feet's slide.  A
+            # rear foot the chain holds just above the floor supports nothing (conservative) but
+            # may come back down, until it has risen past SOLE_TOLERANCE
+            self.contact[swing][k] = self._code(_Pivot(swing, low, 0.0), k, theta)
+            x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
+            self.slips[-1] = max(self.slips[-1], abs(x - self.rear_floor_x))
+        if lowest > SOLE_TOLERANCE:
+            self.rear_floor_x = None  # it has left the floor: it supports no more
         if lowest > LANDING:
             self.airborne = True  # a foot lands only after it has left the floor
         closest = was_descending and not self.descending and before <= LANDING

@@ -28,9 +28,16 @@ def setup(scenario: Scenario) -> Setup:
     body = body_model(scenario["robot"]["height"], scenario["robot"]["mass"])
     human = winter_gait()
     g = scenario["gait"]
+    overrides = dict(g["human"])
+    if g["feet"] == "flat":  # no roll over the toe or the heel: the feet land and lift off flat
+        for key in ("toe_off_angle", "heel_strike_angle"):
+            if overrides.get(key):
+                raise UserError(f"{scenario.source}: gait.human.{key} = {overrides[key]:g} rad contradicts "
+                                "gait.feet = flat (its feet have no roll; leave it out, or set gait.feet: rolling)")
+            overrides[key] = 0.0
     try:
         gait = scale_to_robot(human.normalised, body, g["cycle_time"], g["step_length"],
-                              g["double_support_fraction"], g["swing_exponent"], g["human"])
+                              g["double_support_fraction"], g["swing_exponent"], overrides)
         gait.check()
     except PatternError as exc:
         raise UserError(f"{scenario.source}: gait: {exc}") from None

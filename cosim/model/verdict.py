@@ -5,8 +5,9 @@ A walk is stable when all of these hold, from the end of the run-up (``motion.ru
 
 * it completed: the robot did not fall (trunk pitch or hip height past the plant's limits) and no
   FMU failed;
-* no loaded foot turned away from its planned pitch by more than ``TILT_LIMIT`` (a foot whose ZMP
-  leaves its sole tips about an edge: the motion the ZMP criterion is there to exclude);
+* no foot carrying the robot (half the floor's push or more) turned away from its planned pitch by
+  more than ``TILT_LIMIT`` (a foot whose ZMP leaves its sole tips about an edge: the motion the ZMP
+  criterion is there to exclude);
 * no foot slid on the floor by more than ``SLIP_LIMIT`` while carrying load;
 * the **windowed margin** is positive: the margin of the ZMP's running median over ``WINDOW``
   (centred) against the support polygon.  An impact (a touchdown in a stiff soft contact) moves the
@@ -58,13 +59,16 @@ def running_median(time: np.ndarray, values: np.ndarray, window: float = WINDOW)
 
 
 def foot_tilt(table: dict, motion: dict) -> np.ndarray:
-    """Per sample, the largest turn of a loaded foot away from its planned pitch (rad); 0 where
-    no foot is loaded.  The planned pitch is the reference joints' foot with the trunk upright."""
+    """Per sample, the largest turn away from its planned pitch (rad) of a foot that carries the
+    robot (at least half of the floor's normal force: a foot landing, still lightly loaded, may
+    slap down as it likes); 0 where none does.  The planned pitch is the reference joints' foot
+    with the trunk upright."""
     n = len(table["time"])
     planned = segment_orientations(np.zeros(n), {j: table[f"{j}_ref"] for j in JOINTS})
+    total = sum(np.maximum(table[f"contact_{leg}_fy"], 0.0) for leg in LEGS)
     tilt = np.zeros(n)
     for leg in LEGS:
-        on = motion[f"contact_{leg}"] > 0
+        on = (motion[f"contact_{leg}"] > 0) & (table[f"contact_{leg}_fy"] >= 0.5 * total) & (total > 0)
         turn = np.abs(motion[f"foot_{leg}_theta"] - planned[leg]["foot"])
         tilt = np.where(on, np.maximum(tilt, turn), tilt)
     return tilt
@@ -97,6 +101,8 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
     ``start`` the end of the run-up.  A NaN sample in the window is an error (``NonFiniteSample``)."""
     t = table["time"]
     keep = t >= start
+    if "evaluated" in motion:  # not at the instants of a contact change (zmp.instants)
+        keep &= motion["evaluated"] > 0
     nothing = float("nan")
     if not completed or not keep.any():
         reason = failure or f"the walk ended at t = {t[-1] if len(t) else 0.0:.3f} s, before its run-up did"

@@ -56,25 +56,27 @@ STENCIL = 4  # samples: the one-sided stencil of ``second_derivative``
 
 
 def phase_bounds(n: int, starts: list[int]) -> list[tuple[int, int]]:
-    """The contact phases of ``n`` samples beginning at ``starts``, as (first, end) index pairs;
-    a phase shorter than the ``STENCIL`` (a foot bouncing for a sample or two, a phase that
-    begins at the run's last sample) joins the phase before it, the first one the phase after."""
+    """The contact phases of ``n`` samples beginning at ``starts``, as (first, end) index pairs."""
     cuts = [0] + sorted({int(s) for s in starts if 0 < s < n}) + [n]
-    phases = [[a, b] for a, b in zip(cuts[:-1], cuts[1:])]
-    merged: list[list[int]] = []
-    for a, b in phases:
-        if merged and (b - a < STENCIL or merged[-1][1] - merged[-1][0] < STENCIL):
-            merged[-1][1] = b
-        else:
-            merged.append([a, b])
-    return [(a, b) for a, b in merged]
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
+def instants(n: int, starts: list[int]) -> np.ndarray:
+    """Samples in a contact phase shorter than the ``STENCIL``: instants of a contact change (a
+    foot landing flat as the other lifts, a bounce, a phase that begins at the run's last
+    sample), where the motion's velocity can jump and Eq 6 has no acceleration to use."""
+    mask = np.zeros(n, bool)
+    for a, b in phase_bounds(n, starts):
+        if b - a < STENCIL:
+            mask[a:b] = True
+    return mask
 
 
 def phasewise_second_derivative(values: np.ndarray, dt: float, starts: list[int]) -> np.ndarray:
-    """Second time derivative within each contact phase (phases begin at ``starts``, merged by
-    ``phase_bounds``): a stencil never straddles a lasting contact change, where a foot's
-    touchdown or lift-off can make the velocity jump (an impact, whose impulse Eq 6 does not
-    describe).  Only a run shorter than the stencil has no derivative (NaN)."""
+    """Second time derivative within each contact phase (phases begin at ``starts``): a stencil
+    never straddles a contact change, where a foot's touchdown or lift-off can make the velocity
+    jump (an impact, whose impulse Eq 6 does not describe).  The ``instants`` (phases shorter than
+    the stencil) have none: NaN there, which every margin leaves out by name (``evaluated``)."""
     v = np.asarray(values, float)
     out = np.full_like(v, np.nan)
     for a, b in phase_bounds(v.shape[-1], list(starts)):
@@ -88,11 +90,15 @@ class NonFiniteSample(UserError, ValueError):
     naming the quantity and the time (exit 2); a sweep records it as that candidate's error."""
 
 
-def check_finite(time: np.ndarray, values: np.ndarray, what: str, infinite_ok: bool = False) -> None:
+def check_finite(time: np.ndarray, values: np.ndarray, what: str, infinite_ok: bool = False,
+                 where: np.ndarray | None = None) -> None:
     """Refuse a NaN sample (and an infinite one unless ``infinite_ok``: a margin is -inf where no
-    foot supports, a verdict of its own), naming what it is, the first such time and sample."""
+    foot supports, a verdict of its own) among the samples ``where`` (default: all), naming what
+    it is, the first such time and sample."""
     values = np.asarray(values, float)
     bad = np.isnan(values) if infinite_ok else ~np.isfinite(values)
+    if where is not None:
+        bad &= where
     if bad.any():
         k = int(np.argmax(bad))
         raise NonFiniteSample(f"{what} is not finite ({values[k]}) at t = {time[k]:.3f} s (sample {k} of {len(values)})")

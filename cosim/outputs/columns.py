@@ -31,6 +31,8 @@ RULES: list[tuple[str, str, str, str]] = [
      "no foot supports: the first sample of a simulation, before contact)", "evaluation"),
     ("margin", "m", "ZMP stability margin: distance inside the support polygon (negative outside; blank where "
      "there is no polygon)", "evaluation"),
+    ("evaluated", "1", "1 where Eq 6 is evaluated, 0 at the instants of a contact change (a contact phase "
+     "shorter than the 4-point stencil: the velocity may jump there, and margins leave these out)", "evaluation"),
     ("zmp_cop_x", "m", "centre of pressure of the contact forces (blank without contact)", "plant"),
     ("contact_(?P<f>r|l)_(?P<c>fx|fy)", "N", "contact force on foot {f}, component {c}", "plant"),
     ("contact_(?P<f>r|l)_(?P<c>xmin|xmax)", "m", "{c}: first or last x of the points where the floor pushes on "
