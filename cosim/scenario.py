@@ -261,7 +261,9 @@ def _sizes(data: dict):
     pattern's samples, a co-simulation's physics steps (each key path that sets it)."""
     g, f, p = data["gait"], data["filter"], data["plant"]
     per_side = math.floor(g["step_length"] / 2 / f["resolution"] + 1e-9) + 1
-    duration = g["cycles"] * g["cycle_time"]
+    from .model.pattern import walk_duration
+
+    duration = walk_duration(g)
     yield ("filter", "resolution"), "the sweep's candidates", float(per_side) ** 2, LIMITS["candidates"]
     yield ("gait", "sample_rate"), "a pattern's samples (gait.cycles x cycle_time x sample_rate)", \
         duration * g["sample_rate"], LIMITS["samples"]

@@ -17,13 +17,16 @@ def paper_gait(paper_body):
 
 @pytest.fixture(scope="module")
 def paper():
-    """The paper scenario's setup and its pattern (the paper's best xed, xsd)."""
+    """The paper scenario's setup and its pattern (the paper's best xed, xsd) with the paper's own
+    conventions (its support polygon and mid-stride start: helpers.PAPERS)."""
     from pathlib import Path
+
+    from helpers import PAPERS
 
     from cosim.model.setup import pattern_of, setup
     from cosim.scenario import load
 
-    s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"))
+    s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml", PAPERS))
     return s, pattern_of(s, 0.025, 0.015)
 
 

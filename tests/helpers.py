@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-# The paper's heel-to-toe support polygon.  Under the default ("touching") no candidate of the
-# paper's rolling-foot gait at Tc = 3 s is stable in its plan, so tests of the stages after the
-# plan (torques, sizing, actuators, isolation, speed-ups) take the paper's rule to reach them.
+# The paper's own conventions: its heel-to-toe support polygon and its mid-stride start.  Under
+# the defaults ("touching", a walk from rest) no candidate of the paper's rolling-foot gait at
+# Tc = 3 s is stable in its plan and its best pattern falls in ideal tracking, so tests of the
+# stages after the plan (torques, sizing, actuators, isolation, the coupling, speed-ups) take the
+# paper's conventions to reach them with the paper's pattern.
 PAPERS_RULE = "evaluation.support_polygon=feet"
+MID_STRIDE = "gait.start=mid_stride"
+PAPERS = [PAPERS_RULE, MID_STRIDE]
+PAPERS_SET = ["--set", PAPERS_RULE, "--set", MID_STRIDE]
 
 
 def first_samples(pattern, n: int):
@@ -28,7 +33,7 @@ def dc_walk(tmp_path, seconds: float | None = None, **plant):
     from cosim.scenario import load
 
     scenario = load(Path(__file__).resolve().parents[1] / "scenarios" / "paper_dc.yaml",
-                    [f"plant.{k}={v}" for k, v in plant.items()])
+                    [f"plant.{k}={v}" for k, v in plant.items()] + PAPERS)
     s = setup(scenario)
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
     if seconds is not None:

@@ -17,16 +17,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_the_readme_example(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # from anywhere: the shipped scenario by name, its FMUs bundled
-    s = cosim.load_scenario("paper", {"gait.cycle_time": 6.0})
-    assert s["gait"]["cycle_time"] == 6.0 and Path(s["actuators"]["knee_r"]["fmu"]).is_file()
+    s = cosim.load_scenario("flat", {"gait.cycles": 2})
+    assert s["gait"]["cycles"] == 2 and Path(s["actuators"]["knee_r"]["fmu"]).is_file()
     plan = cosim.pattern(s)
-    assert isinstance(plan, pd.DataFrame) and plan["time"].iloc[-1] == pytest.approx(2.5 * 6.0)
+    assert isinstance(plan, pd.DataFrame) and plan["time"].iloc[-1] == pytest.approx(2 * 6.0 + 1.2 + 6.0)  # from rest
     sim = cosim.simulate(s, overrides={"plant.mode": "ideal"})
-    assert not sim.fallen and sim.summary["status"] == "ok"
+    assert not sim.fallen and sim.summary["status"] == "ok" and sim.summary["stable"]
     assert {"time", "base_x", "margin", "zmp_x"} <= set(sim.trace.columns)
-    assert sim.trace["base_x"].iloc[-1] - sim.trace["base_x"].iloc[0] == pytest.approx(0.348, abs=0.02)
-    result = cosim.run_filter("paper", ["filter.resolution=0.03"], workers=2)
-    assert result.verdict == "too_fast" and result.best is None and len(result.surface) == 9
+    planned = plan["hip_x"].iloc[-1] - plan["hip_x"].iloc[0]
+    assert sim.trace["base_x"].iloc[-1] - sim.trace["base_x"].iloc[0] == pytest.approx(planned, abs=0.01)
+    result = cosim.run_filter("flat", ["filter.resolution=0.03"], workers=2)
+    assert result.verdict == "too_fast" and result.best is None and len(result.surface) == 4
     assert list(tmp_path.iterdir()) == []  # nothing written unless asked
 
 

@@ -27,4 +27,4 @@ def test_the_real_time_factor_runs_the_whole_pattern():
     """At a 0.25 ms physics step the pattern is four times as many steps as its 1 kHz samples;
     the benchmark runs them all (it once ran a quarter of the walk)."""
     r = realtime_factor(ROOT / "scenarios" / "paper_dc.yaml")
-    assert r.simulated_s == pytest.approx(7.5, abs=1e-6)
+    assert r.simulated_s == pytest.approx(12.6, abs=1e-6)  # the whole walk from rest: 3 steps, 0.6 s, a 3 s ramp

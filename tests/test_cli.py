@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import PAPERS_RULE
+from helpers import PAPERS_SET
 
 from cosim.scenario import load, schema
 
@@ -27,7 +27,7 @@ def test_pattern_run_writes_every_output(tmp_path):
         assert (out / name).stat().st_size > 0
     assert not list(out.glob(".*tmp"))
     trace = pd.read_csv(out / "trace.csv")
-    assert trace.columns[0] == "time" and len(trace) == 7501
+    assert trace.columns[0] == "time" and len(trace) == 12601  # from rest: 3 steps + 0.6 + 3 s at 1 kHz
     summary = json.loads((out / "summary.json").read_text())
     assert summary["min_margin_m"] == pytest.approx(trace["margin"].min(), abs=1e-9)
     assert set(summary["rms_from_scaled_human_m"]) == {"hip_x", "hip_y", "ankle_r_x", "ankle_r_y"}
@@ -40,7 +40,7 @@ def test_overrides_reach_the_pattern(tmp_path):
     r = cosim("pattern", PAPER, "--set", "gait.cycle_time=2.5", "--set", "gait.cycles=2", "--out", tmp_path / "o")
     assert r.returncode == 0, r.stderr
     trace = pd.read_csv(tmp_path / "o" / "trace.csv")
-    assert trace.time.iloc[-1] == pytest.approx(5.0)
+    assert trace.time.iloc[-1] == pytest.approx(2 * 2.5 + 0.2 * 2.5 + 2.5)  # from rest: 2 steps, the last double support, a ramp
 
 
 BAD = [
@@ -121,10 +121,10 @@ def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
     # pattern, simulation (SMA FMUs: their outputs' units come from the modelDescription) and a
     # filter run with a stable best (the delay model at Tc = 5.95 s: best/ has real.csv)
     assert cosim("pattern", PAPER, "--out", tmp_path / "p").returncode == 0
-    r = cosim("simulate", PAPER, "--set", "plant.gif=false", "--set", "gait.cycles=1", "--out", tmp_path / "s")
+    r = cosim("simulate", PAPER, "--set", "plant.gif=false", "--set", "gait.cycles=1", *PAPERS_SET, "--out", tmp_path / "s")
     assert r.returncode in (0, 4), r.stderr
     delay = ROOT / "scenarios" / "paper_delay.yaml"
-    r = cosim("run", delay, "--set", "gait.cycle_time=5.95", "--set", "filter.resolution=0.025", "--set", PAPERS_RULE, "--quiet",
+    r = cosim("run", delay, "--set", "gait.cycle_time=5.95", "--set", "filter.resolution=0.025", *PAPERS_SET, "--quiet",
               "--out", tmp_path / "r")
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "r" / "best" / "real.csv").is_file()

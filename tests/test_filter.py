@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import PAPERS_RULE
+from helpers import PAPERS
 
 from cosim.filter import (Status, absolute_fmus, best_of, evaluate_candidate, grid_values, speed_limit, sweep,
                           with_cycle_time)
@@ -27,7 +27,7 @@ from cosim.commands.pattern import run_pattern
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
-COARSE = ["filter.resolution=0.02", PAPERS_RULE]  # 4 x 4 candidates, the paper's polygon (helpers)
+COARSE = ["filter.resolution=0.02", *PAPERS]  # 4 x 4 candidates, the paper's polygon (helpers)
 LAG = [f"actuators.{j}.fmu=fmus/FirstOrderLagJoint.fmu" for j in JOINTS]
 
 
@@ -106,7 +106,7 @@ def test_a_far_too_short_cycle_time_ends_with_the_too_fast_verdict(tmp_path):
 
 def test_speed_limit_is_stable_at_the_limit_and_not_just_below(tmp_path):
     overrides = ["filter.resolution=0.0125", "filter.speed_limit.min_cycle_time=4.0",
-                 "filter.speed_limit.max_cycle_time=8.0", "filter.speed_limit.tolerance=1.5", PAPERS_RULE]
+                 "filter.speed_limit.max_cycle_time=8.0", "filter.speed_limit.tolerance=1.5", *PAPERS]
     scenario = load(ROOT / "scenarios" / "paper_delay.yaml", overrides)
     summary = speed_limit(scenario, tmp_path / "limit", workers=2)
     limit = summary["speed_limit"]["cycle_time_s"]
@@ -171,7 +171,7 @@ def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
 def test_any_actuator_fmu_takes_part_in_the_filter():
     rows = {}
     for name, fmu in (("dc", "fmus/DCMotorJoint.fmu"), ("lag", "fmus/FirstOrderLagJoint.fmu")):
-        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + [PAPERS_RULE])
+        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + PAPERS)
         rows[name] = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
     for row in rows.values():
         assert row.status in ("stable", "unstable_real") and np.isfinite(row.margin_real_m)
@@ -240,11 +240,11 @@ def test_a_malformed_sweep_hold_is_one_line(tmp_path):
 def test_fast_path_and_full_cosimulation_agree_at_the_papers_best_pattern_with_the_delay():
     """The paper's actuator model (a pure delay of Eq 17's time), its best pattern at Tc = 3 s:
     the fast path's rebuilt real motion and the full co-simulation give the same verdict."""
-    scenario = load(ROOT / "scenarios" / "paper_delay.yaml", [PAPERS_RULE])
+    scenario = load(ROOT / "scenarios" / "paper_delay.yaml", PAPERS)
     data = absolute_fmus(scenario.data)
     fast = evaluate_candidate(data, scenario.source, 0.025, 0.015)
     plant_scenario = load(ROOT / "scenarios" / "paper_delay.yaml", ["filter.real_trajectory=plant", "plant.gif=false",
-                                                                    PAPERS_RULE])
+                                                                    *PAPERS])
     plant = evaluate_candidate(absolute_fmus(plant_scenario.data), plant_scenario.source, 0.025, 0.015)
     assert fast.status in ("stable", "unstable_real") and plant.status in ("stable", "unstable_real", "fallen")
     assert (fast.status == "stable") == (plant.status == "stable")

@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from helpers import PAPERS_RULE
+from helpers import PAPERS_SET
 
 from cosim.filter.candidate import CandidateResult, Status
 from cosim.filter.journal import Journal
@@ -80,7 +80,7 @@ def test_the_fall_is_in_the_trace_even_between_two_samples(paper, tmp_path):
 def test_a_sweep_whose_candidates_all_fail_in_their_fmus_says_failed_not_too_fast(tmp_path):
     # a drift-correction rate within its declared range (min 0) but absurd: the wire's first step
     # overflows, in every candidate (a zero diameter did this until the FMUs refused it)
-    overrides = ["--set", "filter.resolution=0.03", "--set", PAPERS_RULE] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
+    overrides = ["--set", "filter.resolution=0.03", *PAPERS_SET] + [a for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
                                                                     "ankle_l")
                                                          for a in ("--set", f"actuators.{j}.parameters.k_xi=1e300")]
     run = cosim("run", str(PAPER), "--out", str(tmp_path / "run"), "--quiet", "--workers", "1", *overrides)
@@ -176,7 +176,7 @@ def test_pool_workers_die_with_a_killed_parent(tmp_path):
 
 @pytest.mark.parametrize("setting, what", [("filter.resolution=1e-6", "candidates 3.6e+09"),
                                            ("filter.resolution=1e-4", "candidates 3.61e+05"),
-                                           ("plant.time_step=1e-9", "steps (the pattern's duration / plant.time_step) 7.5e+09"),
+                                           ("plant.time_step=1e-9", "steps (the pattern's duration / plant.time_step) 1.26e+10"),
                                            ("gait.cycles=1000", "samples (gait.cycles x cycle_time x sample_rate) 3e+06")])
 def test_a_run_too_large_is_refused_before_it_starts_with_the_numbers_and_the_override(setting, what, tmp_path):
     import time

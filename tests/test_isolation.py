@@ -14,13 +14,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from helpers import PAPERS_RULE
+from helpers import PAPERS_SET
 
 from cosim.fmubuild.build import HOSTILE_MODES, build_hostile
 
 ROOT = Path(__file__).resolve().parents[1]
 DC = ROOT / "scenarios" / "paper_dc.yaml"
-GRID = ["--set", "filter.resolution=0.02", "--set", PAPERS_RULE]  # 4 x 4 candidates, 2 of which reach the actuators
+GRID = ["--set", "filter.resolution=0.02", *PAPERS_SET]  # 4 x 4 candidates, 2 of which reach the actuators
 
 EXPECTED = {  # mode -> (status, words of the reason)
     "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = 0.05"]),

@@ -13,7 +13,7 @@ from cosim.master.runs import simulate_pattern
 from cosim.model.body import JOINTS
 from cosim.model.setup import requested_pattern
 from cosim.scenario import load
-from helpers import first_samples, share_above
+from helpers import PAPERS, first_samples, share_above
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -108,7 +108,7 @@ def test_one_fmu_serving_several_joints_through_the_mapping(paper, tmp_path):
 
 
 def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
-    scenario = load(ROOT / "scenarios" / "paper_dc.yaml")
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml", PAPERS)
     s, pattern, _, _ = requested_pattern(scenario)
     run = simulate_pattern(s, pattern, actuator_specs(scenario["actuators"]), time_step=scenario["plant"]["time_step"],
                            output_every=40,

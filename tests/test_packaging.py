@@ -77,13 +77,13 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
     # the README's Python example, in the installed package (the filter part on a 3 x 3 grid)
     example = (
         "import cosim\n"
-        "s = cosim.load_scenario('paper', {'gait.cycle_time': 6.0})\n"
+        "s = cosim.load_scenario('flat', {'gait.cycles': 2})\n"
         "plan = cosim.pattern(s)\n"
         "sim = cosim.simulate(s, overrides={'plant.mode': 'ideal'})\n"
-        "result = cosim.run_filter('paper', ['filter.resolution=0.03'], workers=2)\n"
+        "result = cosim.run_filter('flat', ['filter.resolution=0.03'], workers=2)\n"
         "print(len(plan), sim.summary['status'], result.verdict, len(result.surface))\n")
     r = subprocess.run([str(py), "-c", example], capture_output=True, text=True, cwd=elsewhere, env=env)
-    assert r.returncode == 0 and r.stdout.split()[-3:] == ["ok", "too_fast", "9"], r.stdout + r.stderr
+    assert r.returncode == 0 and r.stdout.split()[-3:] == ["ok", "too_fast", "4"], r.stdout + r.stderr
 
 
 def test_pybullets_build_banner_is_silenced(tmp_path):

@@ -33,7 +33,7 @@ def test_unreachable_is_an_error_not_nan():
 
 
 def test_pattern_columns_and_values(paper_gait, paper_body):
-    p = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000)
+    p = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet", "mid_stride")
     assert list(p.columns) == TRACE_COLUMNS
     assert len(p.time) == 7501
     for name, values in p.columns.items():
@@ -49,7 +49,7 @@ def test_pattern_columns_and_values(paper_gait, paper_body):
 
 
 def test_single_support_polygon_is_the_support_foot(paper_gait, paper_body):
-    p = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000)
+    p = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, start="mid_stride")
     i = 1500  # right foot swinging, left flat at x = Ds
     lo, hi = p.columns["support_min_x"][i], p.columns["support_max_x"][i]
     assert lo == pytest.approx(0.12 - paper_body.heel_to_ankle)
@@ -57,8 +57,8 @@ def test_single_support_polygon_is_the_support_foot(paper_gait, paper_body):
 
 
 def test_contact_points_polygon_is_stricter(paper_gait, paper_body):
-    feet = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet")
-    strict = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "contact_points")
+    feet = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet", "mid_stride")
+    strict = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "contact_points", "mid_stride")
     width = lambda p: p.columns["support_max_x"] - p.columns["support_min_x"]  # noqa: E731
     assert np.all(width(strict) <= width(feet) + 1e-12)
     assert np.any(width(strict) < width(feet) - 1e-3)
@@ -121,8 +121,8 @@ def test_touching_is_between_the_papers_rule_and_no_wider(paper_gait, paper_body
     """Every sample's touching polygon lies inside the paper's heel-to-toe one; in the first double
     support (the rear foot rolling on its toe, the front one landing on its heel) it is the segment
     from the rear toe to the front heel."""
-    feet = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet")
-    touching = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "touching")
+    feet = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "feet", "mid_stride")
+    touching = generate_pattern(paper_body, paper_gait, 0.025, 0.015, 2.5, 1000, "touching", "mid_stride")
     assert np.all(touching.columns["support_min_x"] >= feet.columns["support_min_x"] - 1e-12)
     assert np.all(touching.columns["support_max_x"] <= feet.columns["support_max_x"] + 1e-12)
     i = 300  # inside the first double support (Td = 0.6 s): both feet pitched past 1 degree
@@ -150,7 +150,7 @@ def test_a_phase_that_begins_at_the_last_sample_gives_a_finite_margin(paper_body
     from cosim.scenario import load
 
     s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml",
-                   ["gait.double_support_fraction=0.5"]))
+                   ["gait.double_support_fraction=0.5", "gait.start=mid_stride"]))
     p = pattern_of(s, 0.025, 0.015)
     assert phase_starts(p.contact)[-1] == len(p.time) - 1  # the case: a phase of one sample at the end
     assert p.columns["evaluated"].tolist() == [1.0] * (len(p.time) - 1) + [0.0]  # that sample is an instant
@@ -172,3 +172,49 @@ def test_a_nan_margin_is_an_error_naming_its_time(paper_gait, paper_body):
     with pytest.raises(NonFiniteSample, match=r"t = 4\.321 s"):
         margin_after_settling(p.time, margin, 0.6)
     assert margin_after_settling(p.time, p.margin, 0.6) == pytest.approx(p.margin[600:].min())
+
+
+# ---------------------------------------------------------------- a walk from rest to rest
+
+@pytest.mark.parametrize("name", ["paper.yaml", "flat.yaml"])  # rolling feet, flat feet
+def test_the_walk_starts_and_ends_standing_with_both_feet_flat_and_no_rate(name):
+    """From rest: every joint's rate and the hip's are zero at both ends, both feet flat on the
+    floor; three steps (cycles 2.5) on the ramped clock; the periodic steps in between unchanged."""
+    from pathlib import Path
+
+    from cosim.model.body import JOINTS
+    from cosim.model.pattern import walk_duration
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    scenario = load(Path(__file__).resolve().parents[1] / "scenarios" / name)
+    p = pattern_of(setup(scenario), scenario.xed, scenario.xsd)
+    c, dt = p.columns, p.time[1] - p.time[0]
+    tc, ds = scenario["gait"]["cycle_time"], scenario["gait"]["step_length"]
+    assert p.time[-1] == pytest.approx(walk_duration(scenario["gait"])) == pytest.approx(3 * tc + 0.2 * tc + tc)
+    for name in list(JOINTS) + ["hip_x", "hip_y"]:
+        assert abs(c[name][1] - c[name][0]) / dt < 1e-6 and abs(c[name][-1] - c[name][-2]) / dt < 1e-6, name
+    for leg in ("r", "l"):
+        for k in (0, -1):
+            assert abs(c[f"foot_{leg}_theta"][k]) < 1e-12 and p.contact[leg][k] == FLAT
+            assert c[f"ankle_{leg}_y"][k] == pytest.approx(c[f"ankle_{leg}_y"][0])  # on the floor
+    # in the middle, the steps are the periodic pattern's own: the hip passes Ds per Tc
+    mid = (p.time > 1.5 * tc) & (p.time < 2.5 * tc)
+    assert np.ptp(c["hip_x"][mid]) == pytest.approx(ds, rel=0.02)
+
+
+def test_the_plant_starts_from_the_plans_first_state():
+    """The co-simulation releases the robot in the pattern's first pose at the pattern's first
+    rates: from rest, zero rates, and the same joint angles as the plan."""
+    from pathlib import Path
+
+    from cosim.master.reference import Reference
+    from cosim.model.body import JOINTS
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    s = setup(load(Path(__file__).resolve().parents[1] / "scenarios" / "flat.yaml"))
+    p = pattern_of(s, 0.01, 0.01)
+    ref = Reference.from_pattern(p, 2.5e-4)
+    assert np.abs(ref.qd[0]).max() < 1e-6 and np.abs(ref.base_rate[0]).max() < 1e-6
+    assert ref.q[0] == pytest.approx(np.array([p.columns[j][0] for j in JOINTS]))

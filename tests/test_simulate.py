@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import PAPERS_SET
+
 from cosim.master.runs import simulate_pattern
 from cosim.model.body import JOINTS
 from cosim.model.motion import cop_zmp_rms, trace_motion
@@ -52,7 +54,7 @@ def test_cli_bad_mapping_exits_2_and_writes_nothing(tmp_path):
 def test_cosim_simulate_writes_every_output(tmp_path):
     out = tmp_path / "sim"
     run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", "--mode", "ideal",
-                          "--set", "gait.cycles=1", "--set", "plant.gif_fps=5", "--out", str(out)],
+                          *PAPERS_SET, "--set", "gait.cycles=1", "--set", "plant.gif_fps=5", "--out", str(out)],
                          cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     for name in ("trace.csv", "segments.csv", "summary.json", "trajectories.png", "zmp.png", "simulation.csv",

@@ -13,7 +13,7 @@ import cosim.master.runs as runs
 from cosim.filter import grid_values, sweep
 from cosim.model.body import JOINTS
 from cosim.scenario import load
-from helpers import PAPERS_RULE, dc_walk
+from helpers import PAPERS, dc_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 DC = ROOT / "scenarios" / "paper_dc.yaml"
@@ -38,7 +38,7 @@ def test_the_dc_walk_is_the_same_with_and_without_the_speedups(tmp_path, monkeyp
 def test_the_plant_mode_surface_is_the_same_with_and_without_the_speedups(monkeypatch):
     # 5 x 5: of the 4 candidates that pass the planned-ZMP check, 2 fall in ideal tracking, 1 falls
     # on its DC motors at 5.05 s and 1 walks with a real margin of -12.76 mm (both: measured)
-    scenario = load(DC, ["filter.real_trajectory=plant", "filter.resolution=0.015", PAPERS_RULE])
+    scenario = load(DC, ["filter.real_trajectory=plant", "filter.resolution=0.015", *PAPERS])
     grid = grid_values(scenario["gait"]["step_length"], 0.015)
     candidates = [(float(a), float(b)) for a in grid for b in grid]
     fast = {r.key: r for r in sweep(scenario, candidates, executor="serial", progress=False)}

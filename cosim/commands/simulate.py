@@ -95,7 +95,7 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
     t = run.table
     planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
     walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
-    start = run_up(s.gait)
+    start = run_up(s.gait, s.scenario["gait"]["start"])
     verdict = walk_verdict(t, motion, run.result.completed, run.result.explain() if not run.result.completed else "",
                            start) if motion else None
     finite = (lambda v: v if v is not None and np.isfinite(v) else None)

@@ -42,8 +42,9 @@ def candidate_timeout(data: dict) -> float:
     f = data["filter"]
     if f.get("candidate_timeout"):
         return float(f["candidate_timeout"])
-    g = data["gait"]
-    simulated = g["cycles"] * g["cycle_time"] + 2.0
+    from ..model.pattern import walk_duration
+
+    simulated = walk_duration(data["gait"]) + 2.0
     return 60.0 + 2.0 * simulated
 
 

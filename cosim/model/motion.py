@@ -168,11 +168,12 @@ def trace_motion(body: BodyModel, table: dict[str, np.ndarray],
     return out
 
 
-def run_up(gait) -> float:
-    """Start of the window in which a real motion's margin counts: the actuators start at rest in
-    the pattern's first pose while the pattern starts mid-stride, so its first double support is
-    their run-up (and the first SETTLE seconds the robot's settling)."""
-    return max(SETTLE, gait.double_support_time)
+def run_up(gait, start: str = "rest") -> float:
+    """Start of the window in which a real motion's margin counts: the first SETTLE seconds are
+    the robot's settling onto its feet.  A walk from rest starts where the actuators do; a
+    mid-stride pattern (the paper's) starts at full speed while the actuators start at rest in its
+    first pose, so its first double support is their run-up."""
+    return SETTLE if start == "rest" else max(SETTLE, gait.double_support_time)
 
 
 def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, evaluated: np.ndarray | None = None,

@@ -7,6 +7,7 @@ is vectorised over the samples; nothing here keeps state.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,8 +49,42 @@ def sample_times(cycle_time: float, cycles: float, sample_rate: float) -> np.nda
     return np.arange(n) / sample_rate
 
 
+STARTS = ("rest", "mid_stride")
+
+
+def steps_from_rest(cycles: float) -> int:
+    """The whole steps a walk from rest takes for ``gait.cycles`` (at least one)."""
+    return max(1, int(math.ceil(cycles - 1e-9)))
+
+
+def walk_duration(gait: dict) -> float:
+    """The pattern's duration (s) for a scenario's ``gait`` section (its defaults filled in)."""
+    tc = gait["cycle_time"]
+    if gait.get("start", "rest") == "rest":
+        return steps_from_rest(gait["cycles"]) * tc + gait["double_support_fraction"] * tc + tc
+    return gait["cycles"] * tc
+
+
+def walking_clock(time: np.ndarray, ramp: float, duration: float) -> np.ndarray:
+    """The pattern's own clock tau(t) for a walk from rest to rest: its rate rises from 0 to 1 over
+    the first ``ramp`` seconds and falls back to 0 over the last (a quintic smootherstep, so the
+    clock's rate and its derivative are continuous and zero at both ends); ``duration`` is the
+    walk's, so tau runs from 0 to duration - ramp.  Every trajectory evaluated at tau(t) then
+    starts and ends with zero rates (d/dt = d/dtau * tau')."""
+    t = np.asarray(time, float)
+
+    def ramped(x):  # the integral of the smootherstep 6x^5 - 15x^4 + 10x^3, times the ramp
+        x = np.clip(x, 0.0, 1.0)
+        return ramp * (x ** 6 - 3 * x ** 5 + 2.5 * x ** 4)
+
+    middle = 0.5 * ramp + (t - ramp)
+    return np.where(t < ramp, ramped(t / ramp),
+                    np.where(t > duration - ramp, (duration - ramp) - ramped((duration - t) / ramp), middle))
+
+
 def foot_motion(ankle_path: AnkleTrajectory, time: np.ndarray, leg: str):
-    """Ankle (3, 2, n), pitch (3, n) and contact codes (n,) of one foot in world coordinates."""
+    """Ankle (3, 2, n), pitch (3, n) and contact codes (n,) of one foot in world coordinates, at
+    the pattern's clock ``time``."""
     gait = ankle_path.gait
     tc, td = gait.cycle_time, gait.double_support_time
     shifted = time + FOOT_PHASE_SHIFT_STEPS[leg] * tc
@@ -62,18 +97,57 @@ def foot_motion(ankle_path: AnkleTrajectory, time: np.ndarray, leg: str):
     return ankle, pitch, contact
 
 
+def _hold(ankle_path: AnkleTrajectory, tau: np.ndarray, leg: str, mask: np.ndarray, at: float):
+    """The foot of ``leg`` held where it stands, flat, at clock ``at``, over the samples ``mask``."""
+    ankle, pitch, contact = foot_motion(ankle_path, np.array([at]), leg)
+    return ankle[0, :, 0], pitch[0, 0], contact[0]
+
+
 def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: float,
-                     cycles: float, sample_rate: float, polygon: str = DEFAULT_POLYGON) -> Pattern:
-    """The pattern of (xed, xsd): trajectories, joint angles by inverse kinematics, ZMP."""
-    time = sample_times(gait.cycle_time, cycles, sample_rate)
-    hip = hip_trajectory(gait, xed, xsd).evaluate(time)[0]
+                     cycles: float, sample_rate: float, polygon: str = DEFAULT_POLYGON,
+                     start: str = "rest") -> Pattern:
+    """The pattern of (xed, xsd): trajectories, joint angles by inverse kinematics, ZMP.
+
+    ``start="rest"``: the walk starts standing, both feet flat and every rate zero, and ends so,
+    after ``steps_from_rest(cycles)`` steps.  It runs the periodic pattern on its own clock
+    (``walking_clock``, ramped over one cycle time Tc at each end) from the opening of a double
+    support to the close of one; in the first double support the front foot stands flat (it
+    does not land), in the last the rear foot stays flat (it does not roll onto its toe).
+    ``start="mid_stride"`` (the paper's): the pattern's first sample is mid-stride, a double
+    support opening at full speed, over ``cycles`` steps."""
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
+    tc, td = gait.cycle_time, gait.double_support_time
+    if start == "rest":
+        steps = steps_from_rest(cycles)
+        duration = steps * tc + td + tc
+        time = np.arange(int(round(duration * sample_rate)) + 1) / sample_rate
+        tau = walking_clock(time, tc, time[-1])
+        tau[-1] = steps * tc + td  # exactly the close of the last double support (no round-off)
+    else:
+        time = sample_times(tc, cycles, sample_rate)
+        tau = time
+    hip = hip_trajectory(gait, xed, xsd).evaluate(tau)[0]
     trunk = np.zeros_like(time)  # the pattern keeps the trunk upright
     ankle_path = ankle_trajectory(gait, body)  # both feet follow the same path, a step apart
     legs, contact = {}, {}
     for leg in LEGS:
-        ankle, pitch, contact[leg] = foot_motion(ankle_path, time, leg)
-        thigh, shank = leg_inverse_kinematics(hip, ankle[0], body.thigh_length, body.shank_length,
+        ankle, pitch, contact[leg] = foot_motion(ankle_path, tau, leg)
+        ankle, pitch = ankle[0], pitch[0]
+        if start == "rest":
+            # the first double support's front foot stands flat where it would end its heel roll;
+            # the last one's rear foot stays flat where it stood at the start of its toe roll
+            end = tau[-1]
+            rear_at_end = "r" if steps % 2 == 0 else "l"
+            for mask, at in ((tau < td, td) if leg == "l" else (np.zeros_like(tau, bool), 0.0),
+                             (tau >= end - td, end - td) if leg == rear_at_end else (np.zeros_like(tau, bool), 0.0)):
+                if mask.any():
+                    where, angle, code = _hold(ankle_path, tau, leg, mask, at)
+                    ankle[:, mask], pitch[mask], contact[leg][mask] = where[:, None], angle, FLAT
+            contact[leg][-1] = FLAT  # the landing foot's heel roll closes at the last sample (its
+            # phase is Tc + Td there, which the clock's floating point may put a hair short of)
+        thigh, shank = leg_inverse_kinematics(hip, ankle, body.thigh_length, body.shank_length,
                                               time=time, leg=leg)
-        legs[leg] = {"thigh": thigh, "shank": shank, "foot": pitch[0]}
+        legs[leg] = {"thigh": thigh, "shank": shank, "foot": pitch}
     return Pattern(time=time, columns=motion_columns(body, time, hip, trunk, legs, contact, polygon),
                    contact=contact)

@@ -165,7 +165,7 @@ class _Walker:
         hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
         rear = self.rear
         other = "heel" if rear.name == "toe" else "toe"
-        if hip[1] + c.point(rear.leg, other, k, theta)[1] < 0:
+        if hip[1] + c.point(rear.leg, other, k, theta)[1] < -TOUCH:  # (a flat rear foot: at 0, round-off)
             # the chain turns the rear foot's other end into the floor: it pivots about that one
             # now, set on the floor where the foot, flat, puts it (a new contact phase)
             body = c.body
@@ -184,7 +184,8 @@ class _Walker:
             # flat about its pivot while the rear foot leaves the floor
             self.slips.append(slip)
             self._begin_single(self.front, self.rear)
-            self.breaks.append(k + 1)  # the front foot settles flat from the next sample: a new phase
+            if gap > TOUCH:  # it settles flat from the next sample, a jump: a new phase for Eq 6
+                self.breaks.append(k + 1)
         else:
             self.slips[-1] = max(self.slips[-1], slip)
         self.hip[:, k], self.theta[k] = hip, theta
@@ -219,8 +220,9 @@ class _Walker:
             # the rear foot has not yet left the floor (a flat-footed double support: the weight
             # is on the front foot, flat, and the rear one still supports where it touches, or is
             # pressed into, the floor); its pivot sliding over the floor is the feet's slide.  A
-            # rear foot the chain holds just above the floor supports nothing (conservative) but
-            # may come back down, until it has risen past SOLE_TOLERANCE
+            # rear foot the chain holds above the floor supports nothing (rigid contact, as for a
+            # landing foot: conservative) but may come back down, until it has risen past
+            # SOLE_TOLERANCE
             self.contact[swing][k] = self._code(_Pivot(swing, low, 0.0), k, theta)
             x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
             self.slips[-1] = max(self.slips[-1], abs(x - self.rear_floor_x))

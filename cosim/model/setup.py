@@ -66,7 +66,7 @@ def pattern_of(s: Setup, xed: float, xsd: float) -> Pattern:
     """The pattern of one candidate; an unreachable or impossible pattern raises PatternError."""
     g = s.scenario["gait"]
     return generate_pattern(s.body, s.gait, xed, xsd, g["cycles"], g["sample_rate"],
-                            s.scenario["evaluation"]["support_polygon"])
+                            s.scenario["evaluation"]["support_polygon"], g["start"])
 
 
 def requested_pattern(scenario: Scenario, xed: float | None = None, xsd: float | None = None):
