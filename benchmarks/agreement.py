@@ -1,0 +1,217 @@
+"""The judges against each other over a matrix of gaits: the planned verdict against ideal tracking
+in the full co-simulation, and the fast path against the full co-simulation for the paper's delay,
+its lag and the DC motors.
+
+For every gait of the matrix (cycle time x step length x double support x feet) and every (xed,
+xsd) of a grid at the stated resolution, a candidate is judged by:
+
+* the plan: its planned ZMP margin (``cosim pattern``'s verdict, the scenario's support rule);
+* ideal tracking in the full co-simulation (``cosim simulate --mode ideal``): the walk's one verdict
+  (``cosim.model.verdict``);
+* for each actuator model, the filter's fast path (``cosim run``) and its full co-simulation
+  (``cosim run --plant``), over the candidates whose plan is stable (the ones the filter passes on).
+
+Prints the confusion matrices and writes ``agreement.csv`` (one row per candidate and judge) and
+the results page ``docs/results/agreement.md`` (its header names this command, the commit, the
+date and the machine).  The rows are journaled as they finish: a second run with the same --out
+computes only what is missing.  Asserts nothing (a benchmark).
+
+    python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
+                                   [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import itertools
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = {"delay": "paper_delay", "lag": "paper_lag", "dc": "paper_dc"}
+FULL = {"tc": [3.0, 6.0, 12.0, 20.0], "ds": [0.06, 0.12], "dsf": [0.2, 0.3], "feet": ["rolling", "flat"]}
+QUICK = {"tc": [6.0], "ds": [0.06], "dsf": [0.2], "feet": ["flat"]}
+
+
+def gait_overrides(tc: float, ds: float, dsf: float, feet: str, cycles: float) -> list[str]:
+    return [f"gait.cycle_time={tc}", f"gait.step_length={ds}", f"gait.double_support_fraction={dsf}",
+            f"gait.feet={feet}", f"gait.cycles={cycles}", "plant.gif=false"]
+
+
+def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str]) -> list[dict]:
+    """Every judge's verdict on one candidate (rows: judge, stable, margin, status, reason)."""
+    from cosim.commands.simulate import run_simulation
+    from cosim.errors import UserError
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.model.kinematics import UnreachableError
+    from cosim.model.setup import pattern_of, setup
+    from cosim.model.trajectory import PatternError
+    from cosim.scenario import load
+
+    tc, ds, dsf, feet = gait
+    over = gait_overrides(tc, ds, dsf, feet, cycles)
+    key = {"tc_s": tc, "ds_m": ds, "dsf": dsf, "feet": feet, "xed_m": xed, "xsd_m": xsd}
+    rows = []
+
+    def row(judge_name, stable, margin, status, reason, seconds):
+        rows.append(dict(key, judge=judge_name, stable=bool(stable), margin_m=margin, status=status,
+                         reason=reason, seconds=seconds))
+
+    start = time.perf_counter()
+    try:
+        scenario = load(ROOT / "scenarios" / "paper_delay.yaml", over)
+        s = setup(scenario)
+        margin = pattern_of(s, xed, xsd).min_margin()[0]
+    except (UserError, UnreachableError, PatternError) as exc:
+        row("plan", False, float("nan"), "unreachable", str(exc).splitlines()[0], time.perf_counter() - start)
+        return rows
+    row("plan", margin > 0, margin, "stable" if margin > 0 else "unstable_pattern", "", time.perf_counter() - start)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="cosim-agree-") as tmp:
+        try:
+            sim = run_simulation(load(ROOT / "scenarios" / "paper_delay.yaml", over + ["plant.mode=ideal"]),
+                                 Path(tmp), xed, xsd, frames=False)
+            summ = sim.summary["simulation"]
+            row("ideal", summ["stable"], summ["margin_m"] if summ["margin_m"] is not None else float("nan"),
+                summ["status"], summ["verdict_reason"], time.perf_counter() - start)
+        except UserError as exc:
+            row("ideal", False, float("nan"), "error", str(exc).splitlines()[0], time.perf_counter() - start)
+    if not margin > 0:
+        return rows  # the filter passes only planned-stable candidates on to the actuators
+    for model in models:
+        for mode, extra in (("fast", []), ("plant", ["filter.real_trajectory=plant"])):
+            start = time.perf_counter()
+            sc = load(ROOT / "scenarios" / f"{MODELS[model]}.yaml", over + extra)
+            r = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
+            row(f"{model}_{mode}", r.status.value == "stable", r.margin_real_m, r.status.value, r.reason,
+                time.perf_counter() - start)
+    return rows
+
+
+def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
+    """Counts of (screen says stable?, truth says stable?) over the candidates both judged."""
+    a = rows[rows.judge == screen].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+    b = rows[rows.judge == truth].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+    both = a.index.intersection(b.index)
+    s, t = a.loc[both, "stable"].astype(bool), b.loc[both, "stable"].astype(bool)
+    return {"n": int(len(both)), "both_stable": int((s & t).sum()), "false_stable": int((s & ~t).sum()),
+            "false_unstable": int((~s & t).sum()), "both_unstable": int((~s & ~t).sum())}
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return out.stdout.strip() + ("+changes" if dirty else "") if out.returncode == 0 else "unknown"
+    except OSError:
+        return "unknown"
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}"
+
+
+def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, cycles: float, models) -> str:
+    lines = ["# The judges against each other", "",
+             f"Generated by `{command}` at commit {_git_commit()} on "
+             f"{datetime.date.today().isoformat()}, {machine()}. Do not edit by hand: run the command again.", "",
+             f"Gait matrix: Tc {matrix['tc']} s x Ds {matrix['ds']} m x double support {matrix['dsf']} x feet "
+             f"{matrix['feet']}; (xed, xsd) on a grid of {resolution_steps + 1} x {resolution_steps + 1} over "
+             f"[0, Ds/2] each; walks from rest of {cycles:g} steps; the default support rule (`touching`).", ""]
+    plan = rows[rows.judge == "plan"]
+    lines += [f"Candidates: {len(plan)}, of which {int((plan.status == 'unreachable').sum())} unreachable and "
+              f"{int(plan.stable.sum())} stable in their plan.", "",
+              "| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
+              "|---|---|---|---|---|---|---|---|"]
+    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
+    for screen, truth in pairs:
+        c = confusion(rows, screen, truth)
+        agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
+        lines.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
+                     f"{c['false_unstable']} | {c['both_unstable']} | {agree:.0%} |")
+    lines += ["", "False stable: the screen passes a candidate its truth rejects (it falls, tips, slides or its "
+              "windowed ZMP leaves the support); false unstable: the screen throws away one its truth walks "
+              "stably.  The fast path and the plant are compared over the candidates whose plan is stable (the "
+              "ones the filter passes on).", "",
+              "Why the plan says unstable where ideal tracking walks (false unstable), by gait:", ""]
+    c = confusion(rows, "plan", "ideal")
+    if c["false_unstable"]:
+        p = rows[rows.judge == "plan"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+        i = rows[rows.judge == "ideal"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+        both = p.index.intersection(i.index)
+        fu = [k for k in both if not p.loc[k, "stable"] and i.loc[k, "stable"]]
+        lines += ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | planned margin (mm) | ideal windowed margin (mm) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | {p.loc[k, 'margin_m'] * 1000:.2f} | "
+                  f"{i.loc[k, 'margin_m'] * 1000:.2f} |" for k in fu]
+    else:
+        lines += ["None in this matrix."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="one gait (flat, Tc 6 s, Ds 6 cm), for the tests")
+    ap.add_argument("--tc", type=float, nargs="+", help="cycle times (s) instead of the matrix's")
+    ap.add_argument("--resolution-steps", type=int, default=2, help="grid steps over [0, Ds/2] (2: a 3 x 3 grid)")
+    ap.add_argument("--cycles", type=float, default=2, help="steps of each walk from rest")
+    ap.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "agreement")
+    ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "agreement.md")
+    args = ap.parse_args(argv)
+    matrix = dict(QUICK if args.quick else FULL)
+    if args.tc:
+        matrix["tc"] = args.tc
+    args.out.mkdir(parents=True, exist_ok=True)
+    journal = args.out / "rows.jsonl"
+    done = [json.loads(line) for line in journal.read_text().splitlines()] if journal.exists() else []
+    seen = {(r["tc_s"], r["ds_m"], r["dsf"], r["feet"], r["xed_m"], r["xsd_m"]) for r in done}
+    tasks = []
+    for gait in itertools.product(matrix["tc"], matrix["ds"], matrix["dsf"], matrix["feet"]):
+        grid = np.round(np.linspace(0.0, gait[1] / 2, args.resolution_steps + 1), 9)
+        tasks += [(gait, float(a), float(b)) for a in grid for b in grid if (*gait, float(a), float(b)) not in seen]
+    print(f"{len(tasks)} candidates to judge ({len(seen)} journaled in {journal})", flush=True)
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
+        futures = [pool.submit(judge, g, a, b, args.cycles, args.models) for g, a, b in tasks]
+        for k, future in enumerate(as_completed(futures), 1):
+            for r in future.result():
+                f.write(json.dumps(r) + "\n")
+                done.append(r)
+            f.flush()
+            if k % 10 == 0 or k == len(futures):
+                print(f"  {k}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
+    rows = pd.DataFrame(done)
+    rows.to_csv(args.out / "agreement.csv", index=False)
+    command = "python benchmarks/agreement.py" + (" --quick" if args.quick else "") + \
+        (f" --tc {' '.join(f'{t:g}' for t in args.tc)}" if args.tc else "") + \
+        (f" --resolution-steps {args.resolution_steps}" if args.resolution_steps != 2 else "") + \
+        (f" --cycles {args.cycles:g}" if args.cycles != 2 else "")
+    text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
+    args.page.parent.mkdir(parents=True, exist_ok=True)
+    args.page.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
