@@ -29,6 +29,9 @@ __all__ = ["load_scenario", "pattern", "simulate", "run_filter", "SimulationResu
 Overrides = Sequence[str] | Mapping[str, Any]
 
 
+OVERRIDE = "override"  # how a message names an override given in Python (the CLI's is --set)
+
+
 def load_scenario(source: str | Path | Mapping[str, Any] | Scenario, overrides: Overrides = ()) -> Scenario:
     """A validated scenario from a YAML file, a shipped scenario's name (``"paper"``), a dict (as
     the YAML would give it; FMU paths relative to the working directory) or a scenario, with
@@ -40,17 +43,17 @@ def load_scenario(source: str | Path | Mapping[str, Any] | Scenario, overrides: 
         data = copy.deepcopy(dict(source))
         items = _override_items(overrides)
         for parts, value in items:
-            apply_override(data, parts, value)
-        scenario = validate(data, "<dict>", None, frozenset(tuple(parts) for parts, _ in items))
-        resolve_fmus(scenario.data, Path.cwd(), set(), "<dict>", {})
+            apply_override(data, parts, value, OVERRIDE)
+        scenario = validate(data, "<dict>", None, frozenset(tuple(parts) for parts, _ in items), OVERRIDE)
+        resolve_fmus(scenario.data, Path.cwd(), set(), "<dict>", {}, OVERRIDE)
         return scenario
-    return load(source, _override_texts(overrides))
+    return load(source, _override_texts(overrides), OVERRIDE)
 
 
 def _override_items(overrides: Overrides) -> list[tuple[list[str], Any]]:
     if isinstance(overrides, Mapping):
         return [(key.split("."), value) for key, value in overrides.items()]
-    return [parse_override(text) for text in overrides]
+    return [parse_override(text, OVERRIDE) for text in overrides]
 
 
 def _override_texts(overrides: Overrides) -> list[str]:

@@ -28,6 +28,9 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cosim", description="Walking-pattern filter for biped robots driven by slow (SMA) actuators.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"cosim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     pat = sub.add_parser("pattern", help="generate one walking pattern and its ZMP stability margin")
     _scenario_args(pat)
@@ -111,12 +114,15 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # output piped into `head`: end quietly (Python's own flush at exit too)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:  # a disk full, a folder gone, permissions: one line, no traceback
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
         print(f"cosim: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # output piped into `head`
-        return 0
     except (KeyboardInterrupt, Terminated) as exc:
         hint = " (finished candidates are saved: run again with --resume)" if args.command == "run" else ""
         print(f"cosim: {'terminated' if isinstance(exc, Terminated) else 'interrupted'}{hint}", file=sys.stderr)

@@ -13,6 +13,7 @@ where known, and the dotted key.
 from __future__ import annotations
 
 import copy
+import difflib
 import json
 import math
 import re
@@ -49,8 +50,12 @@ def _yaml(text: str):
     return yaml.load(text, Loader=_Loader)  # (a SafeLoader: no tags, no code)
 
 
-class ScenarioError(UserError):
-    pass
+class ScenarioError(UserError, ValueError):
+    """A scenario that is not valid: the message names the file and line, or the key."""
+
+
+class ScenarioNotFound(ScenarioError, FileNotFoundError):
+    """No scenario file (nor shipped scenario) of that name."""
 
 
 @lru_cache(maxsize=1)
@@ -87,6 +92,26 @@ class Scenario:
 
 
 MAX_VALUES = 100_000  # a scenario is a few hundred values; more is an alias bomb
+
+
+MAX_DEPTH = 64  # levels of nesting: a scenario has 4; past this a document is not one
+
+
+def _depth(node) -> int:
+    """How deep the composed document nests (walked without recursion: a hostile file may nest
+    thousands of levels; an alias's node is walked once)."""
+    deepest, seen, stack = 0, set(), [(node, 1)] if node is not None else []
+    while stack:
+        current, level = stack.pop()
+        deepest = max(deepest, level)
+        if id(current) in seen or level > MAX_DEPTH:
+            continue
+        seen.add(id(current))
+        if isinstance(current, yaml.MappingNode):
+            stack += [(n, level + 1) for pair in current.value for n in pair]
+        elif isinstance(current, yaml.SequenceNode):
+            stack += [(n, level + 1) for n in current.value]
+    return deepest
 
 
 def _expanded_size(node, memo=None) -> int:
@@ -150,18 +175,18 @@ def _integers(data: dict, node_schema: dict) -> None:
             data[key] = int(value)  # (the schema has checked that it is whole)
 
 
-def parse_override(text: str) -> tuple[list[str], Any]:
+def parse_override(text: str, label: str = "--set") -> tuple[list[str], Any]:
     """``gait.cycle_time=2.5`` -> (["gait", "cycle_time"], 2.5); values are parsed as YAML."""
     if "=" not in text:
-        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. gait.cycle_time=2.5")
+        raise ScenarioError(f"{label} {text!r}: expected KEY=VALUE, e.g. gait.cycle_time=2.5")
     key, raw = text.split("=", 1)
     parts = key.strip().split(".")
     if not all(parts):
-        raise ScenarioError(f"--set {text!r}: empty part in the key {key!r}")
+        raise ScenarioError(f"{label} {text!r}: empty part in the key {key!r}")
     try:
         value = _yaml(raw)
     except yaml.YAMLError:
-        raise ScenarioError(f"--set {key}: cannot read the value {raw!r}") from None
+        raise ScenarioError(f"{label} {key}: cannot read the value {raw!r}") from None
     if isinstance(value, str):
         try:  # on a command line, nan or inf is meant as a number (and then refused as not finite)
             value = float(value)
@@ -170,14 +195,14 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return parts, value
 
 
-def apply_override(data: dict, parts: list[str], value: Any) -> None:
+def apply_override(data: dict, parts: list[str], value: Any, label: str = "--set") -> None:
     node = data
     for i, part in enumerate(parts[:-1]):
         child = node.get(part)
         if child is None:
             child = node[part] = {}
         if not isinstance(child, dict):
-            raise ScenarioError(f"--set {'.'.join(parts)}: {'.'.join(parts[:i + 1])} is not a section")
+            raise ScenarioError(f"{label} {'.'.join(parts)}: {'.'.join(parts[:i + 1])} is not a section")
         node = child
     node[parts[-1]] = value
 
@@ -185,9 +210,11 @@ def apply_override(data: dict, parts: list[str], value: Any) -> None:
 def _describe(error: jsonschema.ValidationError) -> tuple[tuple, str]:
     path = tuple(str(p) for p in error.absolute_path)
     if error.validator == "additionalProperties":
-        extra = sorted(set(error.instance) - set(error.schema.get("properties", {})))
+        known = list(error.schema.get("properties", {}))
+        extra = sorted(set(error.instance) - set(known))
         path = path + (extra[0],)
-        return path, "unknown key"
+        close = difflib.get_close_matches(str(extra[0]), known, n=1)
+        return path, "unknown key" + (f" (did you mean {'.'.join(path[:-1] + (close[0],))}?)" if close else "")
     if error.validator == "required":
         missing = [k for k in error.validator_value if k not in error.instance]
         return path + (missing[0],), "missing required key"
@@ -211,7 +238,7 @@ def _numbers(node, path=()):
 
 
 def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
-             overridden: frozenset = frozenset()) -> Scenario:
+             overridden: frozenset = frozenset(), label: str = "--set") -> Scenario:
     """Validate a loaded document, fill defaults, check cross-key rules."""
     lines = lines or {}
 
@@ -219,7 +246,7 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
         # the key overridden, or a place within its value, or a section only an override made
         if (any(path[:i] in overridden for i in range(1, len(path) + 1))
                 or (path not in lines and any(o[:len(path)] == path for o in overridden))):
-            raise ScenarioError(f"--set {'.'.join(map(str, path))}: {message}")
+            raise ScenarioError(f"{label} {'.'.join(map(str, path))}: {message}")
         where = source
         line = lines.get(path) or next((lines[path[:i]] for i in range(len(path) - 1, 0, -1) if path[:i] in lines), None)
         if line:
@@ -249,7 +276,7 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
             if count > limit:
                 fail(path, f"makes {what} {count:.3g}, beyond the limit of {limit:g} (about "
                            f"{count / limit:.3g} times the time and memory a run is allowed; "
-                           "--set limits.allow_large=true to run it anyway)")
+                           f"{label} limits.allow_large=true to run it anyway)")
     return Scenario(data=data, source=source)
 
 
@@ -274,10 +301,11 @@ def _sizes(data: dict):
         LIMITS["steps"]
 
 
-def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
+def load(path: str | Path, overrides: list[str] = (), label: str = "--set") -> Scenario:
     """Read, override, validate.  Only PyYAML's safe loader is used (no tags, no code), reading
     numbers as YAML 1.2 does (``_Loader``).  ``path`` is a
-    file, or the name of a shipped scenario (``paper``, see ``cosim scenarios``)."""
+    file, or the name of a shipped scenario (``paper``, see ``cosim scenarios``); ``label`` is how
+    a message names an override (``--set`` on the command line, ``override`` from Python)."""
     from .fmi.bundled import shipped_scenarios
 
     path = Path(path)
@@ -287,12 +315,20 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found (shipped scenarios, by name: "
+        raise ScenarioNotFound(f"{path}: scenario file not found (shipped scenarios, by name: "
                             f"{', '.join(shipped) or 'none'})") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario ({exc.strerror})") from None
     try:
-        tree = yaml.compose(text, Loader=_Loader)
+        try:
+            tree = yaml.compose(text, Loader=_Loader)
+        except RecursionError:
+            raise ScenarioError(f"{path}: the YAML is nested too deep to read (a scenario nests at most "
+                                f"{MAX_DEPTH} levels)") from None
+        depth = _depth(tree)
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{path}: the YAML is nested more than {MAX_DEPTH} levels deep (a scenario "
+                                "nests 4): not a scenario")
         size = _expanded_size(tree) if tree is not None else 0
         if size > MAX_VALUES:
             raise ScenarioError(f"{path}: the YAML expands to {size} values through its aliases "
@@ -312,15 +348,15 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:
     overridden = set()
     if isinstance(data, dict):
         for text_override in overrides:
-            parts, value = parse_override(text_override)
-            apply_override(data, parts, value)
+            parts, value = parse_override(text_override, label)
+            apply_override(data, parts, value, label)
             overridden.add(tuple(parts))
-    scenario = validate(data, str(path), lines, frozenset(overridden))
-    resolve_fmus(scenario.data, path.resolve().parent, overridden, str(path), lines)
+    scenario = validate(data, str(path), lines, frozenset(overridden), label)
+    resolve_fmus(scenario.data, path.resolve().parent, overridden, str(path), lines, label)
     return scenario
 
 
-def resolve_fmus(data: dict, folder: Path, overridden: set, source: str, lines: dict) -> None:
+def resolve_fmus(data: dict, folder: Path, overridden: set, source: str, lines: dict, label: str = "--set") -> None:
     """Every FMU path of the scenario made absolute (``fmi/bundled.py``'s rule: relative to the
     scenario file, ``--set`` values relative to the working directory, the project's own FMUs by
     name); a path found nowhere is an error naming the key and every place tried."""
@@ -335,7 +371,7 @@ def resolve_fmus(data: dict, folder: Path, overridden: set, source: str, lines: 
             base = None if where in overridden else folder
             resolved, tried = resolve_fmu(value, base)
             if not resolved.is_file():
-                prefix = f"--set {'.'.join(where)}" if where in overridden else (
+                prefix = f"{label} {'.'.join(where)}" if where in overridden else (
                     f"{source}:{lines[where]}" if where in lines else source) + f": {'.'.join(where)}"
                 raise ScenarioError(f"{prefix}: {value}: no such FMU (tried {', '.join(map(str, tried))})")
             entry[key] = str(resolved)

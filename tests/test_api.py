@@ -50,7 +50,7 @@ def test_a_dict_scenario_and_its_errors():
     assert s["robot"]["height"] == 0.4 and s["control"]["xed"] is None
     with pytest.raises(UserError, match=r"gait: missing required key"):
         cosim.load_scenario({"robot": {"height": 0.4, "mass": 1.0}})
-    with pytest.raises(UserError, match=r"--set gait.cycle_time"):
+    with pytest.raises(UserError, match=r"^override gait.cycle_time: "):  # a key, not the CLI's flag
         cosim.load_scenario(data, {"gait.cycle_time": -1.0})
 
 

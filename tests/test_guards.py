@@ -319,3 +319,81 @@ def test_flat_feet_with_a_roll_angle_is_one_line(tmp_path):
     assert run.stderr.strip().splitlines() == [
         f"cosim: error: {PAPER}: gait.human.toe_off_angle = 0.3 rad contradicts gait.feet = flat (its feet have no "
         "roll; leave it out, or set gait.feet: rolling)"]
+
+
+# ---------------------------------------------------------------- basics and hostile files
+
+def test_version_and_a_closed_pipe():
+    from cosim import __version__
+
+    run = cosim("--version")
+    assert run.returncode == 0 and run.stdout.strip() == f"cosim {__version__}"
+    piped = subprocess.run(f"{sys.executable} -m cosim schema | head -1", shell=True, capture_output=True, text=True,
+                           cwd=ROOT)
+    assert piped.stdout == "{\n" and piped.stderr == "", piped.stderr
+
+
+def test_an_unknown_key_gets_a_close_match_and_python_names_keys_not_flags(tmp_path):
+    import cosim as api
+    from cosim.scenario import ScenarioError, ScenarioNotFound
+
+    run = cosim("pattern", str(PAPER), "--set", "gait.cycle_tme=3", "--out", str(tmp_path / "o"))
+    assert run.returncode == 2 and run.stderr.strip() == \
+        "cosim: error: --set gait.cycle_tme: unknown key (did you mean gait.cycle_time?)"
+    with pytest.raises(ValueError, match=r"^override gait\.cycle_tme: unknown key \(did you mean gait\.cycle_time\?\)$"):
+        api.load_scenario("paper", {"gait.cycle_tme": 3})
+    with pytest.raises(ScenarioError, match="^override gait.cycle_time: "):
+        api.load_scenario("paper", ["gait.cycle_time=-1"])
+    with pytest.raises(FileNotFoundError) as missing:
+        api.load_scenario(tmp_path / "nowhere.yaml")
+    assert isinstance(missing.value, ScenarioNotFound) and "scenario file not found" in str(missing.value)
+
+
+@pytest.mark.parametrize("kind", ["block", "flow"])
+def test_a_scenario_nested_too_deep_is_one_line(tmp_path, kind):
+    deep = tmp_path / "deep.yaml"
+    if kind == "block":
+        deep.write_text("".join(" " * i + f"k{i}:\n" for i in range(200)) + " " * 200 + "x: 1\n")
+    else:
+        deep.write_text("robot: " + "[" * 20000 + "]" * 20000 + "\n")
+    run = cosim("pattern", str(deep), "--out", str(tmp_path / "o"))
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "nested" in run.stderr and "64" in run.stderr and not (tmp_path / "o").exists()
+
+
+def _fmu_with(tmp_path, name: str, change) -> Path:
+    """A copy of the project's DC-motor FMU with ``change(members) -> members`` applied."""
+    import zipfile
+
+    source = ROOT / "fmus" / "DCMotorJoint.fmu"
+    with zipfile.ZipFile(source) as z:
+        members = {i.filename: z.read(i.filename) for i in z.infolist()}
+    target = tmp_path / name
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        for filename, data in change(members).items():
+            z.writestr(filename, data)
+    return target
+
+
+def test_an_fmu_that_would_unpack_too_far_is_refused_before_unpacking(tmp_path):
+    import time
+
+    bomb = _fmu_with(tmp_path, "bomb.fmu", lambda m: dict(m, **{"resources/padding.bin": b"\0" * (64 * 2 ** 20)}))
+    assert bomb.stat().st_size < 2 * 2 ** 20  # 64 MiB of zeros packs to well under 1 MiB
+    start = time.perf_counter()
+    run = cosim("fmus", "info", str(bomb))
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "resources/padding.bin unpacks" in run.stderr and "67108864 bytes" in run.stderr and "at most 1000 times" in run.stderr
+    assert time.perf_counter() - start < 30  # (no unpacking: the check reads the zip's directory)
+
+
+def test_a_model_description_with_entities_is_refused_naming_them(tmp_path):
+    def doctype(members):
+        xml = members["modelDescription.xml"].decode()
+        head, rest = xml.split("?>", 1) if xml.startswith("<?xml") else ("", xml)
+        bomb = '<!DOCTYPE fmiModelDescription [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;">]>'
+        return dict(members, **{"modelDescription.xml": ((head + "?>") if head else "") + bomb + rest})
+
+    run = cosim("fmus", "info", str(_fmu_with(tmp_path, "entities.fmu", doctype)))
+    assert run.returncode == 2 and "modelDescription.xml holds a DOCTYPE" in run.stderr, run.stderr
+    assert "FMI version" not in run.stderr

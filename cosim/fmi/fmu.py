@@ -22,7 +22,7 @@ from ..errors import UserError
 SUPPORTED_FMI = ("2.0", "3.0")
 
 
-class FmuError(UserError):
+class FmuError(UserError, ValueError):
     """An FMU that cannot be used as asked: unreadable, unsupported, or missing a variable."""
 
 
@@ -153,7 +153,10 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
     try:
         with zipfile.ZipFile(path) as z:
             names = set(z.namelist())
+            _check_sizes(path, z.infolist())  # from the archive's directory, before anything is unpacked
             bad = z.testzip()
+            if "modelDescription.xml" in names:
+                _check_xml(path, z.read("modelDescription.xml"))
     except (zipfile.BadZipFile, OSError) as exc:
         raise FmuError(f"{path}: not a readable FMU archive (corrupt zip: {exc})") from None
     if bad is not None:
@@ -192,6 +195,40 @@ def _read_fmu(path: Path, digest: str) -> FmuInterface:
                         co_simulation=cs, model_exchange=me, variables=variables,
                         number_of_states=len(md.derivatives), model_description=md, sha256=digest,
                         derivatives=derivatives)
+
+
+MAX_UNPACKED = 512 * 2 ** 20  # bytes: an actuator FMU unpacks to a few MB; past this, refused
+MAX_RATIO = 1000                # unpacked / packed size of one member: a zip bomb's is far above
+MAX_XML = 16 * 2 ** 20          # bytes of modelDescription.xml
+
+
+def _check_sizes(path: Path, members: list) -> None:
+    """Refuse an archive that would unpack beyond ``MAX_UNPACKED`` or has a member compressed more
+    than ``MAX_RATIO`` times, naming both numbers (read from the zip's directory: nothing is
+    unpacked to find out)."""
+    total = sum(m.file_size for m in members)
+    if total > MAX_UNPACKED:
+        raise FmuError(f"{path}: the archive would unpack to {total / 2 ** 20:.0f} MiB (at most "
+                       f"{MAX_UNPACKED / 2 ** 20:.0f} MiB): refused before unpacking")
+    for m in members:
+        if m.file_size > 2 ** 20 and m.file_size > MAX_RATIO * max(m.compress_size, 1):
+            raise FmuError(f"{path}: member {m.filename} unpacks {m.file_size / max(m.compress_size, 1):.0f} times its "
+                           f"packed size ({m.compress_size} -> {m.file_size} bytes; at most {MAX_RATIO} times): "
+                           "refused before unpacking")
+    xml = next((m for m in members if m.filename == "modelDescription.xml"), None)
+    if xml is not None and xml.file_size > MAX_XML:
+        raise FmuError(f"{path}: modelDescription.xml is {xml.file_size / 2 ** 20:.0f} MiB (at most "
+                       f"{MAX_XML / 2 ** 20:.0f} MiB)")
+
+
+def _check_xml(path: Path, text: bytes) -> None:
+    """Refuse a modelDescription.xml with a DOCTYPE or entity declarations (FMI's schema has none;
+    they are how an entity-expansion bomb or an external entity gets in)."""
+    upper = text.upper()
+    for marker, what in ((b"<!DOCTYPE", "a DOCTYPE"), (b"<!ENTITY", "entity declarations")):
+        if marker in upper:
+            raise FmuError(f"{path}: modelDescription.xml holds {what}, which FMI does not use (an XML "
+                           "entity bomb or external entity): refused")
 
 
 def _derivative_kinds(xml, version: str) -> frozenset:
