@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -140,7 +141,13 @@ def _scenarios(args) -> int:
             raise UserError(f"no shipped scenario '{args.name}' (there are: {', '.join(shipped)})")
         if args.target.exists():
             raise UserError(f"{args.target}: exists already (choose a new file)")
-        args.target.write_text(shipped[args.name].read_text())
+        text = shipped[args.name].read_text()
+        # the copy's editor support: the schema line points at the installed schema, not ../cosim/data
+        from .scenario import SCHEMA_PATH
+
+        text = re.sub(r"^# yaml-language-server: \$schema=\S+", f"# yaml-language-server: $schema={SCHEMA_PATH.as_uri()}",
+                      text, count=1, flags=re.M)
+        args.target.write_text(text)
         print(f"{args.target}: a copy of the shipped scenario {args.name}; run it with `cosim run {args.target} --out DIR`")
         return 0
     for name, path in shipped.items():

@@ -58,6 +58,9 @@ class ScenarioNotFound(ScenarioError, FileNotFoundError):
     """No scenario file (nor shipped scenario) of that name."""
 
 
+SCHEMA_PATH = Path(str(resources.files("cosim.data").joinpath("scenario.schema.json")))
+
+
 @lru_cache(maxsize=1)
 def schema() -> dict:
     with resources.files("cosim.data").joinpath("scenario.schema.json").open() as f:

@@ -134,3 +134,32 @@ def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
     assert sim["knee_r.T_out"] == {"unit": "K", "description": "wire temperature",
                                    "source": "FMU SMAJointActuator.fmu (SMAActuators.SMAJointActuator)"}
     assert sim["tau_knee_r"]["unit"] == "N.m" and sim["time"]["unit"] == "s" and sim["contact_r"]["unit"] == "1"
+
+
+def test_every_summary_records_its_provenance(tmp_path):
+    """cosim's version, the commit, Python's and the libraries' versions, each FMU's SHA-256."""
+    import hashlib
+
+    from cosim import __version__
+
+    r = cosim("pattern", ROOT / "scenarios" / "flat.yaml", "--out", tmp_path / "p")
+    assert r.returncode == 0, r.stderr
+    prov = json.loads((tmp_path / "p" / "summary.json").read_text())["provenance"]
+    assert prov["cosim_version"] == __version__ and prov["python"].count(".") == 2
+    assert prov["packages"]["fmpy"] and prov["packages"]["pybullet"] and prov["packages"]["numpy"]
+    fmu = ROOT / "fmus" / "TransportDelayJoint.fmu"
+    assert prov["fmus_sha256"][str(fmu)] == hashlib.sha256(fmu.read_bytes()).hexdigest()
+    assert prov["git_commit"] is None or len(prov["git_commit"].split("+")[0]) == 40
+
+
+def test_a_copied_scenario_points_at_the_installed_schema_and_fmus_info_finds_the_projects_fmus(tmp_path):
+    from cosim.scenario import SCHEMA_PATH
+
+    r = subprocess.run([sys.executable, "-m", "cosim", "scenarios", "copy", "paper", "mine.yaml"], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    first = (tmp_path / "mine.yaml").read_text().splitlines()[0]
+    assert first == f"# yaml-language-server: $schema={SCHEMA_PATH.as_uri()}" and SCHEMA_PATH.is_file()
+    r = subprocess.run([sys.executable, "-m", "cosim", "fmus", "info", "fmus/DCMotorJoint.fmu"], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "SMAActuators.DCMotorJoint" in r.stdout, r.stderr

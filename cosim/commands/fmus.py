@@ -7,9 +7,11 @@ import sys
 
 def main(args) -> int:
     if args.fmus_command == "info":
+        from ..fmi.bundled import resolve_fmu
         from ..fmi.fmu import describe, open_fmu
 
-        print(describe(open_fmu(args.fmu)))
+        path, _ = resolve_fmu(str(args.fmu), None)  # as a scenario's path: here, else the project's own
+        print(describe(open_fmu(path)))
         return 0
     import os
     from pathlib import Path

@@ -25,6 +25,7 @@ from ..model.verdict import walk_verdict
 from ..outputs import figures, files
 from ..outputs.columns import fmu_columns_of
 from ..outputs.pattern import write_pattern_outputs
+from ..outputs.provenance import provenance
 
 
 @dataclass
@@ -185,7 +186,8 @@ def simulate_watched(scenario, out: Path, xed: float | None = None, xsd: float |
     end = float(frame["time"].iloc[-1]) if len(frame) else 0.0
     summary = {"simulation": {"mode": scenario["plant"]["mode"], "contact": scenario["plant"]["contact"],
                               "status": watched.status.value, "reason": watched.reason, "fallen": False,
-                              "end_time_s": end, "recorded_rows": int(len(frame))}}
+                              "end_time_s": end, "recorded_rows": int(len(frame))},
+               "provenance": provenance(scenario.data)}
     files.write_json(out / "summary.json", summary)
     return summary
 

@@ -11,6 +11,7 @@ import pandas as pd
 from ..model.body import JOINTS
 from ..outputs import figures, files
 from ..outputs.pattern import write_pattern_outputs
+from ..outputs.provenance import provenance
 from ..scenario import Scenario
 from .candidate import STAGES, SURFACE_COLUMNS, CandidateDetail, CandidateResult, Status, context_for, \
     evaluate_candidate
@@ -44,7 +45,8 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.FMU_CRASH, Status.FMU_TIMEOUT, Status.ERROR))
     verdict = "ok" if best else ("failed" if failed and not sum(counts[s.value] for s in (Status.UNSTABLE_REAL,
                                                                                           Status.FALLEN)) else "too_fast")
-    summary = {"scenario": scenario.data, "candidates": len(results), "counts": counts, "cpu_time_s": timing,
+    summary = {"scenario": scenario.data, "provenance": provenance(scenario.data), "candidates": len(results),
+               "counts": counts, "cpu_time_s": timing,
                "verdict": verdict, "best": None}
     if best is None:
         if verdict == "failed":

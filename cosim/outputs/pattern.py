@@ -13,6 +13,7 @@ from ..model.pattern import Pattern
 from ..model.setup import Setup
 from . import figures
 from . import files as outputs
+from .provenance import provenance
 
 
 def rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -44,6 +45,7 @@ def write_pattern_outputs(out: Path, s: Setup, pattern: Pattern, xed: float, xsd
     human_ref = scaled_human_reference(pattern.time, s.gait, s.body, s.human)
     summary = pattern_summary(s, pattern, xed, xsd, human_ref)
     summary.update(extra_summary or {})
+    summary["provenance"] = provenance(s.scenario.data)
     title = f"{s.scenario['name']}: xed = {xed * 100:.2f} cm, xsd = {xsd * 100:.2f} cm"
     out.mkdir(parents=True, exist_ok=True)
     outputs.write_csv(out / "trace.csv", pd.DataFrame(pattern.columns))
