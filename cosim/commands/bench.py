@@ -2,7 +2,7 @@
 
 1. Lockstep overhead: wall time of the co-simulation over the sum of the wall times of PyBullet
    stepping the same steps alone (replaying the torques) and of the FMUs stepping the same steps
-   alone (replaying their inputs).  Goal <= 1.10 (issue 11; issue 15 asks 1.05).  Beside it, the
+   alone (replaying their inputs); the closer to 1, the less the lockstep costs.  Beside it, the
    two replays interleaved step by step as the master interleaves them (the same calls, none of
    the master's logic): the co-simulation over that is the master's own share, apart from what
    running PyBullet and the FMUs in turn costs either.
