@@ -102,3 +102,13 @@ def test_the_running_median_is_time_shift_and_mirror_invariant():
     assert running_median(t + 7.0, z) == pytest.approx(m)
     assert running_median(t, -z) == pytest.approx(-m)
     assert running_median(t, np.full(500, 0.3)) == pytest.approx(np.full(500, 0.3))
+
+
+def test_a_foot_rocking_from_heel_to_toe_is_not_a_slide():
+    """The loaded point jumps from the heel's sphere to the toe's (a foot length) and back: no slide."""
+    table, motion = _walk()
+    heel, toe = table["contact_r_xmin"][0], table["contact_r_xmax"][0]
+    for k in range(1000, 1500):
+        table["contact_r_xmin"][k] = table["contact_r_xmax"][k] = heel if (k // 50) % 2 else toe
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.max_slip_m < 1e-12

@@ -74,24 +74,33 @@ def foot_tilt(table: dict, motion: dict) -> np.ndarray:
     return tilt
 
 
+SWITCH = 0.5  # of the sole's span: a loaded point that moves this far between two samples is
+# another point taking over (the heel's sphere giving way to the toe's as the foot rocks), not a slide
+SPAN = 0.04   # m: the span assumed for a foot never seen loaded at both ends
+
+
 def foot_slip(table: dict) -> np.ndarray:
-    """Per sample, how far a loaded foot's contact point has slid since it was set down: while
-    the same points carry it (its heel and toe, or one of them), their x should stay put."""
+    """Per sample, how far a loaded foot's contact point has slid since it was set down: while the
+    same point carries it, its x should stay put.  The first and the last loaded point of each foot
+    are followed separately over runs of loaded samples; a run restarts where the foot is lifted or
+    where the point jumps by ``SWITCH`` of the sole's span or more between samples (another point
+    has taken over; the span is the widest the foot was seen loaded, heel to toe)."""
     n = len(table["time"])
     slip = np.zeros(n)
     for leg in LEGS:
         lo, hi = table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"]
-        loaded = np.isfinite(lo) & np.isfinite(hi)
-        # which points carry it: one (a rolling foot) or two far apart (a flat one)
-        kind = np.where(loaded, np.where(hi - lo > 1e-3, 2, 1), 0)
-        start = 0
-        for k in range(1, n + 1):
-            if k == n or kind[k] != kind[start]:
-                if kind[start]:
-                    seg = slice(start, k)
-                    drift = np.maximum(np.abs(lo[seg] - lo[start]), np.abs(hi[seg] - hi[start]))
-                    slip[seg] = np.maximum(slip[seg], drift)
-                start = k
+        both = np.isfinite(lo) & np.isfinite(hi)
+        span = float(np.max(hi[both] - lo[both])) if both.any() else 0.0
+        jump = SWITCH * (span if span > 1e-3 else SPAN)
+        for x in (lo, hi):
+            start = None
+            for k in range(n):
+                if not np.isfinite(x[k]):
+                    start = None
+                    continue
+                if start is None or abs(x[k] - x[k - 1]) >= jump:
+                    start = k
+                slip[k] = max(slip[k], abs(x[k] - x[start]))
     return slip
 
 
