@@ -163,3 +163,9 @@ def test_a_copied_scenario_points_at_the_installed_schema_and_fmus_info_finds_th
     r = subprocess.run([sys.executable, "-m", "cosim", "fmus", "info", "fmus/DCMotorJoint.fmu"], cwd=tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 0 and "SMAActuators.DCMotorJoint" in r.stdout, r.stderr
+
+
+def test_the_generated_reference_pages_are_up_to_date():
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_reference.py"), "--check"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr

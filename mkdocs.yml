@@ -1,0 +1,17 @@
+# The documentation site: `mkdocs build --strict` (part of the test command) or `mkdocs serve`.
+# Plain MkDocs and its built-in theme: nothing to install beyond mkdocs itself, and it builds offline.
+site_name: cosim
+site_description: Stable walking patterns for bipeds driven by slow (SMA) actuators
+docs_dir: docs
+strict: true
+theme:
+  name: mkdocs
+nav:
+  - Home: index.md
+  - The judges: judges.md
+  - Reference:
+      - Scenario keys: reference/scenario.md
+      - Output columns and units: reference/columns.md
+  - Results:
+      - The paper's best under each convention: results/paper_verdicts.md
+  - Development: development.md
