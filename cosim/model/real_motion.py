@@ -165,12 +165,15 @@ class _Walker:
         hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
         rear = self.rear
         other = "heel" if rear.name == "toe" else "toe"
-        if hip[1] + c.point(rear.leg, other, k, theta)[1] < -TOUCH:  # (a flat rear foot: at 0, round-off)
+        body = c.body
+        length = body.heel_to_ankle + body.ankle_to_toe
+        moved = rear.floor_x + (-length if other == "heel" else length)
+        if hip[1] + c.point(rear.leg, other, k, theta)[1] < -TOUCH and abs(moved - self.front.floor_x) >= 0.5 * length:
             # the chain turns the rear foot's other end into the floor: it pivots about that one
-            # now, set on the floor where the foot, flat, puts it (a new contact phase)
-            body = c.body
-            length = body.heel_to_ankle + body.ankle_to_toe
-            rear.floor_x += -length if other == "heel" else length
+            # now, set on the floor where the foot, flat, puts it (a new contact phase).  Not onto
+            # a point that nearly meets the front pivot (feet side by side on a short step): the
+            # line between the two would no longer fix the trunk; the end's depth is reported
+            rear.floor_x = moved
             rear.name = other
             self.breaks.append(k)
             hip, theta, slip = _double_support(c, k, self.rear, self.front, w)
@@ -242,11 +245,17 @@ class _Walker:
     def _touch_down(self, k: int, stance: str, swing: str, point: str, hip: np.ndarray, theta: float) -> None:
         c = self.chain
         landed = _Pivot(swing, point, float(hip[0] + c.point(swing, point, k, theta)[0]))
-        if landed.floor_x >= hip[0] + c.point(stance, "heel", k, theta)[0]:
-            # the usual step: the stance foot rolls over its toe behind the foot that landed
-            self.rear, self.front = _Pivot(stance, "toe", float(hip[0] + c.point(stance, "toe", k, theta)[0])), landed
+        at = {end: float(hip[0] + c.point(stance, end, k, theta)[0]) for end in ("heel", "toe")}
+        near = 0.5 * (c.body.heel_to_ankle + c.body.ankle_to_toe)
+        if landed.floor_x >= at["heel"]:
+            # the usual step: the stance foot rolls over its toe behind the foot that landed; on a
+            # step shorter than the foot (feet side by side) the two points can nearly meet, and
+            # the line between them no longer fixes the trunk: the stance foot's heel serves then
+            end = "toe" if landed.floor_x - at["toe"] >= near else "heel"
+            self.rear, self.front = _Pivot(stance, end, at[end]), landed
         else:  # the swing foot came down behind: it is the rear one, the stance foot rolls on its heel
-            self.rear, self.front = landed, _Pivot(stance, "heel", float(hip[0] + c.point(stance, "heel", k, theta)[0]))
+            end = "heel" if at["heel"] - landed.floor_x >= near else "toe"
+            self.rear, self.front = landed, _Pivot(stance, end, at[end])
         self.touchdown, self.stance, self.front_least = self.time[k], None, math.inf
 
 
