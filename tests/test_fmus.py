@@ -736,3 +736,61 @@ def test_the_drive_never_heats_a_wire_past_its_rated_stress():
             assert np.all(volts[sigma >= sigma_max] == 0.0)
             assert sigma.max() > sigma_max  # the load itself stretches the wire past it: no drive can stop that
     assert peaks[172e6] < 172e6 < peaks[400e6], {k: v / 1e6 for k, v in peaks.items()}
+
+
+# ---------------------------------------------------------------- a foreign FMU's interface
+
+def _edited_fmu(tmp_path, name: str, source: Path, edit) -> Path:
+    """A copy of ``source`` whose modelDescription.xml is ``edit(text)`` (the binary unchanged)."""
+    import zipfile
+
+    with zipfile.ZipFile(source) as z:
+        members = {i.filename: z.read(i.filename) for i in z.infolist()}
+    members["modelDescription.xml"] = edit(members["modelDescription.xml"].decode()).encode()
+    target = tmp_path / name
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        for filename, data in members.items():
+            z.writestr(filename, data)
+    return target
+
+
+def test_an_unmapped_int8_output_is_ignored_and_the_fmu_runs(tmp_path):
+    """An FMI 3.0 FMU with an Int8 output nothing maps: it passes FMPy's validation and the
+    mapping's checks, and is not recorded (so the binary is never asked for it)."""
+    from cosim.actuation.spec import actuator_specs
+    from cosim.scenario import load
+
+    source = ROOT / "fmus" / "fmi3" / "DCMotorJoint.fmu"
+    fmu = _edited_fmu(tmp_path, "DCMotorJoint.fmu", source, lambda xml: xml.replace(
+        "  </ModelVariables>", '    <Int8 name="Int8_output" valueReference="999" causality="output" '
+        'variability="discrete" initial="calculated" />\n  </ModelVariables>').replace(
+        "    <InitialUnknown", '    <Output valueReference="999" />\n    <InitialUnknown', 1))
+    assert open_fmu(fmu).variables["Int8_output"].type == "Int8"
+    assert "Int8_output" not in open_fmu(fmu).recorded()
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml", [f"actuators.knee_r.fmu={fmu}"])
+    specs = actuator_specs(scenario["actuators"])
+    assert specs["knee_r"].interface.path == fmu
+
+
+def test_a_mapped_variable_in_degrees_is_refused_naming_it(tmp_path):
+    fmu = _edited_fmu(tmp_path, "DegJoint.fmu", ROOT / "fmus" / "DCMotorJoint.fmu",
+                      lambda xml: _with_unit(xml, "theta_ref", "deg"))
+    run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper_dc.yaml", "--out",
+                          str(tmp_path / "o"), "--set", f"actuators.knee_r.fmu={fmu}"], cwd=ROOT, capture_output=True,
+                         text=True)
+    assert run.returncode == 2 and not (tmp_path / "o").exists()
+    assert run.stderr.strip() == (f"cosim: error: {fmu}: variable 'theta_ref' (actuators.knee_r.variables.theta_ref) "
+                                  "is in deg; the joint interface exchanges rad (map a variable in rad, or wrap the FMU)")
+
+
+def _with_unit(xml: str, name: str, unit: str) -> str:
+    """The modelDescription with variable ``name``'s unit set to ``unit`` (FMI 2.0: on its Real
+    element; the unit added to the UnitDefinitions so that the file stays valid)."""
+    import re
+
+    start = xml.index(f'name="{name}"')
+    real = xml.index("<Real", start)
+    end = xml.index("/>", real)
+    element = re.sub(r' unit="[^"]*"', "", xml[real:end]) + f' unit="{unit}"'
+    xml = xml[:real] + element + xml[end:]
+    return xml.replace("<UnitDefinitions>", f'<UnitDefinitions>\n    <Unit name="{unit}"/>', 1)

@@ -97,12 +97,31 @@ def _standalone(joint: str, entry: dict, interface: FmuInterface) -> FmuInterfac
     return model
 
 
+# the joint interface's units (SI), and the spellings of each that a modelDescription may use
+UNITS = {"theta_ref": "rad", "theta": "rad", "omega": "rad/s", "tau": "N.m",
+         "theta_ref_ahead": "rad", "tau_ref_ahead": "N.m"}
+SPELLINGS = {"rad": {"rad", "radian", "radians"}, "rad/s": {"rad/s", "rad.s-1", "1/s", "s-1", "rad/sec"},
+             "N.m": {"N.m", "N*m", "Nm", "N m", "N·m", "m.N", "J/rad"}}
+
+
+def check_unit(interface: FmuInterface, joint: str, role: str, name: str) -> None:
+    """A mapped variable must be in the interface's unit (or declare none): an FMU that takes its
+    angle in degrees would be fed radians without a word otherwise."""
+    declared = interface.variables[name].unit
+    wanted = UNITS[role]
+    if declared and declared not in SPELLINGS[wanted]:
+        raise FmuError(f"{interface.path}: variable '{name}' (actuators.{joint}.variables.{role}) is in {declared}; "
+                       f"the joint interface exchanges {wanted} (map a variable in {wanted}, or wrap the FMU)")
+
+
 def actuator_spec(joint: str, entry: dict) -> ActuatorSpec:
     interface = open_fmu(entry["fmu"])
     variables = dict(entry["variables"])
     for role in ROLES:
         interface.variable(variables[role], ("input",), f"{role} of joint {joint}, actuators.{joint}.variables.{role}")
     interface.variable(variables["tau"], ("output",), f"tau of joint {joint}, actuators.{joint}.variables.tau")
+    for role in ROLES + ("tau",):
+        check_unit(interface, joint, role, variables[role])
     for role in PREVIEW_ROLES:  # optional: an FMU without a preview input gets none
         ahead = interface.variables.get(variables.get(role, role))
         if ahead is None or ahead.causality != "input":

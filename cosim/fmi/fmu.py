@@ -111,9 +111,12 @@ class FmuInterface:
         return [v.name for v in self.variables.values() if v.causality == causality]
 
     def recorded(self) -> list[str]:
-        """What a run reads back and records of this FMU: its outputs, then its calculated
-        parameters (Eq 17's time constant, say), which are fixed once it is initialised."""
-        return self.names("output") + self.names("calculatedParameter")
+        """What a run reads back and records of this FMU: its real-valued outputs, then its
+        calculated parameters (Eq 17's time constant, say), which are fixed once it is initialised.
+        Outputs of other types (a foreign FMU's Int8 or Boolean status, say) are not exchanged and,
+        unmapped, not recorded."""
+        return [name for name in self.names("output") + self.names("calculatedParameter")
+                if self.variables[name].is_real]
 
     def identifier(self, kind: str) -> str:
         """The model identifier for ``kind`` ("cs" or "me"); an FmuError if the FMU lacks that interface
