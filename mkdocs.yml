@@ -9,6 +9,7 @@ theme:
 nav:
   - Home: index.md
   - The judges: judges.md
+  - cosim design: design.md
   - Reference:
       - Scenario keys: reference/scenario.md
       - Output columns and units: reference/columns.md

@@ -5,6 +5,8 @@ The Python interface (``cosim/api.py``): ``load_scenario``, ``pattern``, ``simul
 
 __version__ = "0.1.0"
 
-from .api import FilterResult, SimulationResult, load_scenario, pattern, run_filter, simulate  # noqa: E402
+from .api import (DesignResult, FilterResult, SimulationResult, design, load_scenario, pattern,  # noqa: E402
+                  run_filter, simulate)
 
-__all__ = ["FilterResult", "SimulationResult", "load_scenario", "pattern", "run_filter", "simulate", "__version__"]
+__all__ = ["DesignResult", "FilterResult", "SimulationResult", "design", "load_scenario", "pattern", "run_filter",
+           "simulate", "__version__"]

@@ -24,7 +24,8 @@ import pandas as pd
 from .outputs.files import output_folder
 from .scenario import Scenario, apply_override, load, parse_override, resolve_fmus, validate
 
-__all__ = ["load_scenario", "pattern", "simulate", "run_filter", "SimulationResult", "FilterResult"]
+__all__ = ["load_scenario", "pattern", "simulate", "run_filter", "design", "SimulationResult", "FilterResult",
+           "DesignResult"]
 
 Overrides = Sequence[str] | Mapping[str, Any]
 
@@ -151,3 +152,34 @@ def run_filter(scenario: Scenario | str | Path | Mapping, overrides: Overrides =
             return result(Path(out))
     with tempfile.TemporaryDirectory(prefix="cosim-api-") as tmp:
         return result(Path(tmp) / "run")
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """``cosim design``'s study: ``trials`` (trials.csv: every trial, its values, the stage it
+    reached, its objectives and why it stopped), ``pareto`` (pareto.csv: the feasible trials no
+    other beats on every objective, fastest first) and the ``objectives``' names."""
+
+    trials: pd.DataFrame
+    pareto: pd.DataFrame
+    objectives: list
+
+
+def design(scenario: Scenario | str | Path | Mapping, overrides: Overrides = (), out: Path | None = None,
+           trials: int | None = None, timeout: float | None = None, workers: int | None = None,
+           resume: bool = False, progress: bool = False) -> DesignResult:
+    """The search of ``cosim design`` over the scenario's ``design.space`` (Optuna, the study in
+    ``out/study.db``; without ``out`` in a temporary folder, discarded afterwards)."""
+    from .filter.design import design as run
+
+    scenario = _scenario(scenario, overrides)
+
+    def result(folder: Path) -> DesignResult:
+        r = run(scenario, folder, trials=trials, timeout=timeout, workers=workers, resume=resume, progress=progress)
+        return DesignResult(r.trials, r.pareto, r.objectives)
+
+    if out is not None:
+        with output_folder(Path(out)):
+            return result(Path(out))
+    with tempfile.TemporaryDirectory(prefix="cosim-api-") as tmp:
+        return result(Path(tmp) / "design")

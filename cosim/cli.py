@@ -64,6 +64,15 @@ def parser() -> argparse.ArgumentParser:
     _scenario_args(limit)
     limit.add_argument("--out", required=True, type=Path, help="output folder (the filter's outputs at the limit)")
     limit.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    des = sub.add_parser("design", help="search the gait and the actuators for the fastest stable walk (Optuna), "
+                                       "confirmed in the full co-simulation")
+    _scenario_args(des)
+    des.add_argument("--out", required=True, type=Path, help="output folder (the study in DIR/study.db)")
+    des.add_argument("--trials", type=_positive_int, help="trials to add (default: the scenario's design.trials)")
+    des.add_argument("--timeout", type=float, help="wall seconds after which no new trial starts")
+    des.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
+    des.add_argument("--resume", action="store_true", help="continue the study in --out")
+    des.add_argument("--quiet", action="store_true", help="no progress bar")
     bench = sub.add_parser("bench", help="print the co-simulation's speed ratios (lockstep overhead, FMU stepping, real-time factor)")
     bench.add_argument("scenario", nargs="?", default=Path("scenarios/paper.yaml"), type=Path)
     bench.add_argument("--steps", type=_positive_int, default=5000, help="physics steps per measurement (default 5000)")
@@ -193,6 +202,10 @@ def _command(args) -> int:
         from .commands.run import main as run_main
 
         return run_main(args, _load)
+    if args.command == "design":
+        from .commands.design import main as design_main
+
+        return design_main(args, _load)
     if args.command == "bench":
         from .commands.bench import main as bench_main
 

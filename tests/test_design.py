@@ -1,0 +1,129 @@
+"""cosim design: the study (Optuna on SQLite) resumes without repeating, a killed run loses only
+the trial it was in, every Pareto point's scenario reproduces its walk, bad design entries are
+one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ROOT / "tests" / "data" / "design_dc.yaml"
+
+
+def cosim(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True, text=True, cwd=ROOT, **kw)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("design") / "study"
+    first = cosim("design", SMALL, "--out", out, "--trials", 3, "--workers", 1, "--quiet")
+    resumed = cosim("design", SMALL, "--out", out, "--trials", 3, "--workers", 1, "--quiet", "--resume")
+    return out, first, resumed
+
+
+def test_resume_continues_the_study_and_repeats_nothing(study):
+    import optuna
+
+    out, first, resumed = study
+    assert first.returncode in (0, 3) and resumed.returncode in (0, 3), first.stderr + resumed.stderr
+    trials = pd.read_csv(out / "trials.csv")
+    assert list(trials.number) == list(range(6)) and set(trials.state) == {"complete"}
+    keys = ["gait.cycle_time", "control.xed", "control.xsd", "gait.step_length"]
+    assert not trials.duplicated(subset=keys).any()  # the resumed sampler did not start over
+    loaded = optuna.load_study(study_name="design_dc-design", storage=f"sqlite:///{out / 'study.db'}")
+    assert len(loaded.trials) == 6
+    sidecar = json.loads((out / "trials.columns.json").read_text())["columns"]
+    assert sidecar["gait.cycle_time"]["unit"] == "s" and sidecar["speed_m_s"]["unit"] == "m/s"
+    assert sidecar["control.xed"]["unit"] == "1" and "fraction of gait.step_length" in sidecar["control.xed"]["description"]
+
+
+def test_each_pareto_point_s_scenario_reproduces_its_walk(study, tmp_path):
+    out, _, resumed = study
+    pareto = pd.read_csv(out / "pareto.csv")
+    if pareto.empty:
+        assert resumed.returncode == 3 and resumed.stdout.startswith("NO WALK")
+        pytest.skip("no trial of this budget walks (the study's verdict); nothing to reproduce")
+    assert resumed.returncode == 0 and resumed.stdout.startswith("fastest walk: ")
+    assert (pareto.stage == "feasible").all() and (out / "pareto.png").is_file()
+    row = pareto.iloc[0]
+    best = out / "best" / f"trial_{int(row['number'])}.yaml"
+    sim = cosim("simulate", best, "--set", "plant.gif=false", "--out", tmp_path / "sim")
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())["simulation"]
+    assert summary["stable"] and summary["margin_m"] == pytest.approx(row["margin_m"], abs=1e-9)
+
+
+def test_a_killed_run_loses_only_the_trial_it_was_in(tmp_path):
+    import optuna
+
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "design", str(SMALL), "--out", str(out), "--trials", "6",
+                             "--workers", "1", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    storage = f"sqlite:///{out / 'study.db'}"
+    deadline = time.time() + 300
+    seen = []
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        if not (out / "study.db").exists():  # (opening it first would create it)
+            continue
+        try:
+            seen = optuna.load_study(study_name="design_dc-design", storage=storage).trials
+        except Exception:  # noqa: BLE001  (the database not made yet)
+            continue
+        states = [t.state.name for t in seen]
+        if "COMPLETE" in states and states[-1] == "RUNNING":
+            break
+    assert proc.poll() is None, "the study ended before it could be killed mid-trial"
+    os.killpg(proc.pid, signal.SIGKILL)  # the parent, its worker and the trial's child at once
+    proc.wait(timeout=30)
+    done = sum(t.state.name == "COMPLETE" for t in seen)
+    time.sleep(7)  # past the heartbeat's grace period (3 x 2 s): the killed trial is stale
+    resumed = cosim("design", SMALL, "--out", out, "--trials", 1, "--workers", 1, "--quiet", "--resume")
+    assert resumed.returncode in (0, 3), resumed.stderr
+    states = pd.read_csv(out / "trials.csv").state.tolist()
+    assert states[:done] == ["complete"] * done          # nothing finished was lost
+    assert states[done] == "fail" and states.count("fail") == 1  # only the trial it was in
+    assert states[-1] == "complete" and len(states) == done + 2
+
+
+@pytest.mark.parametrize("entry, message", [
+    ("{low: 5, high: 3}", "design.space.gait.cycle_time: low 5 must be below high 3"),
+    ("{low: 0, high: 3, log: true}", "design.space.gait.cycle_time: a log range needs low > 0 (got 0)"),
+    ("{low: 2}", "design.space.gait.cycle_time: a range needs low and high (or give choices)"),
+])
+def test_a_bad_design_entry_is_one_line(tmp_path, entry, message):
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(SMALL.read_text().replace("    gait.cycle_time: {low: 2, high: 6}",
+                                                  f"    gait.cycle_time: {entry}").replace("fmus/", f"{ROOT}/fmus/"))
+    r = cosim("design", scenario, "--out", tmp_path / "o", "--trials", 1)
+    assert r.returncode == 2 and r.stderr.strip() == f"cosim: error: {message}" and not (tmp_path / "o").exists()
+
+
+def test_an_unknown_key_in_the_space_is_one_line(tmp_path):
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(SMALL.read_text().replace("    gait.cycle_time: {low: 2, high: 6}",
+                                                  "    gait.cycle_tme: {low: 2, high: 6}").replace("fmus/", f"{ROOT}/fmus/"))
+    r = cosim("design", scenario, "--out", tmp_path / "o", "--trials", 1)
+    assert r.returncode == 2 and not (tmp_path / "o").exists()
+    assert r.stderr.strip() == "cosim: error: design.space.gait.cycle_tme: gait.cycle_tme is not a scenario key (see `cosim schema`)"
+
+
+def test_the_api_returns_the_trials_and_the_front(tmp_path, monkeypatch):
+    import cosim as api
+
+    monkeypatch.chdir(tmp_path)
+    result = api.design(SMALL, {"design.seed": 5}, trials=2, workers=1)
+    assert isinstance(result.trials, pd.DataFrame) and len(result.trials) == 2
+    assert result.objectives == ["speed_m_s", "margin_m"] and set(result.pareto.columns) == set(result.trials.columns)
+    assert list(tmp_path.iterdir()) == []  # nothing written unless asked
