@@ -476,8 +476,10 @@ def _pareto_figure(trials, pareto, names, title: str):
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     if not trials.empty:
         walked = trials[trials.stage == "feasible"]
-        ax.scatter(trials.speed_m_s * 100, trials.margin_m.fillna(np.nan) * 1000, s=10, color="0.75",
-                   label="trials (screened or fallen)")
+        floor = -30.0  # mm: a screened trial's planned margin can be metres off; drawn at the axis's foot
+        shown = np.maximum(trials.margin_m.to_numpy(float) * 1000, floor)
+        ax.scatter(trials.speed_m_s * 100, shown, s=10, color="0.75",
+                   label=f"trials (screened or fallen; below {floor:g} mm drawn at {floor:g})")
         if len(walked):
             colour = walked["energy_J_per_m"] if "energy_J_per_m" in names and walked["energy_J_per_m"].notna().any() else None
             style = {"c": colour, "cmap": "viridis"} if colour is not None else {"color": "C0"}
