@@ -32,6 +32,10 @@ def parser() -> argparse.ArgumentParser:
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"cosim {__version__}")
+    p.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="warning",
+                   help="what of cosim's log reaches stderr (default: warning; an FMU's warnings among it)")
+    p.add_argument("--fmu-logging", action="store_true",
+                   help="the FMUs' own debug messages too (each FMU's debug logging switched on), as DEBUG")
     sub = p.add_subparsers(dest="command", required=True)
     pat = sub.add_parser("pattern", help="generate one walking pattern and its ZMP stability margin")
     _scenario_args(pat)
@@ -109,9 +113,26 @@ def _terminate(signum, frame):
     raise Terminated()
 
 
+def _logging(level: str, fmu_debug: bool) -> None:
+    """cosim's log (Python's logging) to stderr: one logger per FMU instance under cosim.fmu."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("cosim: %(name)s: %(levelname)s: %(message)s"))
+    handler.setLevel(logging.DEBUG if fmu_debug else getattr(logging, level.upper()))  # (a summary may listen lower)
+    root = logging.getLogger("cosim")
+    root.handlers[:] = [handler]
+    root.setLevel(getattr(logging, level.upper()))
+    root.propagate = False
+    if fmu_debug:
+        logging.getLogger("cosim.fmu").setLevel(logging.DEBUG)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     import signal
+
+    _logging(args.log_level, args.fmu_logging)
 
     signal.signal(signal.SIGTERM, _terminate)
     try:

@@ -73,3 +73,22 @@ def test_cosim_simulate_writes_every_output(tmp_path):
     assert summary["max_abs_torque_Nm"]["knee_r"] == pytest.approx(sim["tau_knee_r"].abs().max())
 
 
+
+
+def test_an_fmu_warning_reaches_stderr_and_the_summary(tmp_path):
+    """An SMA FMU whose temperature limit lies below its start temperature warns (its C core logs a
+    state outside its declared range): the warning goes to Python's logging (cosim.fmu.<instance>),
+    hence to stderr, and into summary.json; --log-level error silences stderr, not the summary."""
+    import json
+
+    args = [sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", *PAPERS_SET, "--set", "gait.cycles=1",
+            "--set", "actuators.knee_r.parameters.T_max=290", "--set", "plant.gif=false"]
+    run = subprocess.run(args + ["--out", str(tmp_path / "a")], cwd=ROOT, capture_output=True, text=True)
+    line = "SMAJointActuator.fmu: SMAJointActuator: state T = 293.15 is above its declared max 290 at t = 0 s"
+    assert f"cosim: cosim.fmu.knee_r: WARNING: {line}" in run.stderr.splitlines(), run.stderr
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())["simulation"]
+    assert f"knee_r: {line}" in summary["fmu_warnings"]
+    quiet = subprocess.run([sys.executable, "-m", "cosim", "--log-level", "error", *args[3:], "--out", str(tmp_path / "b")],
+                           cwd=ROOT, capture_output=True, text=True)
+    assert "WARNING" not in quiet.stderr
+    assert f"knee_r: {line}" in json.loads((tmp_path / "b" / "summary.json").read_text())["simulation"]["fmu_warnings"]

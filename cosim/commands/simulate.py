@@ -4,6 +4,7 @@ actuator FMUs (sized from the pattern's torques), and what it writes.  Flow: sce
 
 from __future__ import annotations
 
+import logging
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -62,11 +63,45 @@ def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | 
     if p["mode"] == "fmu":
         specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
         sizing, parameters, torques = _sizing(s, pattern, specs)
-    run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
-                           parameters=parameters, frames_every=frames_every, torques=torques)
+    with FmuWarnings() as warnings:
+        run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
+                               parameters=parameters, frames_every=frames_every, torques=torques)
     motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
-    return Simulated(s, pattern, xed, xsd, run, motion, sizing, simulation_summary(s, pattern, run, motion, sizing),
-                     fmu_columns_of(specs) if specs else {})
+    summary = simulation_summary(s, pattern, run, motion, sizing)
+    summary["simulation"]["fmu_warnings"] = warnings.messages
+    return Simulated(s, pattern, xed, xsd, run, motion, sizing, summary, fmu_columns_of(specs) if specs else {})
+
+
+class FmuWarnings(logging.Handler):
+    """The FMUs' warnings and errors (the cosim.fmu loggers) while the block runs, for the
+    summary: the first MAX of them, and how many more there were."""
+
+    MAX = 50
+
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+        self.more = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if len(self.messages) < self.MAX:
+            self.messages.append(f"{record.name.removeprefix('cosim.fmu.')}: {record.getMessage()}")
+        else:
+            self.more += 1
+
+    def __enter__(self) -> "FmuWarnings":
+        self._logger = logging.getLogger("cosim.fmu")
+        self._level = self._logger.level
+        if not self._logger.isEnabledFor(logging.WARNING):
+            self._logger.setLevel(logging.WARNING)
+        self._logger.addHandler(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._logger.removeHandler(self)
+        self._logger.setLevel(self._level)
+        if self.more:
+            self.messages.append(f"... and {self.more} more")
 
 
 def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = None) -> dict:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import ctypes
 import functools
+import logging
 import math
 import shutil
 import tempfile
@@ -120,6 +121,9 @@ class FmuInstance:
         self._one = (ctypes.c_double * 1)()
         self._one_ptr = ctypes.cast(self._one, ctypes.POINTER(ctypes.c_double))
         self.log: deque[str] = deque(maxlen=20)
+        # the FMU's own messages: one logger per instance, under cosim.fmu (its warnings reach
+        # stderr through the CLI's logging, and a simulation's summary.json)
+        self.logger = logging.getLogger(f"cosim.fmu.{name}")
         # the instance's time, in an array so that a batch (batch.py) can advance it from C
         self._clock = np.zeros(1)
         self._trail = -1  # this instance's slot in a watched worker's Trail, once instantiated
@@ -137,10 +141,18 @@ class FmuInstance:
     # ---------------------------------------------------------------- life cycle
 
     def _logger2(self, env, instance, status, category, message):
-        self.log.append((message or b"").decode("utf-8", "replace"))
+        self._logged(status, message)
 
     def _logger3(self, env, status, category, message):
-        self.log.append((message or b"").decode("utf-8", "replace"))
+        self._logged(status, message)
+
+    # FMI's status codes (2.0 and 3.0 alike: OK, Warning, Discard, Error, Fatal) as logging's levels
+    _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.ERROR}
+
+    def _logged(self, status, message) -> None:
+        text = (message or b"").decode("utf-8", "replace")
+        self.log.append(text)
+        self.logger.log(self._LEVELS.get(int(status), logging.WARNING), "%s: %s", self.interface.path.name, text)
 
     def _fail(self, what: str, exc: Exception | None = None, when: str | None = None) -> FmuRunError:
         """``what`` failed ``when`` (default: at the instance's time, which counts the warm-up),
@@ -215,6 +227,8 @@ class FmuInstance:
                     (f.setFloat64 if self.fmi3 else f.setReal)([var.value_reference], [value])
                 else:
                     (f.setInt32 if self.fmi3 else f.setInteger)([var.value_reference], [int(value)])
+            if self.logger.isEnabledFor(logging.DEBUG):  # --fmu-logging: the FMU's own debug messages too
+                f.setDebugLogging(True, [])
             if self.fmi3:
                 f.enterInitializationMode(startTime=start_time)
             else:
