@@ -120,6 +120,8 @@ def _logging(level: str, fmu_debug: bool) -> None:
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("cosim: %(name)s: %(levelname)s: %(message)s"))
     handler.setLevel(logging.DEBUG if fmu_debug else getattr(logging, level.upper()))  # (a summary may listen lower)
+    # an FMU's error ends its run with an error line that carries the FMU's own words: not twice
+    handler.addFilter(lambda r: not (r.name.startswith("cosim.fmu.") and r.levelno >= logging.ERROR))
     root = logging.getLogger("cosim")
     root.handlers[:] = [handler]
     root.setLevel(getattr(logging, level.upper()))
