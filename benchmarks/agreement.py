@@ -18,7 +18,7 @@ computes only what is missing.  Asserts nothing (a benchmark).
 
     python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
                                    [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
-                                   [--page-only] [--page-only]
+                                   [--page-only]
 """
 
 from __future__ import annotations
