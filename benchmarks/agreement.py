@@ -28,7 +28,6 @@ import datetime
 import itertools
 import json
 import os
-import platform
 import subprocess
 import tempfile
 import time
@@ -37,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from compare import machine  # the benchmarks' one description of this machine
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"delay": "paper_delay", "lag": "paper_lag", "dc": "paper_dc"}
@@ -117,18 +117,6 @@ def _git_commit() -> str:
         return out.stdout.strip() + ("+changes" if dirty else "") if out.returncode == 0 else "unknown"
     except OSError:
         return "unknown"
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}"
 
 
 def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, cycles: float, models) -> str:
