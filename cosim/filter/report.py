@@ -31,6 +31,11 @@ def best_of(results: list[CandidateResult]) -> CandidateResult | None:
     return max(sorted(stable, key=lambda r: (r.xed_m, r.xsd_m)), key=lambda r: r.margin_real_m)
 
 
+# statuses of candidates that reached the actuators (past the plan and ideal tracking)
+AT_ACTUATORS = (Status.STABLE, Status.UNSTABLE_REAL, Status.FALLEN, Status.SIZING_FAILED, Status.FMU_ERROR,
+                Status.FMU_CRASH, Status.FMU_TIMEOUT)
+
+
 def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateResult],
                          best_detail: CandidateDetail | None = None) -> dict:
     """The filter's outputs; ``best_detail`` is the best candidate's detail when the sweep kept it
@@ -54,6 +59,11 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
                                   f"({counts['fmu_error']} fmu_error, {counts['fmu_crash']} fmu_crash, "
                                   f"{counts['fmu_timeout']} fmu_timeout, {counts['error']} error), "
                                   f"{judged} judged before them")
+        elif not sum(counts[s.value] for s in AT_ACTUATORS):
+            # nothing reached the actuators: the gait itself, not the actuators, is what fails
+            summary["message"] = (f"no stable pattern: no candidate of this gait at Tc = "
+                                  f"{scenario['gait']['cycle_time']:g} s is stable in its plan and in ideal tracking, "
+                                  "so the actuators were never reached (change the gait; `cosim design` searches it)")
         else:
             summary["message"] = (f"no stable pattern: the cycle time Tc = {scenario['gait']['cycle_time']:g} s is "
                                   "too short for these actuators")
