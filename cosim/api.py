@@ -101,22 +101,48 @@ class SimulationResult:
 
 
 def simulate(scenario: Scenario | str | Path | Mapping, xed: float | None = None, xsd: float | None = None,
-             overrides: Overrides = (), out: Path | None = None) -> SimulationResult:
+             overrides: Overrides = (), out: Path | None = None, isolated: bool = True) -> SimulationResult:
     """One pattern on the PyBullet biped, driven by the scenario's actuator FMUs (sized from the
     pattern's torques) or ideally tracked (``plant.mode: ideal``).  With ``out``, also everything
-    ``cosim simulate`` writes there (figures, GIF, URDF)."""
-    from .commands.simulate import run_simulation, simulate as write_simulation
+    ``cosim simulate`` writes there (figures, GIF, URDF).
+
+    ``isolated`` (the default): the FMU code runs in a child process this one watches, as the
+    command line's does, so a crashing or hanging FMU raises ``cosim.errors.FmuCrash`` here and
+    the caller (a notebook's kernel) lives.  An FMU that fails its step raises
+    ``cosim.fmi.instance.FmuRunError``; a fall is a result (``fallen``)."""
+    from .commands.simulate import run_simulation, simulate as write_simulation, simulate_watched
+    from .errors import FmuCrash
+    from .filter.isolation import call_watched, candidate_timeout
+    from .fmi.instance import FmuRunError
 
     scenario = _scenario(scenario, overrides)
+
+    def checked(summary: dict) -> dict:
+        if summary["status"] in ("fmu_crash", "fmu_timeout"):
+            raise FmuCrash(f"{summary['status']}: {summary['reason']}")
+        if summary["status"].startswith("fmu error"):
+            raise FmuRunError(summary["status"])
+        return summary
+
     if out is not None:
         with output_folder(Path(out)):
-            write_simulation(scenario, Path(out), xed, xsd)
+            (simulate_watched if isolated else write_simulation)(scenario, Path(out), xed, xsd)
+        summary = checked(json.loads((Path(out) / "summary.json").read_text())["simulation"])
         frame = pd.read_csv(Path(out) / "simulation.csv")
-        summary = json.loads((Path(out) / "summary.json").read_text())["simulation"]
         sizing = pd.DataFrame(list(summary["actuators"].values()))
         return SimulationResult(frame, summary, sizing)
     with tempfile.TemporaryDirectory(prefix="cosim-api-") as tmp:  # PyBullet reads the URDF from a file
-        sim = run_simulation(scenario, Path(tmp), xed, xsd, frames=False)
+        if isolated:
+            watched = call_watched(run_simulation, (scenario, Path(tmp), xed, xsd, False),
+                                   candidate_timeout(scenario.data))
+            if watched.error is not None:
+                raise watched.error
+            if watched.status is not None:
+                raise FmuCrash(f"{watched.status.value}: {watched.reason}")
+            sim = watched.value
+        else:
+            sim = run_simulation(scenario, Path(tmp), xed, xsd, frames=False)
+    checked(sim.summary["simulation"])
     sizing = pd.DataFrame([v.as_row() for v in sim.sizing.values()])
     return SimulationResult(sim.frame(), sim.summary["simulation"], sizing)
 

@@ -168,3 +168,29 @@ def test_a_users_mistake_met_in_a_worker_stops_the_sweep_with_its_message(monkey
     monkeypatch.setattr(isolation, "evaluate_candidate", mistake)  # the forked workers inherit it
     with pytest.raises(UserError, match="parameters.x: wrong"):
         list(isolation.watched_pool(2, timeout=60)({}, "test", [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0)], False))
+
+
+def test_the_python_api_survives_a_segfaulting_fmu_and_raises(hostile_late, tmp_path):
+    """cosim.simulate runs FMU code in a watched child by default: a segfault raises FmuCrash in
+    the caller, which lives on (a notebook's kernel would have died); an FMU whose step fails
+    raises FmuRunError rather than returning quietly."""
+    script = (
+        "import cosim\n"
+        "from cosim.errors import FmuCrash\n"
+        "from cosim.fmi.instance import FmuRunError\n"
+        f"over = {{'actuators.knee_r.fmu': {str(hostile_late['segfault'])!r}, 'plant.gif': False}}\n"
+        "try:\n"
+        f"    cosim.simulate({str(DC)!r}, overrides=over)\n"
+        "except FmuCrash as exc:\n"
+        "    print('crash:', exc)\n"
+        f"over['actuators.knee_r.fmu'] = {str(hostile_late['step_error'])!r}\n"
+        "try:\n"
+        f"    cosim.simulate({str(DC)!r}, overrides=over)\n"
+        "except FmuRunError as exc:\n"
+        "    print('error:', exc)\n"
+        "print('alive')\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "alive" and lines[0].startswith("crash: fmu_crash: ") and "SIGSEGV" in lines[0]
+    assert "instance knee_r" in lines[0] and lines[1].startswith("error: fmu error") and "doStep fails" in lines[1]
