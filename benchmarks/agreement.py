@@ -128,8 +128,10 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
              f"{matrix['feet']}; (xed, xsd) on a grid of {resolution_steps + 1} x {resolution_steps + 1} over "
              f"[0, Ds/2] each; walks from rest of {cycles:g} steps; the default support rule (`touching`).", ""]
     plan = rows[rows.judge == "plan"]
-    lines += [f"Candidates: {len(plan)}, of which {int((plan.status == 'unreachable').sum())} unreachable and "
-              f"{int(plan.stable.sum())} stable in their plan.", "",
+    total = len(matrix["tc"]) * len(matrix["ds"]) * len(matrix["dsf"]) * len(matrix["feet"]) * (resolution_steps + 1) ** 2
+    lines += [f"Candidates judged: {len(plan)} of the matrix's {total}, of which "
+              f"{int((plan.status == 'unreachable').sum())} unreachable and {int(plan.stable.sum())} stable in their "
+              "plan.", "",
               "| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
               "|---|---|---|---|---|---|---|---|"]
     pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
