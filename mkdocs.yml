@@ -15,4 +15,5 @@ nav:
       - Output columns and units: reference/columns.md
   - Results:
       - The paper's best under each convention: results/paper_verdicts.md
+      - The judges against each other: results/agreement.md
   - Development: development.md
