@@ -64,30 +64,29 @@ def test_each_pareto_point_s_scenario_reproduces_its_walk(study, tmp_path):
 
 
 def test_a_killed_run_loses_only_the_trial_it_was_in(tmp_path):
-    import optuna
-
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "cosim", "design", str(SMALL), "--out", str(out), "--trials", "6",
                              "--workers", "1", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
-    storage = f"sqlite:///{out / 'study.db'}"
+    import sqlite3
+
     deadline = time.time() + 300
-    seen = []
+    states = []
     while time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
-        if not (out / "study.db").exists():  # (opening it first would create it)
-            continue
+        # read-only, straight from SQLite: opening the study through Optuna would create its tables
+        # beside the run that is creating them
         try:
-            seen = optuna.load_study(study_name="design_dc-design", storage=storage).trials
-        except Exception:  # noqa: BLE001  (the database not made yet)
+            with sqlite3.connect(f"file:{out / 'study.db'}?mode=ro", uri=True) as db:
+                states = [row[0] for row in db.execute("SELECT state FROM trials ORDER BY number")]
+        except sqlite3.Error:  # not made yet
             continue
-        states = [t.state.name for t in seen]
         if "COMPLETE" in states and states[-1] == "RUNNING":
             break
-    assert proc.poll() is None, "the study ended before it could be killed mid-trial"
+    assert proc.poll() is None, f"the study ended before it could be killed mid-trial: {proc.communicate()[1][-500:]}"
     os.killpg(proc.pid, signal.SIGKILL)  # the parent, its worker and the trial's child at once
     proc.wait(timeout=30)
-    done = sum(t.state.name == "COMPLETE" for t in seen)
+    done = states.count("COMPLETE")
     time.sleep(7)  # past the heartbeat's grace period (3 x 2 s): the killed trial is stale
     resumed = cosim("design", SMALL, "--out", out, "--trials", 1, "--workers", 1, "--quiet", "--resume")
     assert resumed.returncode in (0, 3), resumed.stderr
