@@ -25,6 +25,23 @@ CONTACT_THRESHOLD = 0.02  # of the weight: a simulated foot carrying less is not
 SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
 
 
+def _ends(body: BodyModel, ankle: np.ndarray, pitch: np.ndarray):
+    """A foot's heel and toe (2, n) on the floor plane, and whether it is flat."""
+    return (foot_point(ankle, pitch, heel_local(body)), foot_point(ankle, pitch, toe_local(body)),
+            np.abs(pitch) <= FLAT_FOOT_PITCH)
+
+
+def _union(spans) -> tuple[np.ndarray, np.ndarray]:
+    """The x extent of the feet's supporting spans: ``spans`` yields (on, first, last) per foot."""
+    lo = hi = None
+    for on, first, last in spans:
+        if lo is None:
+            lo, hi = np.full(np.shape(on), np.inf), np.full(np.shape(on), -np.inf)
+        lo = np.where(on, np.minimum(lo, first), lo)
+        hi = np.where(on, np.maximum(hi, last), hi)
+    return lo, hi
+
+
 def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict,
                      polygon: str = DEFAULT_POLYGON):
     """Support polygon (its x extent) from the feet touching the floor.
@@ -39,27 +56,23 @@ def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
     """
     if polygon not in SUPPORT_POLYGONS:
         raise ValueError(f"support polygon must be one of {SUPPORT_POLYGONS}, got {polygon!r}")
-    lo = np.full(next(iter(contact.values())).shape, np.inf)
-    hi = np.full_like(lo, -np.inf)
-    for leg in contact:
-        heel = foot_point(ankles[leg], pitches[leg], heel_local(body))
-        toe = foot_point(ankles[leg], pitches[leg], toe_local(body))
-        heel_x, toe_x = heel[0], toe[0]
-        c = contact[leg]
-        if polygon == "feet":
-            first, last = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
-        elif polygon == "touching":
-            flat = np.abs(pitches[leg]) <= FLAT_FOOT_PITCH
-            edge = np.where(heel[1] <= toe[1], heel_x, toe_x)  # the end nearer the floor
-            first = np.where(flat, np.minimum(heel_x, toe_x), edge)
-            last = np.where(flat, np.maximum(heel_x, toe_x), edge)
-        else:
-            first = np.where(c == TOE, toe_x, heel_x)
-            last = np.where(c == HEEL, heel_x, toe_x)
-        on = c != SWING
-        lo = np.where(on, np.minimum(lo, first), lo)
-        hi = np.where(on, np.maximum(hi, last), hi)
-    return lo, hi
+
+    def spans():
+        for leg, c in contact.items():
+            heel, toe, flat = _ends(body, ankles[leg], pitches[leg])
+            heel_x, toe_x = heel[0], toe[0]
+            if polygon == "feet":
+                first, last = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
+            elif polygon == "touching":
+                edge = np.where(heel[1] <= toe[1], heel_x, toe_x)  # the end nearer the floor
+                first = np.where(flat, np.minimum(heel_x, toe_x), edge)
+                last = np.where(flat, np.maximum(heel_x, toe_x), edge)
+            else:
+                first = np.where(c == TOE, toe_x, heel_x)
+                last = np.where(c == HEEL, heel_x, toe_x)
+            yield c != SWING, first, last
+
+    return _union(spans())
 
 
 def contact_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict, extent: dict):
@@ -67,19 +80,14 @@ def contact_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
     (``contact[leg]``) flat within ``FLAT_FOOT_PITCH`` supports heel to toe, as in the plan; a
     pitched one where the floor pushes on it, ``extent[leg]`` (first x, last x of its loaded
     contact points, NaN where none: the plant's contact points)."""
-    lo = np.full(next(iter(contact.values())).shape, np.inf)
-    hi = np.full_like(lo, -np.inf)
-    for leg, on in contact.items():
-        first, last = extent[leg]
-        flat = np.abs(pitches[leg]) <= FLAT_FOOT_PITCH
-        heel_x = foot_point(ankles[leg], pitches[leg], heel_local(body))[0]
-        toe_x = foot_point(ankles[leg], pitches[leg], toe_local(body))[0]
-        first = np.where(flat, np.minimum(heel_x, toe_x), first)
-        last = np.where(flat, np.maximum(heel_x, toe_x), last)
-        on = (on != SWING) & np.isfinite(first) & np.isfinite(last)
-        lo = np.where(on, np.minimum(lo, first), lo)
-        hi = np.where(on, np.maximum(hi, last), hi)
-    return lo, hi
+    def spans():
+        for leg, c in contact.items():
+            heel, toe, flat = _ends(body, ankles[leg], pitches[leg])
+            first = np.where(flat, np.minimum(heel[0], toe[0]), extent[leg][0])
+            last = np.where(flat, np.maximum(heel[0], toe[0]), extent[leg][1])
+            yield (c != SWING) & np.isfinite(first) & np.isfinite(last), first, last
+
+    return _union(spans())
 
 
 def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,

@@ -57,11 +57,17 @@ def steps_from_rest(cycles: float) -> int:
     return max(1, int(math.ceil(cycles - 1e-9)))
 
 
+def rest_duration(steps: int, cycle_time: float, double_support_time: float) -> float:
+    """A walk from rest's duration (s): its steps, the last double support, and the clock's two
+    half-ramps of one Tc each (``walking_clock``)."""
+    return steps * cycle_time + double_support_time + cycle_time
+
+
 def walk_duration(gait: dict) -> float:
     """The pattern's duration (s) for a scenario's ``gait`` section (its defaults filled in)."""
     tc = gait["cycle_time"]
     if gait.get("start", "rest") == "rest":
-        return steps_from_rest(gait["cycles"]) * tc + gait["double_support_fraction"] * tc + tc
+        return rest_duration(steps_from_rest(gait["cycles"]), tc, gait["double_support_fraction"] * tc)
     return gait["cycles"] * tc
 
 
@@ -97,10 +103,10 @@ def foot_motion(ankle_path: AnkleTrajectory, time: np.ndarray, leg: str):
     return ankle, pitch, contact
 
 
-def _hold(ankle_path: AnkleTrajectory, tau: np.ndarray, leg: str, mask: np.ndarray, at: float):
-    """The foot of ``leg`` held where it stands, flat, at clock ``at``, over the samples ``mask``."""
-    ankle, pitch, contact = foot_motion(ankle_path, np.array([at]), leg)
-    return ankle[0, :, 0], pitch[0, 0], contact[0]
+def _pose_at(ankle_path: AnkleTrajectory, leg: str, at: float) -> tuple[np.ndarray, float]:
+    """Where the foot of ``leg`` stands (its ankle, (2,)) and its pitch at the pattern's clock ``at``."""
+    ankle, pitch, _ = foot_motion(ankle_path, np.array([at]), leg)
+    return ankle[0, :, 0], float(pitch[0, 0])
 
 
 def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: float,
@@ -120,8 +126,7 @@ def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: flo
     tc, td = gait.cycle_time, gait.double_support_time
     if start == "rest":
         steps = steps_from_rest(cycles)
-        duration = steps * tc + td + tc
-        time = np.arange(int(round(duration * sample_rate)) + 1) / sample_rate
+        time = np.arange(int(round(rest_duration(steps, tc, td) * sample_rate)) + 1) / sample_rate
         tau = walking_clock(time, tc, time[-1])
         tau[-1] = steps * tc + td  # exactly the close of the last double support (no round-off)
     else:
@@ -135,15 +140,18 @@ def generate_pattern(body: BodyModel, gait: GaitParameters, xed: float, xsd: flo
         ankle, pitch, contact[leg] = foot_motion(ankle_path, tau, leg)
         ankle, pitch = ankle[0], pitch[0]
         if start == "rest":
-            # the first double support's front foot stands flat where it would end its heel roll;
-            # the last one's rear foot stays flat where it stood at the start of its toe roll
+            # the first double support's front foot (the left: FOOT_PHASE_SHIFT_STEPS) stands flat
+            # where it would end its heel roll; the last one's rear foot stays flat where it stood
+            # at the start of its toe roll (the right after an even number of steps)
             end = tau[-1]
-            rear_at_end = "r" if steps % 2 == 0 else "l"
-            for mask, at in ((tau < td, td) if leg == "l" else (np.zeros_like(tau, bool), 0.0),
-                             (tau >= end - td, end - td) if leg == rear_at_end else (np.zeros_like(tau, bool), 0.0)):
-                if mask.any():
-                    where, angle, code = _hold(ankle_path, tau, leg, mask, at)
-                    ankle[:, mask], pitch[mask], contact[leg][mask] = where[:, None], angle, FLAT
+            held = []
+            if leg == "l":
+                held.append((tau < td, td))
+            if leg == ("r" if steps % 2 == 0 else "l"):
+                held.append((tau >= end - td, end - td))
+            for mask, at in held:
+                where, angle = _pose_at(ankle_path, leg, at)
+                ankle[:, mask], pitch[mask], contact[leg][mask] = where[:, None], angle, FLAT
             contact[leg][-1] = FLAT  # the landing foot's heel roll closes at the last sample (its
             # phase is Tc + Td there, which the clock's floating point may put a hair short of)
         thigh, shank = leg_inverse_kinematics(hip, ankle, body.thigh_length, body.shank_length,

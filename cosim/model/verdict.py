@@ -28,7 +28,7 @@ import pandas as pd
 from .body import JOINTS, LEGS
 from .kinematics import segment_orientations
 from .motion import stability_margin
-from .zmp import NonFiniteSample, check_finite
+from .zmp import check_finite
 
 WINDOW = 0.05          # s: the ZMP's running median
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
@@ -45,9 +45,6 @@ class WalkVerdict:
     min_margin_m: float        # the raw margin's minimum over the same samples
     max_tilt_rad: float        # largest turn of a loaded foot away from its planned pitch
     max_slip_m: float          # largest slide of a loaded foot's contact point
-
-    def as_dict(self) -> dict:
-        return dict(vars(self))
 
 
 def running_median(time: np.ndarray, values: np.ndarray, window: float = WINDOW) -> np.ndarray:
@@ -142,4 +139,4 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
                        float(tilt.max()), float(slip.max()))
 
 
-__all__ = ["NonFiniteSample", "SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict"]
+__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict"]
