@@ -126,3 +126,15 @@ def test_the_api_returns_the_trials_and_the_front(tmp_path, monkeypatch):
     assert isinstance(result.trials, pd.DataFrame) and len(result.trials) == 2
     assert result.objectives == ["speed_m_s", "margin_m"] and set(result.pareto.columns) == set(result.trials.columns)
     assert list(tmp_path.iterdir()) == []  # nothing written unless asked
+
+
+def test_without_optuna_the_command_says_how_to_get_it(tmp_path):
+    """Optuna is an optional extra: without it, one line naming the install (sitecustomize hides
+    it: a None in sys.modules is a module that cannot be imported)."""
+    hide = tmp_path / "hide"
+    hide.mkdir()
+    (hide / "sitecustomize.py").write_text("import sys\nsys.modules['optuna'] = None\n")
+    env = dict(os.environ, PYTHONPATH=str(hide) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = cosim("design", SMALL, "--out", tmp_path / "o", "--trials", 1, env=env)
+    assert r.returncode == 2 and r.stderr.strip() == "cosim: error: cosim design needs Optuna: pip install -e '.[design]'"
+    assert not (tmp_path / "o").exists()

@@ -313,13 +313,11 @@ class DesignRun:
 def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout: float | None = None,
            workers: int | None = None, resume: bool = False, progress: bool = True) -> DesignRun:
     """Run (or, with ``resume``, continue) the study in ``out`` and write its outputs there."""
-    import optuna
+    import importlib.util
 
     from .isolation import candidate_timeout
 
-    import importlib.util
-
-    if importlib.util.find_spec("optuna") is None:
+    if importlib.util.find_spec("optuna") is None:  # (before importing it: the one line says how to get it)
         raise DesignError("cosim design needs Optuna: pip install -e '.[design]'")
     out = Path(out)
     dims = search_space(scenario)
@@ -357,11 +355,11 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     context = mp.get_context("fork")
     workers = min(workers, trials)
     shares = [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
-    # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
-    # with this process all the same)
     # each worker its own seed, and a resumed study new ones (the same seed would draw the same
     # startup trials again)
     seeds = [None if d["seed"] is None else d["seed"] + 7919 * done_before + i for i in range(workers)]
+    # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
+    # with this process all the same)
     procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i]), limit))
              for i in range(workers)]
     for p in procs:
