@@ -34,7 +34,6 @@ import numpy as np
 from ..errors import UserError
 from ..fmi.bundled import bundled_fmu
 from ..fmi.fmu import open_fmu
-from ..model.motion import run_up
 from .load import eq12_damping, eq12_inertia
 from .spec import ActuatorSpec, wire_joints
 
@@ -225,7 +224,7 @@ def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, Actuato
     for joint, params in wire_joints(specs).items():
         sizing[joint] = size_joint(
             # the run-up (first double support) is left out: the landing from the start pose
-            joint, sustained_torque(table[f"tau_{joint}"], dt, settle=run_up(setup.gait, setup.scenario["gait"]["start"])), table[f"{joint}_ref"],
+            joint, sustained_torque(table[f"tau_{joint}"], dt, settle=setup.run_up), table[f"{joint}_ref"],
             inertia[joint], max_stress=a["max_stress"], pulley_radius=a["pulley_radius"], max_strain=a["max_strain"],
             diameters=a["wire_diameters"], max_wires=a["max_wires"], max_voltage=a["max_voltage"],
             overdrive=a["overdrive"], max_temperature=a["max_temperature"], material=Material.from_parameters(params))

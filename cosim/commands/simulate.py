@@ -19,7 +19,7 @@ from ..errors import UserError
 from ..master.runs import Run, pattern_torques, simulate_pattern, steps_per_sample
 from ..model.body import JOINTS, LEGS
 from ..model.kinematics import segment_orientations
-from ..model.motion import cop_zmp_rms, run_up, trace_motion
+from ..model.motion import cop_zmp_rms, trace_motion
 from ..model.pattern import Pattern
 from ..model.setup import Setup, requested_pattern
 from ..model.verdict import walk_verdict
@@ -131,7 +131,7 @@ def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizin
     t = run.table
     planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
     walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
-    start = run_up(s.gait, s.scenario["gait"]["start"])
+    start = s.run_up
     verdict = walk_verdict(t, motion, run.result.completed, run.result.explain() if not run.result.completed else "",
                            start) if motion else None
     finite = (lambda v: v if v is not None and np.isfinite(v) else None)

@@ -34,7 +34,7 @@ from ..model.body import JOINTS
 from ..model.kinematics import UnreachableError
 from ..model.verdict import walk_verdict
 from ..model.zmp import NonFiniteSample
-from ..model.motion import margin_after_settling, run_up, trace_motion
+from ..model.motion import margin_after_settling, trace_motion
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
 from ..model.trajectory import PatternError
@@ -172,7 +172,7 @@ def torque_stage(s: Setup, pattern, result: CandidateResult) -> dict[str, np.nda
     run, table = pattern_torques(s, pattern)
     if not run.completed:
         raise _Stop(Status.TRACKING_FAILED, f"ideal tracking: {run.explain()}")
-    first = int(run_up(s.gait, s.scenario["gait"]["start"]) / s.scenario["filter"]["torque_time_step"])
+    first = int(s.run_up / s.scenario["filter"]["torque_time_step"])
     result.max_torque_Nm = {j: float(np.max(np.abs(table[f"tau_{j}"][first:]))) for j in JOINTS}
     return table
 
@@ -202,7 +202,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
             raise _Stop(status, run.result.explain())
         motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
-        verdict = walk_verdict(run.table, motion, True, "", run_up(s.gait, s.scenario["gait"]["start"]))
+        verdict = walk_verdict(run.table, motion, True, "", s.run_up)
         result.margin_real_m = verdict.margin_m
         result.max_slip_m = verdict.max_slip_m
         result.min_sole_height_m = float(np.min(motion["lowest_sole_y"]))
@@ -224,7 +224,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])
     detail.real_joints, detail.real_motion = real, motion.columns
-    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], run_up(s.gait, s.scenario["gait"]["start"]),
+    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], s.run_up,
                                                  motion.columns["evaluated"])
     result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
     if motion.min_sole_height < -SOLE_TOLERANCE:

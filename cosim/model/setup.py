@@ -10,6 +10,7 @@ from ..scenario import Scenario
 from .body import BodyModel, body_model
 from .gait import HumanGait, scale_to_robot, winter_gait
 from .kinematics import UnreachableError
+from .motion import run_up
 from .pattern import Pattern, generate_pattern
 from .trajectory import GaitParameters, PatternError
 
@@ -22,6 +23,11 @@ class Setup:
     body: BodyModel
     human: HumanGait
     gait: GaitParameters
+
+    @property
+    def run_up(self) -> float:
+        """Where a real motion's margin starts to count (``motion.run_up`` of this gait and start)."""
+        return run_up(self.gait, self.scenario["gait"]["start"])
 
 
 def setup(scenario: Scenario) -> Setup:
