@@ -63,7 +63,7 @@ SCHEMA_PATH = Path(str(resources.files("cosim.data").joinpath("scenario.schema.j
 
 @lru_cache(maxsize=1)
 def schema() -> dict:
-    with resources.files("cosim.data").joinpath("scenario.schema.json").open() as f:
+    with open(SCHEMA_PATH) as f:
         return json.load(f)
 
 

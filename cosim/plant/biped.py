@@ -349,13 +349,13 @@ class BipedPlant:
             self._paper_normal += float(N.sum())
 
     def _contact_forces(self) -> "ContactReading":
-        extent = np.full((2, 2), np.nan)
         if self.settings.contact == "paper":
             normal = self._paper_normal
             cop = self._paper_moment / normal if normal > 1e-9 else float("nan")
             return ContactReading(self._paper_forces.copy(), cop, self._paper_extent.copy())
         pb, c = self.pb, self.client
         forces = np.zeros((2, 2))
+        extent = np.full((2, 2), np.nan)
         moment = normal = 0.0
         for point in pb.getContactPoints(self.robot, self.floor, physicsClientId=c):
             link, position, fn = point[3], point[6], point[9]
