@@ -10,10 +10,12 @@ nav:
   - Home: index.md
   - The judges: judges.md
   - cosim design: design.md
+  - The SMA joints: sma_joints.md
   - Reference:
       - Scenario keys: reference/scenario.md
       - Output columns and units: reference/columns.md
   - Results:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
+      - The two SMA joints: results/sma_joints.md
   - Development: development.md

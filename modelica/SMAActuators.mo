@@ -125,58 +125,36 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     tau_w = 0.25 * 3.141592653589793 * n * d ^ 2 * (if sigma > 0 then sigma else 0.0) * r_p;
   end SMAWire;
 
-  partial model SMADrive "SMA wire on a pulley against a bias spring, with a drive that inverts the wire's model"
-    // The model that extends this one declares theta_ref, theta and omega (as inputs, or theta
-    // and omega as states); inherited equations are instantiated in that model, where the names
-    // resolve.
+  partial model WireDrive "The drive's inversion of one wire's model: the voltage that brings the wire to a target strain under the stress it must carry, in tau_lead"
+    // The model that extends this one (or instantiates DrivenWire) gives epsilon, strain_rate,
+    // epsilon_target, sigma_need and enable.
     extends SMAWire;
-    parameter Real k_s(unit = "N.m/rad", min = 0) = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
-    parameter Real tau_s0(unit = "N.m") = 0.002 "bias spring preload torque (about 50 MPa on the default wire: it stays taut)";
     parameter Real V_max(unit = "V", min = 0) = 4 "drive voltage limit (Eq 19 with overdrive)";
-    parameter Real K_p(min = 0) = 0.5 "angle error added to the drive's target angle, per rad of error (0.5 and K_i 0.2 let the paper's robot stand in lockstep; 1 and 0.5 made it hunt and fall)";
-    parameter Real K_i(unit = "1/s", min = 0) = 0.2 "integral of the angle error added to the target angle";
     parameter Real tau_lead(unit = "s", min = 0) = 0.2 "time in which the drive asks the wire to reach its target temperature";
     parameter Real T_guard(unit = "K", min = 0) = 5 "below T_max the drive's voltage limit falls linearly to zero over this band";
     parameter Real sigma_max(unit = "Pa", min = 0) = 172e6 "rated stress (Flexinol): the drive never aims the wire above it";
     parameter Real sigma_guard(unit = "Pa", min = 0) = 10e6 "below sigma_max the drive's voltage limit falls linearly to zero over this band: heating never adds to a load past the rated stress";
-    parameter Real sigma_taut(unit = "Pa", min = 0) = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
-    parameter Real preview_time(unit = "s", min = 0) = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
-    input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
-    input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
-    Real e_int(unit = "rad.s", start = 0, fixed = true) "integrated tracking error (conditionally integrated: no wind-up)";
-    Real theta_target(unit = "rad") "angle the drive aims the wire at: the preview plus the error feedback";
-    Real sigma_need(unit = "Pa") "stress the wire must carry at theta_target";
-    Real xi_target "martensite fraction that puts the joint at theta_target under the present stress (Eq 14, 15 inverted)";
+    Real epsilon_target "strain the drive aims the wire at";
+    Real sigma_need(unit = "Pa") "stress the wire must carry at epsilon_target";
+    Real enable "1 while the drive may heat the wire, 0 to leave it unpowered";
+    Real xi_target "martensite fraction that puts the wire at epsilon_target under sigma_need (Eq 15 inverted)";
     Real T_target(unit = "K") "temperature on the branch through the present state where xi reaches xi_target";
     Real T_aim(unit = "K") "T_target within the temperature limit";
     Real power(unit = "W") "Joule power per wire that brings T to T_aim in tau_lead (Eq 16 inverted)";
     Real V_limit(unit = "V") "V_max, reduced to zero over T_guard below T_max and over sigma_guard below sigma_max";
     Real V_demand(unit = "V") "voltage before the limits";
-    Real tau_s(unit = "N.m") "bias spring torque, opposing the wire";
   equation
-    // Eq 14: contracting the wire turns the joint positively
-    epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
-    strain_rate = -2 * r_p * omega / l0;
-    // The drive (not in the paper; see the documentation).  Target angle: the reference a preview
-    // time ahead (the pattern is known in advance; the wire needs time to heat or cool) plus PI
-    // feedback on the present error.
-    theta_target = theta_ref_ahead + K_p * (theta_ref - theta) + K_i * e_int;
-    // The stress the wire must carry at the target: the present stress (the plant's load acting
-    // through the joint), but at least what balances the bias spring and the torque the pattern
-    // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load), and at
-    // least sigma_taut (a taut wire makes the joint about 40 times stiffer than the spring alone),
-    // at most sigma_max (the rated stress: the drive never asks the wire for more)
-    sigma_need = min(max(max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p)), sigma_taut), sigma_max);
-    // Eq 15 solved for xi at the target's strain (Eq 14), that stress and the present temperature
-    xi_target = min(max(xi0 + (sigma_need - sigma0 - D * (-2 * r_p * (theta_target - theta0) / l0) - Theta * (T - T0)) / Omega, 0), 1);
+    // Eq 15 solved for xi at the target's strain, the stress needed and the present temperature
+    xi_target = min(max(xi0 + (sigma_need - sigma0 - D * (epsilon_target - epsilon_l) - Theta * (T - T0)) / Omega, 0), 1);
     // The temperature at which xi reaches xi_target on the branch through the present state
     // (the minor-loop form of SMAWire): the major branch if the wire is on it, else that branch
     // translated through (z, xi); plus the shift of the stress the wire will carry there.  (xi may sit a round-off below 0: the
-    // target 0 then holds, it does not turn to cooling.)
+    // target 0 then holds, it does not turn to cooling.  acos is taken 1e-12 inside its domain:
+    // at +-1 its derivative is infinite, and the directional derivatives would be NaN.)
     T_target = if xi_target <= max(xi, 0) then
-        (if xi >= xi_heating - xi_band then A_s else z_A - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (A_f - A_s))) + acos(2 * xi_target - 1) / (3.141592653589793 / (A_f - A_s)) + max(sigma_need, 0) / C_A
+        (if xi >= xi_heating - xi_band then A_s else z_A - acos(min(max(2 * xi - 1, -1 + 1e-12), 1 - 1e-12)) / (3.141592653589793 / (A_f - A_s))) + acos(min(max(2 * xi_target - 1, -1 + 1e-12), 1 - 1e-12)) / (3.141592653589793 / (A_f - A_s)) + max(sigma_need, 0) / C_A
       else
-        (if xi <= xi_cooling + xi_band then M_f else z_M - acos(min(max(2 * xi - 1, -1), 1)) / (3.141592653589793 / (M_s - M_f))) + acos(2 * xi_target - 1) / (3.141592653589793 / (M_s - M_f)) + max(sigma_need, 0) / C_M;
+        (if xi <= xi_cooling + xi_band then M_f else z_M - acos(min(max(2 * xi - 1, -1 + 1e-12), 1 - 1e-12)) / (3.141592653589793 / (M_s - M_f))) + acos(min(max(2 * xi_target - 1, -1 + 1e-12), 1 - 1e-12)) / (3.141592653589793 / (M_s - M_f)) + max(sigma_need, 0) / C_M;
     T_aim = min(T_target, T_max - T_guard);
     // Eq 16 inverted: the power that holds T_aim against convection, plus the power that closes
     // the gap T_aim - T in tau_lead, plus the latent heat of the transformation that takes
@@ -188,7 +166,45 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     // limit: no voltage at sigma_max, so a wire that the plant loads past its rated stress cools
     // and gives way instead of pulling harder (the load alone can still pass it)
     V_limit = V_max * min(max((T_max - T) / T_guard, 0), 1) * min(max((sigma_max - sigma) / sigma_guard, 0), 1);
-    V = if power <= 0 then 0.0 else min(V_demand, V_limit);
+    V = if enable < 0.5 or power <= 0 then 0.0 else min(V_demand, V_limit);
+  end WireDrive;
+
+  model DrivenWire "One SMA wire bundle with its drive, as a component (the antagonistic joints hold two)"
+    extends WireDrive;
+  end DrivenWire;
+
+  partial model SMADrive "SMA wire on a pulley against a bias spring, with a drive that inverts the wire's model"
+    // The model that extends this one declares theta_ref, theta and omega (as inputs, or theta
+    // and omega as states); inherited equations are instantiated in that model, where the names
+    // resolve.
+    extends WireDrive;
+    parameter Real k_s(unit = "N.m/rad", min = 0) = 0.01 "bias spring stiffness (the default wire reaches about 100 MPa over its stroke)";
+    parameter Real tau_s0(unit = "N.m") = 0.002 "bias spring preload torque (about 50 MPa on the default wire: it stays taut)";
+    parameter Real K_p(min = 0) = 0.5 "angle error added to the drive's target angle, per rad of error (0.5 and K_i 0.2 let the paper's robot stand in lockstep; 1 and 0.5 made it hunt and fall)";
+    parameter Real K_i(unit = "1/s", min = 0) = 0.2 "integral of the angle error added to the target angle";
+    parameter Real sigma_taut(unit = "Pa", min = 0) = 20e6 "least stress the drive keeps in the wire: a slack wire leaves the joint to the bias spring alone";
+    parameter Real preview_time(unit = "s", min = 0) = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
+    input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
+    input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
+    Real e_int(unit = "rad.s", start = 0, fixed = true) "integrated tracking error (conditionally integrated: no wind-up)";
+    Real theta_target(unit = "rad") "angle the drive aims the wire at: the preview plus the error feedback";
+    Real tau_s(unit = "N.m") "bias spring torque, opposing the wire";
+  equation
+    // Eq 14: contracting the wire turns the joint positively
+    epsilon = -2 * r_p * (theta - theta0) / l0 + epsilon_l;
+    strain_rate = -2 * r_p * omega / l0;
+    // The drive (not in the paper; see the documentation).  Target angle: the reference a preview
+    // time ahead (the pattern is known in advance; the wire needs time to heat or cool) plus PI
+    // feedback on the present error.
+    theta_target = theta_ref_ahead + K_p * (theta_ref - theta) + K_i * e_int;
+    epsilon_target = -2 * r_p * (theta_target - theta0) / l0 + epsilon_l;
+    enable = 1;
+    // The stress the wire must carry at the target: the present stress (the plant's load acting
+    // through the joint), but at least what balances the bias spring and the torque the pattern
+    // needs there (a slack wire, or a joint held by a fixture, tells nothing of the load), and at
+    // least sigma_taut (a taut wire makes the joint about 40 times stiffer than the spring alone),
+    // at most sigma_max (the rated stress: the drive never asks the wire for more)
+    sigma_need = min(max(max(sigma, (k_s * (theta_target - theta0) + tau_s0 + tau_ref_ahead) / (0.25 * 3.141592653589793 * n * d ^ 2 * r_p)), sigma_taut), sigma_max);
     der(e_int) = if (V >= V_limit and theta_ref > theta) or (V <= 0 and theta_ref < theta) then 0.0 else theta_ref - theta;
     tau_s = k_s * (theta - theta0) + tau_s0;
   end SMADrive;
@@ -201,6 +217,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
     output Real V_out(unit = "V", min = 0) = V "drive voltage across each wire";
     output Real current_out(unit = "A", min = 0) = current "total current of the n wires";
+    output Real power_out(unit = "W", min = 0) = V * current "electrical power the drive delivers to the n wires";
   equation
     tau = tau_w - tau_s;
   end SMAJointActuator;
@@ -223,6 +240,117 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     // Eq 12: I_e theta'' + c_r theta' + tau_g + tau_s = tau_w
     der(omega) = (tau_w - c_r * omega - tau_load - tau_s) / I_e;
   end SMAJointStandalone;
+
+  partial model SelfLockingWormDrive "An antagonistic pair of SMA wires turning a self-locking worm that drives the joint's gear, with the pair's drive"
+    // The model that extends this one declares theta_ref and theta and gives tau_g, the load
+    // torque on the gear.  Two wires, wire_a and wire_b, pull on the worm's drum of radius r_p:
+    // contracting wire_a turns the joint positively, wire_b negatively.  The worm is massless
+    // and quasi-static: it moves only when the wires' net torque beats the thread's friction
+    // (Coulomb, proportional to the load), and a self-locking worm (friction angle above its
+    // lead angle) cannot be turned by the load at all, so the joint holds with both wires cold.
+    parameter Real N(min = 1) = 30 "worm ratio: turns of the worm (and its drum) per turn of the joint";
+    parameter Real lead_angle(unit = "rad", min = 1e-60, max = 1.5) = 0.0873 "lead angle of the worm, 5 deg (single-start worms: 3-10 deg)";
+    parameter Real mu(min = 0) = 0.1 "friction coefficient of the worm's thread on the gear (steel on bronze, lubricated, at low sliding speed: 0.05-0.15)";
+    parameter Real K_t(unit = "N.m/rad", min = 1e-60) = 30 "stiffness of the series spring between the gear and the joint (a series elastic actuator: the joint's torque is K_t times its deflection); 30 walked the SMA biped, 100 and 300 did not (docs: the SMA joints)";
+    parameter Real c_t(unit = "N.m.s/rad", min = 0) = 0.05 "damping across that spring";
+    parameter Real t_slip(unit = "s", min = 1e-60) = 0.002 "time in which a wire's excess over the worm's breakaway torque relaxes as the worm slips (the stick-slip's regularisation: the results converge as it falls, see the documentation)";
+    parameter Real theta0(unit = "rad") = 0 "joint angle at the centre of the stroke, where both wires are at epsilon_c";
+    parameter Real epsilon_c(min = 0, max = 0.08) = 0.023 "each wire's strain at the centre of the stroke: halfway between its prestrain and the strain that still carries sigma_max";
+    parameter Real phi0(unit = "rad") = 0 "gear angle at the start (the sizing sets the pattern's first joint angle)";
+    parameter Real K_p(min = 0) = 0 "joint angle error added to the gear's target, per rad of error (0: the target is the previewed reference and its deflection; 0.5 made the biped's ankles hunt)";
+    parameter Real band(unit = "rad", min = 0) = 0.002 "gear angle error within which neither wire pulls: the worm holds the joint";
+    parameter Real sigma_idle(unit = "Pa", min = 0) = 0 "stress the drive keeps in a wire that does not pull, so that it pulls at once when asked (0: it rests unpowered and goes slack, and the worm holds the joint with no power at all; 10 and 30 MPa tracked worse, the taut wire resisting the one that pulls)";
+    parameter Real preview_time(unit = "s", min = 0) = 0.2 "how far ahead theta_ref_ahead looks (the master supplies it)";
+    input Real theta_ref_ahead(unit = "rad") "reference joint angle preview_time ahead (theta_ref if no preview)";
+    input Real tau_ref_ahead(unit = "N.m") "joint torque the pattern needs preview_time ahead (0 if not known)";
+    DrivenWire wire_a "contracting it turns the joint positively";
+    DrivenWire wire_b "contracting it turns the joint negatively";
+    final parameter Real eta_forward(unit = "1") = tan(lead_angle) / tan(lead_angle + atan(mu)) "worm driving the gear: efficiency tan(lambda) / tan(lambda + rho), rho = atan(mu)";
+    final parameter Real eta_back(unit = "1") = tan(lead_angle - atan(mu)) / tan(lead_angle) "gear driving the worm: tan(lambda - rho) / tan(lambda), negative for a self-locking worm";
+    final parameter Real phi_range(unit = "rad") = min(wire_a.epsilon_l - epsilon_c, epsilon_c - wire_a.sigma_max / wire_a.D) * wire_a.l0 / (2 * wire_a.r_p * N) "half the joint's stroke: each wire between its prestrain and the strain that carries sigma_max";
+    final parameter Real b_slip(unit = "N.m.s/rad") = t_slip * 0.5 * 3.141592653589793 * (wire_a.n * wire_a.d ^ 2 * wire_a.D * wire_a.r_p ^ 2 / wire_a.l0 + wire_b.n * wire_b.d ^ 2 * wire_b.D * wire_b.r_p ^ 2 / wire_b.l0) "the worm's viscous slip coefficient: t_slip times the two wires' elastic stiffness on the drum";
+    Real dphi(unit = "rad", start = 0, fixed = true) "gear angle less phi0";
+    Real phi(unit = "rad") "gear angle";
+    Real phi_rate(unit = "rad/s") "gear angular velocity";
+    Real tau_g(unit = "N.m") "load torque on the gear (positive resists a positive turn)";
+    Real tau_in(unit = "N.m") "the wires' net torque on the worm";
+    Real tau_forward(unit = "N.m") "worm torque that turns the gear positively against tau_g";
+    Real tau_backward(unit = "N.m") "worm torque that turns the gear negatively against tau_g";
+    Real forward_ahead(unit = "N.m") "tau_forward at the previewed load";
+    Real backward_ahead(unit = "N.m") "tau_backward at the previewed load";
+    Real phi_target(unit = "rad") "gear angle the drive aims at: the preview, its deflection under the previewed load, the error feedback";
+    Real phi_error(unit = "rad") "phi_target - phi";
+  equation
+    phi = phi0 + dphi;
+    // Eq 14 for each wire on the worm's drum, which turns N times the gear
+    wire_a.epsilon = epsilon_c - 2 * wire_a.r_p * N * (phi - theta0) / wire_a.l0;
+    wire_b.epsilon = epsilon_c + 2 * wire_b.r_p * N * (phi - theta0) / wire_b.l0;
+    wire_a.strain_rate = -2 * wire_a.r_p * N * phi_rate / wire_a.l0;
+    wire_b.strain_rate = 2 * wire_b.r_p * N * phi_rate / wire_b.l0;
+    tau_in = wire_a.tau_w - wire_b.tau_w;
+    // The worm's thread (a power screw: Shigley's Mechanical Engineering Design, worm gearing):
+    // the worm torque that moves the gear against a resisting load tau_g is tau_g / (N eta_forward);
+    // with an assisting load it is tau_g eta_back / N, of the other sign when self-locking.
+    tau_forward = tau_g / N * (if tau_g > 0 then 1 / eta_forward else eta_back);
+    tau_backward = tau_g / N * (if tau_g > 0 then eta_back else 1 / eta_forward);
+    // Stuck between the two; past one, the worm slips at the rate that relaxes the excess in t_slip
+    phi_rate = (if tau_in > tau_forward then tau_in - tau_forward else if tau_in < tau_backward then tau_in - tau_backward else 0.0) / (N * b_slip);
+    der(dphi) = phi_rate;
+    // The drive (the project's; see the documentation): aim the gear at the reference a preview
+    // time ahead, deflected by the previewed torque through K_t, plus feedback on the joint's
+    // error, within the stroke; heat the wire that pulls that way while the error is outside the
+    // band, leave both unpowered inside it.
+    phi_target = min(max(theta_ref_ahead + tau_ref_ahead / K_t + K_p * (theta_ref - theta), theta0 - phi_range), theta0 + phi_range);
+    phi_error = phi_target - phi;
+    wire_a.enable = if phi_error > band or sigma_idle > 0 then 1.0 else 0.0;
+    wire_b.enable = if phi_error < -band or sigma_idle > 0 then 1.0 else 0.0;
+    wire_a.epsilon_target = epsilon_c - 2 * wire_a.r_p * N * (phi_target - theta0) / wire_a.l0;
+    wire_b.epsilon_target = epsilon_c + 2 * wire_b.r_p * N * (phi_target - theta0) / wire_b.l0;
+    forward_ahead = tau_ref_ahead / N * (if tau_ref_ahead > 0 then 1 / eta_forward else eta_back);
+    backward_ahead = tau_ref_ahead / N * (if tau_ref_ahead > 0 then eta_back else 1 / eta_forward);
+    // the pulling wire: the stress that beats the worm's breakaway, now or at the previewed load,
+    // and the other wire's pull, within the rated stress; the other one: sigma_idle.  (In this
+    // single-fraction wire model a cold wire shorter than its prestrain is slack, and must
+    // transform part of the way before it pulls again: sigma_idle keeps it just taut.)
+    wire_a.sigma_need = if phi_error > band then min(max((max(max(tau_forward, forward_ahead), 0) + wire_b.tau_w) / (0.25 * 3.141592653589793 * wire_a.n * wire_a.d ^ 2 * wire_a.r_p), sigma_idle), wire_a.sigma_max) else sigma_idle;
+    wire_b.sigma_need = if phi_error < -band then min(max((max(max(-tau_backward, -backward_ahead), 0) + wire_a.tau_w) / (0.25 * 3.141592653589793 * wire_b.n * wire_b.d ^ 2 * wire_b.r_p), sigma_idle), wire_b.sigma_max) else sigma_idle;
+  end SelfLockingWormDrive;
+
+  model SMAWormJoint "Antagonistic SMA wires on a self-locking worm gear: a joint the load cannot back-drive"
+    extends JointActuator;
+    extends SelfLockingWormDrive;
+    output Real theta_gear(unit = "rad") = phi "gear angle";
+    output Real T_a(unit = "K", min = 0) = wire_a.T "temperature of wire_a";
+    output Real T_b(unit = "K", min = 0) = wire_b.T "temperature of wire_b";
+    output Real sigma_a(unit = "Pa") = wire_a.sigma "stress of wire_a (Eq 15)";
+    output Real sigma_b(unit = "Pa") = wire_b.sigma "stress of wire_b (Eq 15)";
+    output Real V_a(unit = "V", min = 0) = wire_a.V "drive voltage across each wire of wire_a";
+    output Real V_b(unit = "V", min = 0) = wire_b.V "drive voltage across each wire of wire_b";
+    output Real current_out(unit = "A", min = 0) = wire_a.current + wire_b.current "total current of both bundles";
+    output Real power_out(unit = "W", min = 0) = wire_a.V * wire_a.current + wire_b.V * wire_b.current "electrical power the drive delivers to both bundles";
+  equation
+    tau_g = K_t * (phi - theta);
+    // the damper acts on the joint; its reaction on the gear is left out of the worm's load (at
+    // most c_t |phi_rate - omega|, against K_t times the deflection)
+    tau = tau_g + c_t * (phi_rate - omega);
+  end SMAWormJoint;
+
+  model SMAWormStandalone "The worm-gear SMA joint on its own: the joint angle under a given load torque"
+    extends SelfLockingWormDrive;
+    input Real theta_ref(unit = "rad") "reference joint angle";
+    input Real tau_load(unit = "N.m") "torque the joint must carry (tau_g of Eq 12)";
+    output Real theta(unit = "rad") "joint angle: the gear's, less the deflection of K_t under the load";
+    output Real T_a(unit = "K", min = 0) = wire_a.T "temperature of wire_a";
+    output Real T_b(unit = "K", min = 0) = wire_b.T "temperature of wire_b";
+    output Real sigma_a(unit = "Pa") = wire_a.sigma "stress of wire_a (Eq 15)";
+    output Real sigma_b(unit = "Pa") = wire_b.sigma "stress of wire_b (Eq 15)";
+    output Real power_out(unit = "W", min = 0) = wire_a.V * wire_a.current + wire_b.V * wire_b.current "electrical power the drive delivers to both bundles";
+  equation
+    // the joint's own mode through K_t (its inertia on the stiffness, hundreds of rad/s) is far
+    // faster than the wires: quasi-static here
+    tau_g = tau_load;
+    theta = phi - tau_load / K_t;
+  end SMAWormStandalone;
 
   model FirstOrderLagJoint "The paper's simplification: the joint follows its reference with the lag of Eq 17"
     extends JointActuator;
@@ -328,5 +456,20 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
   use sliding-mode control instead). Its voltage limit falls to zero over T_guard below T_max and
   over sigma_guard below the rated stress sigma_max (Flexinol's 172 MPa): heating never takes the
   wire past either; a load that the plant puts on the joint can still stretch it past sigma_max,
-  and the cooling wire then gives way.</p></html>"));
+  and the cooling wire then gives way.</p>
+  <p>SelfLockingWormDrive (SMAWormJoint, SMAWormStandalone) is the project's stiff SMA joint: two
+  SMAWire bundles (DrivenWire components, each with WireDrive's inversion) pull on the drum of a
+  worm that turns the joint's gear N times slower, and a series spring K_t joins the gear to the
+  joint (a series elastic actuator: G. A. Pratt and M. M. Williamson, Series elastic actuators,
+  IROS 1995). The worm is a massless power screw (R. G. Budynas and J. K. Nisbett, Shigley's
+  Mechanical Engineering Design, worm gearing): efficiency tan(lambda)/tan(lambda + rho) driving the
+  gear and tan(lambda - rho)/tan(lambda) driven by it, rho = atan(mu), negative (self-locking) when
+  rho &gt; lambda; the 5 deg lead of a single-start worm and mu = 0.1 of lubricated steel on bronze at
+  low sliding speed give 0.46 and -0.14. Between its two breakaway torques it does not move;
+  past one it slips at the rate that relaxes the excess in t_slip (a regularisation of the
+  stick-slip, 2 ms, against the wires' thermal seconds). The stiffness it gives: the load cannot
+  turn the worm, so the joint holds with both wires cold; but a stretched wire can, so under a
+  falling load a pulling wire gives its elastic strain through the worm (docs: the SMA joints).
+  Its cost: the friction (the wires do 1/0.46 of the work), metres of wire (the stroke through N),
+  and their heat losses.</p></html>"));
 end SMAActuators;

@@ -204,6 +204,141 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
                        max_temperature=max_temperature, max_stress=max_stress)
 
 
+# ---------------------------------------------------------------- the worm-gear joint
+
+WORM_WIRES = ("wire_a", "wire_b")  # SMAActuators.SelfLockingWormDrive's two bundles
+WORM_RANGE_MARGIN = 1.1            # the stroke covers the pattern's range and 10 % more (the feedback's room)
+
+
+def worm_efficiencies(lead_angle: float, mu: float) -> tuple[float, float]:
+    """A worm's (power screw's) efficiencies, as SMAActuators.SelfLockingWormDrive declares them:
+    worm driving the gear tan(lambda) / tan(lambda + rho), gear driving the worm
+    tan(lambda - rho) / tan(lambda), rho = atan(mu); the second is negative when self-locking."""
+    rho = math.atan(mu)
+    return math.tan(lead_angle) / math.tan(lead_angle + rho), math.tan(lead_angle - rho) / math.tan(lead_angle)
+
+
+def worm_breakaway(torque: np.ndarray, ratio: float, lead_angle: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """The worm torques that turn the gear forwards and backwards against the joint torques
+    ``torque`` (the model's tau_forward, tau_backward)."""
+    forward, back = worm_efficiencies(lead_angle, mu)
+    tau = np.asarray(torque, dtype=float)
+    fwd = tau / ratio * np.where(tau > 0, 1.0 / forward, back)
+    bwd = tau / ratio * np.where(tau > 0, back, 1.0 / forward)
+    return fwd, bwd
+
+
+@dataclass(frozen=True)
+class WormSizing:
+    """Sizing of the antagonistic pair on a self-locking worm (``SMAActuators.SMAWormJoint``):
+    each bundle carries the worm's breakaway torque alone (the other one slack) at the rated
+    stress (Eq 18 through the worm: M = max tau_forward, -tau_backward), and its stroke turns the
+    joint over the pattern's range (Eq 14 through the ratio N)."""
+
+    joint: str
+    max_torque: float        # N.m, max |tau| of the pattern
+    wire_torque: float       # N.m, on the worm: the largest breakaway torque
+    diameter: float          # m
+    wires: int               # per bundle
+    length: float            # m
+    voltage: float           # V, Eq 19 holding voltage
+    max_voltage: float       # V, the drive's limit
+    response_time: float     # s, Eq 17
+    ratio: float             # N
+    efficiency_forward: float
+    efficiency_back: float   # < 0: self-locking
+    theta0: float            # rad, centre of the stroke
+    phi0: float              # rad, the gear's start angle (the pattern's first)
+    angle_range: float       # rad, the stroke (both ways)
+    centre_strain: float     # epsilon_c
+    pulley_radius: float     # m, the worm's drum
+    max_temperature: float   # K
+    max_stress: float        # Pa
+
+    def fmu_parameters(self, material: Material) -> dict[str, float]:
+        lead = LEAD_FRACTION * self.response_time
+        out = {"N": self.ratio, "theta0": self.theta0, "phi0": self.phi0, "epsilon_c": self.centre_strain,
+               "preview_time": lead}
+        for w in WORM_WIRES:
+            out.update({f"{w}.d": self.diameter, f"{w}.n": float(self.wires), f"{w}.l0": self.length,
+                        f"{w}.r_p": self.pulley_radius, f"{w}.V_max": self.max_voltage, f"{w}.tau_lead": lead,
+                        f"{w}.T_max": self.max_temperature, f"{w}.sigma_max": self.max_stress})
+        return out
+
+    def as_row(self) -> dict:
+        return asdict(self)
+
+
+# single-start worm gear sets are sold in these ratios (e.g. the KHK and Boston Gear catalogues)
+WORM_RATIOS = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
+
+
+def size_worm_joint(joint: str, torque: np.ndarray, angle: np.ndarray, *, design: dict[str, float],
+                    max_stress: float, pulley_radius: float, diameters, max_wires: int, max_voltage: float,
+                    overdrive: float, max_temperature: float = 393.15, material: Material | None = None,
+                    ratios=WORM_RATIOS) -> WormSizing:
+    """Sizing of one worm-gear joint; ``design``: the FMU's lead_angle and mu (after the
+    scenario's parameters), and N if the scenario fixes it (else a ratio of ``ratios`` is chosen).
+
+    The wire's length is proportional to N (the worm turns N times the joint) and its section to
+    1/N, so every ratio needs the same volume of wire (the same work, Eq 18 x Eq 14); what N
+    changes is Eq 19's voltage, which grows as l0 / sqrt(d).  So: the thinnest diameter (Eq 17:
+    the fastest) that some ratio can drive with the drive's overdrive within max_voltage and at
+    most max_wires wires; of those ratios, the largest (the fewest wires).
+
+    Each bundle carries the largest breakaway torque at ``max_stress``.  While a wire pulls against the load, the worm holds the joint against a
+    rising load but not against a falling one: the wire then contracts elastically, and the joint
+    gives dtau / (eta_forward N^2 k) (k: the wire's stiffness on the drum), which for a bundle
+    sized at sigma comes to a stiffness of D s tau_max / (2 sigma h) whatever N is (s the strain
+    span of the stroke, h half the joint's stroke).  A lower max_stress stiffens it (and the
+    drive, which never aims a wire above it, keeps less strain in the wire to give)."""
+    material = material or Material.default()
+    lead_angle, mu = float(design["lead_angle"]), float(design["mu"])
+    forward, back = worm_efficiencies(lead_angle, mu)
+    theta_min, theta_max = float(np.min(angle)), float(np.max(angle))
+    half_range = WORM_RANGE_MARGIN * max(0.5 * (theta_max - theta_min), 0.025)
+    # each wire between its prestrain (cold, extended) and the strain that still carries sigma_max
+    # (hot, contracted): the centre halfway, half that span each way (Eq 14, 15)
+    short = max_stress / material.D
+    if short >= material.epsilon_l:
+        raise SizingError(f"{joint}: the wire has no usable stroke (sigma_max / D >= the prestrain)")
+    centre = 0.5 * (material.epsilon_l + short)
+    hot = hold_temperature(material, max_stress)
+    if hot > max_temperature - GUARD_BAND:
+        raise SizingError(f"{joint}: Eq 19 holds the wire at {hot:.1f} K, above actuation.max_temperature = "
+                          f"{max_temperature:g} K less the drive's {GUARD_BAND:g} K guard band")
+    candidates = (float(design["N"]),) if "N" in design else tuple(ratios)
+
+    def option(ratio: float, d: float, headroom: float):
+        fwd, bwd = worm_breakaway(torque, ratio, lead_angle, mu)
+        wire_torque = float(max(np.max(fwd), np.max(-bwd), 1e-9))
+        n = max(1, math.ceil(eq18_wire_section(wire_torque, max_stress, pulley_radius) / d ** 2 - 1e-12))
+        length = 2.0 * pulley_radius * ratio * half_range / (0.5 * (material.epsilon_l - short))
+        volts = eq19_voltage(d, length, material, max_stress)
+        if n > max_wires or headroom * volts > max_voltage:
+            return None
+        return wire_torque, n, length, volts
+
+    # with the overdrive's headroom if any diameter allows it, else within max_voltage at all (a
+    # drive with no headroom heats no faster than Eq 19 holds)
+    for headroom in (overdrive, 1.0):
+        for d in sorted(diameters):
+            found = [(r, o) for r in sorted(candidates, reverse=True) if (o := option(r, d, headroom))]
+            if found:
+                ratio, (wire_torque, n, length, volts) = found[0]
+                return WormSizing(
+                    joint=joint, max_torque=float(np.max(np.abs(torque))), wire_torque=wire_torque, diameter=d,
+                    wires=n, length=length, voltage=volts, max_voltage=min(max_voltage, overdrive * volts),
+                    response_time=eq17_response_time(d, material), ratio=ratio, efficiency_forward=forward,
+                    efficiency_back=back, theta0=0.5 * (theta_min + theta_max), phi0=float(angle[0]),
+                    angle_range=2 * half_range, centre_strain=centre, pulley_radius=pulley_radius,
+                    max_temperature=max_temperature, max_stress=max_stress)
+    raise SizingError(f"{joint}: no worm ratio of {', '.join(f'{r:g}' for r in candidates)} and wire of "
+                      f"{min(diameters) * 1e6:.0f}-{max(diameters) * 1e6:.0f} um carries "
+                      f"{float(np.max(np.abs(torque))):.3g} N.m over {2 * half_range:.2f} rad with at most "
+                      f"{max_wires} wires within actuation.max_voltage = {max_voltage:g} V")
+
+
 @lru_cache(maxsize=1)
 def _default_material() -> Material:
     variables = open_fmu(bundled_fmu("SMAJointStandalone.fmu")).variables
@@ -212,7 +347,12 @@ def _default_material() -> Material:
 
 # ---------------------------------------------------------------- a scenario's actuators
 
-def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, ActuatorSpec]) -> dict[str, JointSizing]:
+def is_worm(spec: ActuatorSpec) -> bool:
+    """Whether a joint's FMU is the worm-gear pair (its wires are components)."""
+    return f"{WORM_WIRES[0]}.d" in spec.interface.variables
+
+
+def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, ActuatorSpec]) -> dict[str, "JointSizing | WormSizing"]:
     """The sizing of every joint whose FMU models a wire (``actuation.sizing: auto``), from the
     ideal-tracking torque table (time, ``tau_<joint>``, ``<joint>_ref``)."""
     a = setup.scenario["actuation"]
@@ -222,6 +362,15 @@ def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, Actuato
     dt = float(table["time"][1] - table["time"][0])
     sizing = {}
     for joint, params in wire_joints(specs).items():
+        if is_worm(specs[joint]):
+            # N is the sizing's to choose unless the scenario fixes it
+            design = {**{k: v for k, v in params.items() if k != "N"}, **specs[joint].parameters}
+            sizing[joint] = size_worm_joint(
+                joint, sustained_torque(table[f"tau_{joint}"], dt, settle=setup.run_up), table[f"{joint}_ref"],
+                design=design, max_stress=a["max_stress"], pulley_radius=a["pulley_radius"],
+                diameters=a["wire_diameters"], max_wires=a["max_wires"], max_voltage=a["max_voltage"],
+                overdrive=a["overdrive"], max_temperature=a["max_temperature"], material=Material.from_parameters(params))
+            continue
         sizing[joint] = size_joint(
             # the run-up (first double support) is left out: the landing from the start pose
             joint, sustained_torque(table[f"tau_{joint}"], dt, settle=setup.run_up), table[f"{joint}_ref"],
@@ -236,7 +385,8 @@ def sized_parameters(sizing: dict[str, JointSizing], specs: dict[str, ActuatorSp
     out = {}
     for joint, js in sizing.items():
         params = js.fmu_parameters(Material.from_parameters(specs[joint].wire_parameters or {}))
-        params["r_p"] = js.pulley_radius
+        if isinstance(js, JointSizing):
+            params["r_p"] = js.pulley_radius
         out[joint] = params
     return out
 

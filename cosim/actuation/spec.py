@@ -26,6 +26,7 @@ STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"
 # joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
 # beside them that computes the same joint's real trajectory faster
 STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
+                      "SMAActuators.SMAWormJoint": "SMAWormStandalone.fmu",
                       "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu",
                       "SMAActuators.TransportDelayJoint": "TransportDelayStandalone.fmu"}
 
@@ -69,10 +70,16 @@ class ActuatorSpec:
     @property
     def wire_parameters(self) -> dict[str, float] | None:
         """The FMU's real parameter starts if it models an SMA wire (it has a wire diameter
-        ``d``: the SMA joint, or the paper's lag, whose time constant Eq 17 takes from d)."""
+        ``d``: the SMA joint, or the paper's lag, whose time constant Eq 17 takes from d; or wire
+        components ``wire_a``, ``wire_b``: the worm-gear joint, given with wire_a's names)."""
         params = {n: float(v.start) for n, v in self.interface.variables.items()
                   if v.causality == "parameter" and v.start is not None and v.is_real}
-        return params if "d" in params else None
+        if "d" in params:
+            return params
+        if "wire_a.d" in params:  # a pair of wire components (the worm-gear joint): wire_a's data, and its own
+            return {**{k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("wire_a.")},
+                    **{k: v for k, v in params.items() if "." not in k}}
+        return None
 
     def real_parameters(self, sized: Mapping[str, float], model: FmuInterface) -> dict[str, float]:
         """Start values for ``model`` (this joint's FMU or its standalone sibling): the sizing's

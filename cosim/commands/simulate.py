@@ -18,6 +18,7 @@ from ..actuation.spec import actuator_specs
 from ..errors import UserError
 from ..master.runs import Run, pattern_torques, simulate_pattern, steps_per_sample
 from ..model.body import JOINTS, LEGS
+from ..model.energy import joint_energy
 from ..model.kinematics import segment_orientations
 from ..model.motion import cop_zmp_rms, trace_motion
 from ..model.pattern import Pattern
@@ -68,6 +69,9 @@ def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | 
                                parameters=parameters, frames_every=frames_every, torques=torques)
     motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
     summary = simulation_summary(s, pattern, run, motion, sizing)
+    if specs:  # what the walk cost each joint's actuator (the SMA FMUs report their power)
+        energy = joint_energy(run.table, {j: spec.instance for j, spec in specs.items()}, s.gait.cycle_time)
+        summary["simulation"]["energy"] = {j: e.as_dict() for j, e in energy.items()}
     summary["simulation"]["fmu_warnings"] = warnings.messages
     return Simulated(s, pattern, xed, xsd, run, motion, sizing, summary, fmu_columns_of(specs) if specs else {})
 

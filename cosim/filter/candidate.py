@@ -31,6 +31,7 @@ from ..errors import UserError
 from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_sample
 from ..model.body import JOINTS
+from ..model.energy import joint_energy
 from ..model.kinematics import UnreachableError
 from ..model.verdict import walk_verdict
 from ..model.zmp import NonFiniteSample
@@ -58,7 +59,9 @@ class Status(str, Enum):
 
 
 SURFACE_COLUMNS = (["xed_m", "xsd_m", "status", "margin_planned_m", "margin_real_m", "min_sole_height_m", "max_slip_m"]
-                   + [f"max_torque_{j}_Nm" for j in JOINTS] + [f"response_time_{j}_s" for j in JOINTS] + ["reason"])
+                   + [f"max_torque_{j}_Nm" for j in JOINTS] + [f"response_time_{j}_s" for j in JOINTS]
+                   + [f"energy_{j}_J_per_step" for j in JOINTS] + [f"peak_current_{j}_A" for j in JOINTS]
+                   + [f"work_{j}_J_per_step" for j in JOINTS] + ["reason"])
 STAGES = ("pattern_s", "torques_s", "sizing_s", "actuators_s")
 
 
@@ -80,6 +83,11 @@ class CandidateResult:
     max_slip_m: float = NAN          # the largest slide of the feet over one double support (fast path)
     max_torque_Nm: dict[str, float] = field(default_factory=_per_joint)
     response_time_s: dict[str, float] = field(default_factory=_per_joint)
+    # what the walk cost (cosim.model.energy), measured in the full co-simulation: each joint's
+    # electrical energy per step and peak current (the SMA FMUs report them), its mechanical work
+    energy_J_per_step: dict[str, float] = field(default_factory=_per_joint)
+    peak_current_A: dict[str, float] = field(default_factory=_per_joint)
+    work_J_per_step: dict[str, float] = field(default_factory=_per_joint)
     timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     detail: "CandidateDetail | None" = None  # what the best candidate's folder needs (not journaled)
 
@@ -90,6 +98,9 @@ class CandidateResult:
                "min_sole_height_m": self.min_sole_height_m, "max_slip_m": self.max_slip_m}
         out.update({f"max_torque_{j}_Nm": self.max_torque_Nm[j] for j in JOINTS})
         out.update({f"response_time_{j}_s": self.response_time_s[j] for j in JOINTS})
+        out.update({f"energy_{j}_J_per_step": self.energy_J_per_step[j] for j in JOINTS})
+        out.update({f"peak_current_{j}_A": self.peak_current_A[j] for j in JOINTS})
+        out.update({f"work_{j}_J_per_step": self.work_J_per_step[j] for j in JOINTS})
         out["reason"] = self.reason
         return out
 
@@ -104,6 +115,9 @@ class CandidateResult:
                    max_slip_m=number(row.get("max_slip_m")),
                    max_torque_Nm={j: number(row[f"max_torque_{j}_Nm"]) for j in JOINTS},
                    response_time_s={j: number(row[f"response_time_{j}_s"]) for j in JOINTS},
+                   energy_J_per_step={j: number(row.get(f"energy_{j}_J_per_step")) for j in JOINTS},
+                   peak_current_A={j: number(row.get(f"peak_current_{j}_A")) for j in JOINTS},
+                   work_J_per_step={j: number(row.get(f"work_{j}_J_per_step")) for j in JOINTS},
                    timing={k: float(v) for k, v in (row.get("timing") or {}).items()})
 
     @property
@@ -198,6 +212,12 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
                                    output_every=steps_per_sample(plant["output_rate"], plant["time_step"]),
                                    work=Path(tmp), parameters=parameters, warmup=WARMUP, torques=table)
         detail.run = run
+        energy = joint_energy(run.table, {j: spec.instance for j, spec in ctx.specs.items()}, s.gait.cycle_time)
+        nan = (lambda v: NAN if v is None else v)
+        for j, e in energy.items():
+            result.energy_J_per_step[j] = nan(e.electrical_J_per_step)
+            result.peak_current_A[j] = nan(e.peak_current_A)
+            result.work_J_per_step[j] = nan(e.mechanical_J_per_step)
         if not run.result.completed:
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
             raise _Stop(status, run.result.explain())

@@ -29,7 +29,7 @@ from .description import model_description
 from .frontend import ExplicitModel, load_model
 
 PACKAGE = "SMAActuators"
-MODELS = ("SMAJointActuator", "SMAJointStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone",
+MODELS = ("SMAJointActuator", "SMAJointStandalone", "SMAWormJoint", "SMAWormStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone",
           "TransportDelayJoint", "TransportDelayStandalone", "DCMotorJoint", "DCMotorLeg")
 FMI_VERSIONS = ("2.0", "3.0")
 C_DIR = Path(__file__).parent / "c"

@@ -58,6 +58,11 @@ RULES: list[tuple[str, str, str, str]] = [
     ("max_slip_m", "m", "largest slide of the feet over one double support (fast path)", "filter"),
     (f"max_torque_{_J}_Nm", "N.m", "largest torque of joint {j} in ideal tracking", "filter"),
     (f"response_time_{_J}_s", "s", "Eq 17's response time of joint {j}'s sized wire", "sizing"),
+    (f"energy_{_J}_J_per_step", "J", "electrical energy into joint {j}'s wires per step (one Tc), full co-simulation "
+     "(NaN on the fast path, or for an FMU that reports no power_out)", "cosim.model.energy"),
+    (f"peak_current_{_J}_A", "A", "largest current joint {j}'s drive draws, full co-simulation", "cosim.model.energy"),
+    (f"work_{_J}_J_per_step", "J", "positive mechanical work of joint {j}'s actuator per step, full co-simulation",
+     "cosim.model.energy"),
     # trials.csv and pareto.csv of cosim design (the sampled keys' columns take their key's unit)
     ("number", "1", "the trial's number in the study", "design"),
     ("state", "1", "Optuna's state of the trial (complete, fail, running)", "design"),
@@ -80,10 +85,17 @@ RULES: list[tuple[str, str, str, str]] = [
     ("response_time", "s", "Eq 17's time constant", "sizing"),
     ("spring_preload", "N.m", "bias spring preload", "sizing"),
     ("spring_stiffness", "N.m/rad", "bias spring stiffness", "sizing"),
-    ("theta0", "rad", "joint angle of the wire's prestrain", "sizing"),
+    ("theta0", "rad", "joint angle of the wire's prestrain (bias spring); of the stroke's centre (worm)", "sizing"),
+    # the worm-gear joint's (SMAWormJoint)
+    ("ratio", "1", "worm ratio N: turns of the worm per turn of the joint", "sizing (worm)"),
+    ("efficiency_forward", "1", "the worm driving the gear: tan(lambda) / tan(lambda + rho)", "sizing (worm)"),
+    ("efficiency_back", "1", "the gear driving the worm: tan(lambda - rho) / tan(lambda), negative when self-locking",
+     "sizing (worm)"),
+    ("phi0", "rad", "the gear's start angle (the pattern's first joint angle)", "sizing (worm)"),
+    ("centre_strain", "1", "each wire's strain at the stroke's centre (epsilon_c)", "sizing (worm)"),
     ("angle_range", "rad", "the joint's angle range over the pattern", "sizing"),
     ("inertia", "kg.m2", "the joint's load inertia (Eq 12's I_e)", "sizing"),
-    ("pulley_radius", "m", "pulley radius r_p", "sizing"),
+    ("pulley_radius", "m", "pulley radius r_p (the worm's drum, for the worm-gear joint)", "sizing"),
     ("max_temperature", "K", "the wire's temperature limit T_max", "sizing"),
     ("max_stress", "Pa", "the rated stress sigma_max", "sizing"),
 ]

@@ -254,12 +254,22 @@ static int record_history(Core* c, double t, const double* x) {
 
 /* a state that leaves the range its Modelica declaration gives (e.g. the wire's temperature
  * limit) is not an error of the model: the importer or the inputs forced it there.  It is logged
- * as a warning once per excursion. */
+ * as a warning once per excursion.  An RK4 substep may carry a state a little past a bound that
+ * its equation then restores (the martensite fraction, which the drift correction holds on its
+ * loop, overshot 0 and 1 by up to 4e-5): excursions within 1e-4 of the range's span (of the
+ * bound, or 1, if the range is open on one side) are that round-off, not a departure. */
+static double range_tolerance(double lo, double hi) {
+    if (isfinite(lo) && isfinite(hi)) return 1e-4 * (hi - lo);
+    const double bound = isfinite(lo) ? fabs(lo) : isfinite(hi) ? fabs(hi) : 1.0;
+    return 1e-4 * (bound > 1.0 ? bound : 1.0);
+}
+
 static void check_ranges(Core* c) {
     for (size_t i = 0; i < MODEL.nx; i++) {
-        const int out = c->x[i] < c->x_lo[i] || c->x[i] > c->x_hi[i];
+        const double tol = range_tolerance(c->x_lo[i], c->x_hi[i]);
+        const int out = c->x[i] < c->x_lo[i] - tol || c->x[i] > c->x_hi[i] + tol;
         if (out && !c->outside[i]) {
-            const int high = c->x[i] > c->x_hi[i];
+            const int high = c->x[i] > c->x_hi[i] + tol;
             core_log(c, CORE_WARNING, "logStatusWarning", "%s: state %s = %g is %s its declared %s %g at t = %g s",
                      MODEL.identifier, MODEL.x_names[i], c->x[i], high ? "above" : "below", high ? "max" : "min",
                      high ? c->x_hi[i] : c->x_lo[i], c->time);
