@@ -9,8 +9,13 @@ theme:
 nav:
   - Home: index.md
   - The judges: judges.md
-  - cosim design: design.md
+  - Using cosim: usage.md
+  - Actuators and their FMUs: actuators.md
   - The SMA joints: sma_joints.md
+  - The co-simulation: cosimulation.md
+  - The filter: filter.md
+  - cosim design: design.md
+  - Decisions and errata: decisions.md
   - Reference:
       - Scenario keys: reference/scenario.md
       - Output columns and units: reference/columns.md
@@ -18,4 +23,5 @@ nav:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
+      - Measured with the paper's conventions: history.md
   - Development: development.md

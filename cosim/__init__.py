@@ -1,7 +1,7 @@
 """cosim: the walking-pattern filter of Tarkesh Esfahani & Elahinia for SMA-actuated bipeds.
 
 The Python interface (``cosim/api.py``): ``load_scenario``, ``pattern``, ``simulate``,
-``run_filter``; see the README's "From Python"."""
+``run_filter``; see the documentation's "From Python" (docs/usage.md)."""
 
 __version__ = "0.1.0"
 

@@ -38,7 +38,7 @@ filter:
   resolution: 0.01    # m: 4 x 4 candidates over (xed, xsd) in [0, Ds/2]
 plant:
   time_step: 0.00025          # s
-  communication_step: 0.00025 # s (as flat.yaml: the series springs ring at 1 ms exchanges)
+  communication_step: 0.00025 # s (as flat.yaml; exchanging every 1 ms the biped fell: docs/results/sma_joints.md)
 actuators:
   hip_r: {fmu: fmus/SMAWormJoint.fmu}
   knee_r: {fmu: fmus/SMAWormJoint.fmu}

@@ -1,7 +1,7 @@
 """The SMA joint's equations written again, independently of the Modelica source and of CasADi,
 as numpy right-hand sides for scipy's solve_ivp.  Symbols and equation numbers are the paper's;
 what the paper leaves out (stress-shifted temperatures, minor loops, latent heat, the drive) is
-written from its sources as the README's "SMA model" section states them.
+written from its sources as the documentation states them (docs/actuators.md, "The SMA wire"; docs/sma_joints.md).
 
 Parameters are the FMU's parameter names (read from its modelDescription by the tests), so that a
 test can change any of them on both sides at once.

@@ -1,4 +1,4 @@
-"""The Python interface, called the way the README's "From Python" example calls it."""
+"""The Python interface, called the way the documentation's "From Python" example (docs/usage.md) calls it."""
 
 from __future__ import annotations
 

@@ -103,8 +103,13 @@ def test_libcosim_loads_and_steps_every_fmi2_build():
     for model in ("SMAJointActuator", "FirstOrderLagJoint", "DCMotorJoint"):
         i, r = slaves[model]
         override.slave_real_values(i, [r["theta_ref"]], [0.2])
+    # the worm-gear joint's defaults: a 5.7 mrad half stroke; asked to 4 mrad, wire_a heats
+    worm, worm_refs = slaves["SMAWormStandalone"]
+    override.slave_real_values(worm, [worm_refs["theta_ref"], worm_refs["theta_ref_ahead"]], [0.004, 0.004])
     assert execution.simulate_until(target_time=int(0.5e9))
     libcosim = observer.last_real_values(slave_index=index, variable_references=[refs["theta"], refs["T_out"]])
+    libcosim_worm = observer.last_real_values(slave_index=worm, variable_references=[worm_refs["theta"],
+                                                                                     worm_refs["T_a"]])
     # the DC motor's PD: theta = theta_ref = 0.2, theta = omega = 0 held -> tau = K_p * 0.2 = 1.0 (its limit)
     i, r = slaves["DCMotorJoint"]
     assert observer.last_real_values(slave_index=i, variable_references=[r["tau"]]) == pytest.approx([1.0])
@@ -117,6 +122,16 @@ def test_libcosim_loads_and_steps_every_fmi2_build():
         inst.step(1e-3)
     assert libcosim == pytest.approx(list(inst.outputs()), rel=1e-12)
     assert libcosim[1] > 330  # the wire did heat
+    inst.close()
+    inst = FmuInstance(open_fmu(FMUS / "SMAWormStandalone.fmu"), "fmpy", ["theta_ref", "theta_ref_ahead"],
+                       ["theta", "T_a"])
+    inst.reset()
+    inst.input_values[:] = [0.004, 0.004]
+    for _ in range(500):
+        inst.step(1e-3)
+    assert libcosim_worm == pytest.approx(list(inst.outputs()), rel=1e-12, abs=1e-15)
+    assert libcosim_worm[1] > 300 and libcosim_worm[0] > 0.001  # wire_a heated and turned the joint
+    inst.close()
 
 
 # ---------------------------------------------------------------- against an independent solution

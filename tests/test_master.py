@@ -279,7 +279,7 @@ def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support
     independent computation of the same rigid bodies, away from the landings (0.1 s from every
     change of support) where the contact's spikes are.  Measured 2026-12-13 on this pattern: 2–9 %
     of each joint's peak RMS at 100 iterations, 11–38 % at 50; the knees, the largest torques,
-    2–3 % (the README, ideal tracking)."""
+    2–3 % (docs/history.md, ideal tracking)."""
     from cosim.master.runs import pattern_torques
 
     s, pattern = paper

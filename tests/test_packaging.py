@@ -74,7 +74,7 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
     assert r.returncode == 0 and str(env_dir) in r.stdout, r.stdout + r.stderr
     r = run("run", "paper", "--set", "actuators.hip_r.fmu=fmus/Nowhere.fmu", "--out", "bad")
     assert r.returncode == 2 and "fmus/Nowhere.fmu: no such FMU (tried" in r.stderr
-    # the README's Python example, in the installed package (the filter part on a 3 x 3 grid)
+    # the documentation's Python example (docs/usage.md), in the installed package (the filter part on a 3 x 3 grid)
     example = (
         "import cosim\n"
         "s = cosim.load_scenario('flat', {'gait.cycles': 2})\n"

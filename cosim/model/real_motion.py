@@ -33,7 +33,7 @@ pitch, and the ground decides them, sample by sample:
   construction; a consistent motion, such as the plan, never meets them.)
 
 Contact is rigid: a foot that the chain holds a millimetre above the floor does not land (the
-plant's soft contact would let it); the README compares the two.  The construction keeps the
+plant's soft contact would let it); docs/filter.md compares the two.  The construction keeps the
 supporting soles on the floor; a foot the chain swings through the floor (a toe scuffing just
 after lift-off, a corner turned down in double support) is reported as ``min_sole_height``, and
 the filter does not accept a real motion that puts a sole more than ``SOLE_TOLERANCE`` (1 mm)

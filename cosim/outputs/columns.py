@@ -50,7 +50,7 @@ RULES: list[tuple[str, str, str, str]] = [
     ("inertia_kgm2", "kg.m2", "moment of inertia about the centre of mass", "body model (Table I)"),
     # surface.csv
     ("xed_m|xsd_m", "m", "the candidate's xed or xsd (Eq 5's control parameters)", "filter"),
-    ("status", "1", "the candidate's status (stable, unstable_real, ... ; see the README)", "filter"),
+    ("status", "1", "the candidate's status (stable, unstable_real, ... ; see docs/filter.md)", "filter"),
     ("reason", "1", "why the candidate stopped, in words", "filter"),
     ("margin_planned_m", "m", "the planned pattern's minimum ZMP margin", "filter"),
     ("margin_real_m", "m", "the real motion's minimum ZMP margin after the run-up", "filter"),

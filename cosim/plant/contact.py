@@ -25,7 +25,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ContactParameters:
-    """Defaults sized for the 1 kg paper robot at a 1 ms physics step (documented in README)."""
+    """Defaults sized for the 1 kg paper robot at a 1 ms physics step (documented in docs/cosimulation.md)."""
 
     stiffness: float = 1.0e5       # K, N/m for the whole foot (1 kg settles 0.1 mm)
     damping: float = 300.0         # c, N.s/m for the whole foot

@@ -32,7 +32,7 @@ explicitly, FMU first (as a Gauss-Seidel co-simulation orders its subsystems): t
 the step at the held inputs is τ̇.  Without τ̇ (the torque's state part held over the step, and
 the change it made only seen at the next point) the SMA walk exchanging every 1 ms left the
 finest one (0.0625 ms) by 6-15 % of five joints' ranges before the fall; with it, by 3-6 %
-(README: the sixth, a swinging foot's undamped mode, is about 19 % off with both).  What
+(docs/cosimulation.md: the sixth, a swinging foot's undamped mode, is about 19 % off with both).  What
 the prediction leaves out: contacts that begin or end within the step, friction limits, the
 reference's motion within the step (held, like every input), and how the FMU's states answer the
 joint's motion *within* the step (an SMA joint's martensite fraction, which a deflection moves: 20
