@@ -82,9 +82,15 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=_positive_int, default=5000, help="physics steps per measurement (default 5000)")
     fmus = sub.add_parser("fmus", help="build, check or inspect the actuator FMUs")
     fsub = fmus.add_subparsers(dest="fmus_command", required=True)
-    for name, text in (("build", "rebuild every FMU in fmus/ from modelica/"),
+    for name, text in (("build", "rebuild every FMU in fmus/ from modelica/, or build your own model: "
+                                 "cosim fmus build MY.mo [--model Package.Model] [--fmus DIR]"),
                        ("check", "fail if an FMU in fmus/ is stale against modelica/ and the build")):
         f = fsub.add_parser(name, help=text)
+        if name == "build":
+            f.add_argument("source", nargs="?", type=Path, default=None,
+                           help="a Modelica file of your own: build its model (into --fmus, default the file's folder)")
+            f.add_argument("--model", default=None,
+                           help="the model of SOURCE to build (Package.Model, or Model; default: its only model)")
         f.add_argument("--modelica", type=Path, default=None,
                        help="Modelica sources (default: the project's, in the checkout or the installed package)")
         f.add_argument("--fmus", type=Path, default=None,

@@ -19,6 +19,12 @@ def main(args) -> int:
     from ..fmi.bundled import FMU_DIR, MODELICA_DIR
     from ..fmubuild import build as fmubuild
 
+    if args.fmus_command == "build" and args.source is not None:  # the user's own model
+        out = args.fmus or args.source.parent
+        for record in fmubuild.build_user_model(args.source, args.model, out):
+            print(f"built {out / record['file']} (FMI {record['fmi_version']}, {record['model']})")
+        return 0
+
     args.modelica = args.modelica or MODELICA_DIR
     if args.fmus is None:
         args.fmus = FMU_DIR

@@ -26,7 +26,7 @@ import casadi as ca
 
 from ..errors import UserError
 from .description import model_description
-from .frontend import ExplicitModel, load_model
+from .frontend import ExplicitModel, ModelError, load_model
 
 PACKAGE = "SMAActuators"
 MODELS = ("SMAJointActuator", "SMAJointStandalone", "SMAWormJoint", "SMAWormStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone",
@@ -228,14 +228,16 @@ def documentation_html(model: ExplicitModel, modelica_text: str) -> bytes:
 
 
 def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[str, str],
-                work: Path, defines: tuple[str, ...] = (), versions: tuple[str, ...] = FMI_VERSIONS) -> list[dict]:
-    model = load_model(modelica, f"{PACKAGE}.{name}")
+                work: Path, defines: tuple[str, ...] = (), versions: tuple[str, ...] = FMI_VERSIONS,
+                package: str = PACKAGE) -> list[dict]:
+    model = load_model(modelica, f"{package}.{name}" if package else name)
     token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"cosim:{name}:{digest}")) + "}"
     folder = work / name
     folder.mkdir()
     sources = generate_c(model, name, token, folder)
     generation_tool = f"cosim {tools['cosim']} (pymoca {tools['pymoca']}, CasADi {tools['casadi']}, gcc {tools['gcc']})"
-    documentation = (modelica / f"{PACKAGE}.mo").read_bytes()
+    documentation = (modelica / f"{package or name}.mo").read_bytes() if (modelica / f"{package or name}.mo").is_file() else \
+        "\n".join(f.read_text() for f in sorted(modelica.glob("*.mo"))).encode("utf-8")
     records = []
 
     def one(fmi_version: str) -> dict:
@@ -273,6 +275,61 @@ def build_hostile(modelica: Path, folder: Path, name: str, mode: str, at_time: f
                     defines=(f"COSIM_HOSTILE={HOSTILE_MODES[mode]}", f"COSIM_HOSTILE_TIME={at_time!r}"),
                     versions=("2.0",))
     return fmu_path(Path(folder), name, "2.0")
+
+
+def _classes(source: Path) -> dict[str, list[str]]:
+    """The packages of a Modelica file and the models in each ("": the models outside any package)."""
+    from pymoca import parser
+
+    try:
+        tree = parser.parse(source.read_text())
+    except Exception as exc:  # pymoca's parser raises bare exceptions
+        raise BuildError(f"{source}: the Modelica does not parse: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+    out = {name: sorted(n for n, c in cls.classes.items() if c.type == "model" and not c.partial)
+           for name, cls in tree.classes.items() if cls.type == "package"}
+    top = sorted(n for n, c in tree.classes.items() if c.type == "model" and not c.partial)
+    if top:
+        out[""] = top  # models outside any package
+    return out
+
+
+def build_user_model(source: Path, model: str | None, fmus: Path) -> list[dict]:
+    """Build one model of the user's Modelica file ``source`` (``model``: ``Package.Model``, or
+    ``Model`` if the file's packages hold only one of that name; None: the file's only model)
+    with the project's build: ``fmus/<Model>.fmu`` (FMI 2.0) and ``fmus/fmi3/<Model>.fmu``.
+    The model must be written as the project's are (explicit der() equations, if-expressions;
+    see modelica/SMAActuators.mo); one that is not is refused with the equation named."""
+    if shutil.which("gcc") is None:
+        raise BuildError("gcc is not on PATH; the FMU build compiles C with gcc")
+    if not source.is_file():
+        raise BuildError(f"{source}: no such Modelica file")
+    packages = _classes(source)
+    found = [(p, m) for p, models in packages.items() for m in models]
+    qualified = (lambda p, m: f"{p}.{m}" if p else m)  # noqa: E731
+    if model is None:
+        if len(found) != 1:
+            raise BuildError(f"{source}: name the model to build with --model (the file has "
+                             f"{', '.join(qualified(p, m) for p, m in found) or 'no model'})")
+        package, name = found[0]
+    elif "." in model:
+        package, name = model.rsplit(".", 1)
+        if name not in packages.get(package, []):
+            raise BuildError(f"{source}: no model {model} (the file has {', '.join(qualified(p, m) for p, m in found) or 'none'})")
+    else:
+        matches = [(p, m) for p, m in found if m == model]
+        if len(matches) != 1:
+            raise BuildError(f"{source}: {'no' if not matches else 'more than one'} model {model} (the file has "
+                             f"{', '.join(qualified(p, m) for p, m in found) or 'none'}; name it Package.Model)")
+        package, name = matches[0]
+    digest = file_hash(source)
+    with tempfile.TemporaryDirectory(prefix="cosim-user-fmu-") as work:
+        folder = Path(work) / "modelica"
+        folder.mkdir()
+        shutil.copyfile(source, folder / f"{package or name}.mo")  # alone: other files beside it are not read
+        try:
+            return build_model(folder, Path(fmus), name, digest, tool_versions(), Path(work), package=package)
+        except ModelError as exc:
+            raise BuildError(f"{source}: {exc}") from None
 
 
 def build(modelica: Path, fmus: Path) -> dict:

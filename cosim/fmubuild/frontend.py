@@ -97,9 +97,10 @@ def _comments(folder: Path, name: str) -> dict[str, str]:
     drops them): the model's own declarations first, then those of the classes it extends."""
     from pymoca import parser
 
-    package, _, model = name.partition(".")
+    package, _, model = name.rpartition(".")
     text = "\n".join(f.read_text() for f in sorted(Path(folder).glob("*.mo")))
-    classes = parser.parse(text).classes[package].classes
+    tree = parser.parse(text)
+    classes = tree.classes[package].classes if package else tree.classes
     found: dict[str, str] = {}
 
     def visit(cls) -> None:

@@ -1,0 +1,85 @@
+"""`cosim fmus build MY.mo --model NAME`: a user's own Modelica model through the project's build."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.fmi.fmu import open_fmu
+from cosim.fmi.instance import FmuInstance
+
+MODEL = '''package MyActuators "A user's actuator"
+  model SpringJoint "A filtered PD joint"
+    parameter Real K(unit = "N.m/rad", min = 0) = 20 "stiffness";
+    parameter Real C(unit = "N.m.s/rad", min = 0) = 0.2 "damping";
+    parameter Real T_f(unit = "s", min = 1e-60) = 0.1 "filter time constant";
+    input Real theta_ref(unit = "rad") "reference";
+    input Real theta(unit = "rad") "angle";
+    input Real omega(unit = "rad/s") "rate";
+    output Real tau(unit = "N.m") "torque";
+    Real theta_f(unit = "rad", start = 0, fixed = true) "filtered reference";
+  equation
+    der(theta_f) = (theta_ref - theta_f) / T_f;
+    tau = K * (theta_f - theta) - C * omega;
+  end SpringJoint;
+  model Loop "An algebraic loop"
+    input Real u;
+    output Real y;
+    Real z;
+  equation
+    y = z * z + u;
+    z = y * y - u;
+  end Loop;
+end MyActuators;
+'''
+
+
+def cosim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("user")
+    (folder / "MyJoint.mo").write_text(MODEL)
+    run = cosim("fmus", "build", folder / "MyJoint.mo", "--model", "SpringJoint", "--fmus", folder / "out")
+    assert run.returncode == 0, run.stderr
+    return folder
+
+
+def test_a_users_model_builds_to_fmi2_and_fmi3_and_steps_as_its_equations_say(built):
+    from fmpy.validation import validate_fmu
+
+    for path in (built / "out" / "SpringJoint.fmu", built / "out" / "fmi3" / "SpringJoint.fmu"):
+        assert validate_fmu(str(path)) == []
+        fmu = open_fmu(path)
+        assert fmu.variables["tau"].unit == "N.m" and float(fmu.variables["K"].start) == 20
+        # theta_ref = 1 held, theta = omega = 0: tau = K (1 - exp(-t / T_f)), the filter's own solution
+        inst = FmuInstance(fmu, "user", ["theta_ref", "theta", "omega"], ["tau"], {"cs_max_step": 1e-4})
+        inst.reset()
+        inst.input_values[:] = [1.0, 0.0, 0.0]
+        taus = []
+        for _ in range(30):
+            inst.step(0.01)
+            taus.append(float(inst.outputs()[0]))
+        inst.close()
+        t = np.arange(1, 31) * 0.01
+        np.testing.assert_allclose(taus, 20 * (1 - np.exp(-t / 0.1)), rtol=1e-9)
+
+
+def test_a_model_the_build_cannot_take_is_one_line_naming_it_and_writes_nothing(built):
+    out = built / "bad"
+    for args, message in (((), "name the model to build with --model (the file has MyActuators.Loop, "
+                                "MyActuators.SpringJoint)"),
+                          (("--model", "Loop"), "MyActuators.Loop: algebraic loop among equations [1, 2] in y, z"),
+                          (("--model", "Nope"), "no model Nope")):
+        run = cosim("fmus", "build", built / "MyJoint.mo", *args, "--fmus", out)
+        assert run.returncode == 2, run.stderr
+        assert len(run.stderr.strip().splitlines()) == 1 and message in run.stderr, run.stderr
+        assert not out.exists() or not any(out.rglob("*.fmu"))
+    run = cosim("fmus", "build", built / "Missing.mo", "--fmus", out)
+    assert run.returncode == 2 and "no such Modelica file" in run.stderr
