@@ -47,6 +47,8 @@ CASES = [
     ("worm 172 MPa, K_t 100", "rated 172 MPa, series spring 100 N.m/rad",
      ["actuation.max_stress=172e6"] + _every("parameters.K_t", 100)),
     ("worm 60 MPa, 1 ms", "the FMUs exchanging every 1 ms", ["plant.communication_step=0.001"]),
+    ("worm 60 MPa, c_t 0.1", "twice the series spring's damping", _every("parameters.c_t", 0.1)),
+    ("worm 60 MPa, c_t 0.15", "three times the series spring's damping", _every("parameters.c_t", 0.15)),
     ("bias spring", "the paper's joint, the paper's actuation settings (5 mm pulley, 18 V, 172 MPa)",
      _every("fmu", "fmus/SMAJointActuator.fmu") + ["actuation.pulley_radius=0.005", "actuation.max_voltage=18",
                                                    "actuation.overdrive=3", "actuation.max_stress=172e6",
