@@ -11,6 +11,18 @@ nav:
   - The judges: judges.md
   - Using cosim: usage.md
   - Actuators and their FMUs: actuators.md
+  - The FMUs:
+      - fmus/index.md
+      - SMAJointActuator: fmus/SMAJointActuator.md
+      - SMAJointStandalone: fmus/SMAJointStandalone.md
+      - SMAWormJoint: fmus/SMAWormJoint.md
+      - SMAWormStandalone: fmus/SMAWormStandalone.md
+      - FirstOrderLagJoint: fmus/FirstOrderLagJoint.md
+      - FirstOrderLagStandalone: fmus/FirstOrderLagStandalone.md
+      - TransportDelayJoint: fmus/TransportDelayJoint.md
+      - TransportDelayStandalone: fmus/TransportDelayStandalone.md
+      - DCMotorJoint: fmus/DCMotorJoint.md
+      - DCMotorLeg: fmus/DCMotorLeg.md
   - The SMA joints: sma_joints.md
   - The co-simulation: cosimulation.md
   - The filter: filter.md

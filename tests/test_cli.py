@@ -169,3 +169,19 @@ def test_the_generated_reference_pages_are_up_to_date():
     r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_reference.py"), "--check"], capture_output=True,
                        text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_generated_fmu_pages_are_up_to_date(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_fmu_pages.py"), "--check"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    # and the check can fail: a page edited by hand is reported
+    page = ROOT / "docs" / "fmus" / "DCMotorJoint.md"
+    text = page.read_text()
+    try:
+        page.write_text(text + "edited\n")
+        r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_fmu_pages.py"), "--check"], capture_output=True,
+                           text=True)
+        assert r.returncode == 1 and "DCMotorJoint.md: out of date" in r.stderr
+    finally:
+        page.write_text(text)
