@@ -42,24 +42,18 @@ def _ankles(key: str, value) -> list[str]:
     return [f"actuators.{j}.{key}={value}" for j in ("ankle_r", "ankle_l")]
 
 
-# the shipped design's springs as the FMU's defaults (30 N.m/rad everywhere, damped at 0.05)
-DEFAULT_SPRINGS = _every("parameters.c_t", 0.05) + _ankles("parameters.K_t", 30)
-
 # (case, what it is, overrides of sma_walker.yaml)
 CASES = [
-    ("worm 60 MPa", "the shipped scenario: ankles' springs 15 N.m/rad, every spring damped at 0.1", []),
+    ("worm 60 MPa", "the shipped scenario: ankles' series springs 15 N.m/rad", []),
     ("worm 60 MPa, pattern (1, 1) cm", "the shipped design on (xed, xsd) = (1, 1) cm", ["control.xed=0.01"]),
-    ("worm 60 MPa, ankles 30", "ankles' springs 30 N.m/rad", _ankles("parameters.K_t", 30)),
     ("worm 60 MPa, ankles 10", "ankles' springs 10 N.m/rad", _ankles("parameters.K_t", 10)),
-    ("worm 60 MPa, c_t 0.05", "every spring damped at 0.05 (the FMU's default)", _every("parameters.c_t", 0.05)),
-    ("worm 60 MPa, FMU defaults", "every spring 30 N.m/rad damped at 0.05", DEFAULT_SPRINGS),
-    ("worm 60 MPa, FMU defaults, c_t 0.15", "every spring 30 N.m/rad damped at 0.15",
-     _every("parameters.c_t", 0.15) + _ankles("parameters.K_t", 30)),
-    ("worm 60 MPa, FMU defaults, K_t 100", "every spring 100 N.m/rad damped at 0.05",
-     DEFAULT_SPRINGS + _every("parameters.K_t", 100)),
-    ("worm 86 MPa, FMU defaults", "rated stress 86 MPa", DEFAULT_SPRINGS + ["actuation.max_stress=86e6"]),
-    ("worm 172 MPa, FMU defaults", "rated stress 172 MPa (Flexinol's)", DEFAULT_SPRINGS + ["actuation.max_stress=172e6"]),
-    ("worm 60 MPa, 1 ms", "the shipped design, the FMUs exchanging every 1 ms", ["plant.communication_step=0.001"]),
+    ("worm 60 MPa, ankles 30", "every spring 30 N.m/rad, the FMU's default", _ankles("parameters.K_t", 30)),
+    ("worm 60 MPa, c_t 0.1", "every spring damped at 0.1, twice the default", _every("parameters.c_t", 0.1)),
+    ("worm 60 MPa, c_t 0.15", "every spring damped at 0.15", _every("parameters.c_t", 0.15)),
+    ("worm 60 MPa, K_t 100", "every spring 100 N.m/rad", _every("parameters.K_t", 100)),
+    ("worm 86 MPa", "rated stress 86 MPa", ["actuation.max_stress=86e6"]),
+    ("worm 172 MPa", "rated stress 172 MPa (Flexinol's)", ["actuation.max_stress=172e6"]),
+    ("worm 60 MPa, 1 ms", "the FMUs exchanging every 1 ms", ["plant.communication_step=0.001"]),
     ("bias spring", "the paper's joint, the paper's actuation settings (5 mm pulley, 18 V, 172 MPa)",
      _every("fmu", "fmus/SMAJointActuator.fmu") + _every("parameters", "{}")
      + ["actuation.pulley_radius=0.005", "actuation.max_voltage=18", "actuation.overdrive=3",

@@ -41,12 +41,12 @@ plant:
   communication_step: 0.00025 # s (as flat.yaml; exchanging every 1 ms the biped fell: docs/results/sma_joints.md)
 # Each joint's series spring turns a position error into torque; at the ankle, a torque past about
 # m g times the foot's lever (0.44 N.m for this robot and its 4.5 cm toe) tips the foot, and the
-# joints err by a few hundredths of a radian: so the ankles' springs are softer (15 N.m/rad, not
-# 30), and every spring damped at 0.1 N.m.s/rad, not 0.05 (docs/results/sma_joints.md).
+# joints err by a few hundredths of a radian: so the ankles' springs are softer, 15 N.m/rad, where
+# the FMU's default is 30 (docs/results/sma_joints.md).
 actuators:
-  hip_r: {fmu: fmus/SMAWormJoint.fmu, parameters: {c_t: 0.1}}
-  knee_r: {fmu: fmus/SMAWormJoint.fmu, parameters: {c_t: 0.1}}
-  ankle_r: {fmu: fmus/SMAWormJoint.fmu, parameters: {K_t: 15.0, c_t: 0.1}}
-  hip_l: {fmu: fmus/SMAWormJoint.fmu, parameters: {c_t: 0.1}}
-  knee_l: {fmu: fmus/SMAWormJoint.fmu, parameters: {c_t: 0.1}}
-  ankle_l: {fmu: fmus/SMAWormJoint.fmu, parameters: {K_t: 15.0, c_t: 0.1}}
+  hip_r: {fmu: fmus/SMAWormJoint.fmu}
+  knee_r: {fmu: fmus/SMAWormJoint.fmu}
+  ankle_r: {fmu: fmus/SMAWormJoint.fmu, parameters: {K_t: 15.0}}
+  hip_l: {fmu: fmus/SMAWormJoint.fmu}
+  knee_l: {fmu: fmus/SMAWormJoint.fmu}
+  ankle_l: {fmu: fmus/SMAWormJoint.fmu, parameters: {K_t: 15.0}}
