@@ -251,7 +251,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     parameter Real N(min = 1) = 30 "worm ratio: turns of the worm (and its drum) per turn of the joint";
     parameter Real lead_angle(unit = "rad", min = 1e-60, max = 1.5) = 0.0873 "lead angle of the worm, 5 deg (single-start worms: 3-10 deg)";
     parameter Real mu(min = 0) = 0.1 "friction coefficient of the worm's thread on the gear (steel on bronze, lubricated, at low sliding speed: 0.05-0.15)";
-    parameter Real K_t(unit = "N.m/rad", min = 1e-60) = 30 "stiffness of the series spring between the gear and the joint (a series elastic actuator: the joint's torque is K_t times its deflection); 30 walked the SMA biped, 100 did not (docs/results/sma_joints.md)";
+    parameter Real K_t(unit = "N.m/rad", min = 1e-60) = 30 "stiffness of the series spring between the gear and the joint (a series elastic actuator: the joint's torque is K_t times its deflection); scenarios/sma_walker.yaml softens its ankles' to 15 (docs/results/sma_joints.md)";
     parameter Real c_t(unit = "N.m.s/rad", min = 0) = 0.05 "damping across that spring";
     parameter Real t_slip(unit = "s", min = 1e-60) = 0.002 "time in which a wire's excess over the worm's breakaway torque relaxes as the worm slips (the stick-slip's regularisation: the results converge as it falls, see the documentation)";
     parameter Real theta0(unit = "rad") = 0 "joint angle at the centre of the stroke, where both wires are at epsilon_c";

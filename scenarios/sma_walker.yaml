@@ -38,7 +38,7 @@ filter:
   resolution: 0.01    # m: 4 x 4 candidates over (xed, xsd) in [0, Ds/2]
 plant:
   time_step: 0.00025          # s
-  communication_step: 0.00025 # s (as flat.yaml; exchanging every 1 ms the biped fell: docs/results/sma_joints.md)
+  communication_step: 0.00025 # s (as flat.yaml)
 # Each joint's series spring turns a position error into torque; at the ankle, a torque past about
 # m g times the foot's lever (0.44 N.m for this robot and its 4.5 cm toe) tips the foot, and the
 # joints err by a few hundredths of a radian: so the ankles' springs are softer, 15 N.m/rad, where
