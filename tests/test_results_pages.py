@@ -1,0 +1,40 @@
+"""The results pages say what their commands measure: a small case of each page's verdict columns,
+measured again here with the page's own functions."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def rows(page: Path) -> list[list[str]]:
+    out = []
+    for line in page.read_text().splitlines():
+        if line.startswith("| ") and not line.startswith("| Tc") and not line.startswith("| case"):
+            out.append([c.strip() for c in line.strip("|").split("|")])
+    return out
+
+
+@pytest.mark.parametrize("rule,start", [("touching", "rest"), ("feet", "rest"), ("touching", "mid_stride"),
+                                        ("feet", "mid_stride")])
+def test_the_paper_verdicts_page_gives_the_planned_verdicts_at_tc_3(rule, start):
+    import paper_verdicts
+
+    (row,) = [r for r in rows(ROOT / "docs" / "results" / "paper_verdicts.md") if r[:3] == ["3", rule, start]]
+    margin, when = paper_verdicts.planned(3.0, rule, start)
+    page_margin, page_when = (float(x) for x in re.match(r"(-?[\d.]+) at ([\d.]+)", row[3]).groups())
+    assert margin * 1000 == pytest.approx(page_margin, abs=0.01) and when == pytest.approx(page_when, abs=1e-3)
+    assert row[4] == ("stable" if margin > 0 else "UNSTABLE")
+
+
+def test_the_paper_verdicts_page_gives_ideal_trackings_fall_at_tc_3():
+    import paper_verdicts
+
+    (row,) = [r for r in rows(ROOT / "docs" / "results" / "paper_verdicts.md") if r[:3] == ["3", "touching", "rest"]]
+    assert paper_verdicts.ideal(3.0, "touching", "rest") == row[5]
