@@ -35,7 +35,7 @@ from ..errors import UserError
 from ..fmi.bundled import bundled_fmu
 from ..fmi.fmu import open_fmu
 from .load import eq12_damping, eq12_inertia
-from .spec import ActuatorSpec, wire_joints
+from .spec import WORM_WIRES, ActuatorSpec, wire_joints
 
 
 class SizingError(UserError):
@@ -100,7 +100,7 @@ class JointSizing:
         return {"d": self.diameter, "n": float(self.wires), "l0": self.length, "theta0": self.theta0,
                 "k_s": self.spring_stiffness, "tau_s0": self.spring_preload, "V_max": self.max_voltage,
                 "tau_lead": lead, "preview_time": lead, "T_max": self.max_temperature,
-                "sigma_max": self.max_stress, "I_e": self.inertia,
+                "sigma_max": self.max_stress, "I_e": self.inertia, "r_p": self.pulley_radius,
                 "c_r": self.joint_damping(material)}
 
     def wire_stiffness(self, material: Material, pulley_radius: float) -> float:
@@ -206,7 +206,6 @@ def size_joint(joint: str, torque: np.ndarray, angle: np.ndarray, inertia: float
 
 # ---------------------------------------------------------------- the worm-gear joint
 
-WORM_WIRES = ("wire_a", "wire_b")  # SMAActuators.SelfLockingWormDrive's two bundles
 WORM_RANGE_MARGIN = 1.1            # the stroke covers the pattern's range and 10 % more (the feedback's room)
 
 
@@ -347,11 +346,6 @@ def _default_material() -> Material:
 
 # ---------------------------------------------------------------- a scenario's actuators
 
-def is_worm(spec: ActuatorSpec) -> bool:
-    """Whether a joint's FMU is the worm-gear pair (its wires are components)."""
-    return f"{WORM_WIRES[0]}.d" in spec.interface.variables
-
-
 def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, ActuatorSpec]) -> dict[str, "JointSizing | WormSizing"]:
     """The sizing of every joint whose FMU models a wire (``actuation.sizing: auto``), from the
     ideal-tracking torque table (time, ``tau_<joint>``, ``<joint>_ref``)."""
@@ -362,7 +356,7 @@ def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, Actuato
     dt = float(table["time"][1] - table["time"][0])
     sizing = {}
     for joint, params in wire_joints(specs).items():
-        if is_worm(specs[joint]):
+        if specs[joint].is_wire_pair:
             # N is the sizing's to choose unless the scenario fixes it
             design = {**{k: v for k, v in params.items() if k != "N"}, **specs[joint].parameters}
             sizing[joint] = size_worm_joint(
@@ -384,9 +378,6 @@ def sized_parameters(sizing: dict[str, JointSizing], specs: dict[str, ActuatorSp
     """FMU start values per joint from the sizing (each FMU takes the ones it has)."""
     out = {}
     for joint, js in sizing.items():
-        params = js.fmu_parameters(Material.from_parameters(specs[joint].wire_parameters or {}))
-        if isinstance(js, JointSizing):
-            params["r_p"] = js.pulley_radius
-        out[joint] = params
+        out[joint] = js.fmu_parameters(Material.from_parameters(specs[joint].wire_parameters or {}))
     return out
 

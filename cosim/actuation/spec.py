@@ -22,6 +22,7 @@ ROLES = ("theta_ref", "theta", "omega")  # the joint interface's inputs; its out
 # FMU's ``preview_time`` ahead (a drive that knows the pattern in advance starts early)
 PREVIEW_ROLES = ("theta_ref_ahead", "tau_ref_ahead")
 SIGNALS = ROLES + PREVIEW_ROLES  # every signal the master can send a joint-interface FMU
+WORM_WIRES = ("wire_a", "wire_b")  # the wire components of SMAActuators.SelfLockingWormDrive
 STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"}
 # joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
 # beside them that computes the same joint's real trajectory faster
@@ -76,10 +77,16 @@ class ActuatorSpec:
                   if v.causality == "parameter" and v.start is not None and v.is_real}
         if "d" in params:
             return params
-        if "wire_a.d" in params:  # a pair of wire components (the worm-gear joint): wire_a's data, and its own
-            return {**{k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("wire_a.")},
+        if self.is_wire_pair:  # wire_a's data, and the pair's own
+            first = WORM_WIRES[0] + "."
+            return {**{k[len(first):]: v for k, v in params.items() if k.startswith(first)},
                     **{k: v for k, v in params.items() if "." not in k}}
         return None
+
+    @property
+    def is_wire_pair(self) -> bool:
+        """Whether the FMU models a pair of wire components (``WORM_WIRES``: the worm-gear joint)."""
+        return f"{WORM_WIRES[0]}.d" in self.interface.variables
 
     def real_parameters(self, sized: Mapping[str, float], model: FmuInterface) -> dict[str, float]:
         """Start values for ``model`` (this joint's FMU or its standalone sibling): the sizing's

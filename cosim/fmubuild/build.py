@@ -236,8 +236,7 @@ def build_model(modelica: Path, fmus: Path, name: str, digest: str, tools: dict[
     folder.mkdir()
     sources = generate_c(model, name, token, folder)
     generation_tool = f"cosim {tools['cosim']} (pymoca {tools['pymoca']}, CasADi {tools['casadi']}, gcc {tools['gcc']})"
-    documentation = (modelica / f"{package or name}.mo").read_bytes() if (modelica / f"{package or name}.mo").is_file() else \
-        "\n".join(f.read_text() for f in sorted(modelica.glob("*.mo"))).encode("utf-8")
+    documentation = (modelica / f"{package or name}.mo").read_bytes()  # the package's file (a user's: its copy)
     records = []
 
     def one(fmi_version: str) -> dict:
