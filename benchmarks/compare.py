@@ -1,4 +1,4 @@
-"""Every speed figure the project tracks, measured in one run (issue 15); prints, asserts nothing.
+"""Every speed figure the project tracks, measured in one run; prints, asserts nothing.
 
 1. Our master against ``fmpy.simulate_fmu`` and libcosimpy stepping the same FMU at 1 ms, at
    1 000, 10 000 and 100 000 steps, with the ratios.

@@ -1,4 +1,4 @@
-"""The fast path's verdicts against the full co-simulation (issue 10, item 4).
+"""The fast path's verdicts against the full co-simulation.
 
 For each scenario (the paper's delay, lag and DC-motor actuators), every candidate of the grid
 that reaches the real trajectory is judged both ways: `cosim run` (each joint's actuator alone,

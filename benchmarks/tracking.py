@@ -1,5 +1,5 @@
 """How well each joint of the paper's best pattern follows its reference through its actuator
-(issue 12's tracking benchmark).  Prints, per joint, the RMS and peak tracking error and the
+(the tracking benchmark).  Prints, per joint, the RMS and peak tracking error and the
 effective delay (the lag that maximises the cross-correlation of the real angle with the
 reference) for three actuators of the same sized wire, each alone against the joint's load as
 the filter's fast path runs it:

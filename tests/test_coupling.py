@@ -302,7 +302,7 @@ def test_paper_dcs_damping_gains_damp_each_joints_swing_mode_at_0_7():
 
 
 def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_path):
-    """Issue 11's stiff-gain case: the DC motors (K_p 50 N·m/rad, K_d chosen for damping: each
+    """The stiff-gain case: the DC motors (K_p 50 N·m/rad, K_d chosen for damping: each
     joint's swing mode at a damping ratio of 0.7, paper_dc.yaml) exchange with the master every
     1 ms while PyBullet steps at 0.25 ms (its contact needs that step, whatever the coupling).
     Implicit: the robot walks the whole pattern, every joint within 2 % of its range in the

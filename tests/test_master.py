@@ -198,7 +198,7 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
     feedback holding every joint within 0.1 rad of the pose and the trunk within 0.05 rad of
     upright.  With the gains the drive had before (K_p 1, K_i 0.5 /s) the loop through the wires'
     thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s).  Standing, the
-    SMA lockstep's traces carry no numerical oscillation (issue 11's spectrum check)."""
+    SMA lockstep's traces carry no numerical oscillation (a spectrum check)."""
     from cosim.master.runs import sized_actuators
 
     s, full = paper
@@ -218,7 +218,7 @@ def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tm
         assert np.max(np.abs(stood.table[j][late] - stood.table[f"{j}_ref"][late])) < 0.1, j
     assert np.max(np.abs(pitch[late])) < 0.05
     assert np.ptp(pitch[late]) < 0.5 * np.ptp(pitch[early])  # the trunk's sway dies down
-    # no numerical oscillation (issue 11): under 1 % of each joint's variance above 10 Hz
+    # no numerical oscillation: under 1 % of each joint's variance above 10 Hz
     window = (t > 0.5) & (t < 7.5)
     for j in JOINTS:
         assert share_above(t[window], stood.table[j][window]) < 0.01, j
@@ -277,9 +277,8 @@ def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support
     """The torque stage (``pattern_torques``: PyBullet's position motors tracking the plan beside
     the feet's contacts, 100 solver iterations) against the inverse dynamics of the plan, an
     independent computation of the same rigid bodies, away from the landings (0.1 s from every
-    change of support) where the contact's spikes are.  Measured 2026-12-13 on this pattern: 2–9 %
-    of each joint's peak RMS at 100 iterations, 11–38 % at 50; the knees, the largest torques,
-    2–3 % (docs/history.md, ideal tracking)."""
+    change of support) where the contact's spikes are (docs/history.md, ideal tracking, gives
+    the measured agreement)."""
     from cosim.master.runs import pattern_torques
 
     s, pattern = paper

@@ -1,4 +1,4 @@
-"""The plant mode's speed-ups change no result (issue 15): the batched FMU exchange (C, against
+"""The plant mode's speed-ups change no result: the batched FMU exchange (C, against
 the Python path) and PyBullet's 20 solver iterations for actuator-driven runs (against the 100 of
 ideal tracking).  Without them is COSIM_NO_BATCH=1 and runs.DRIVE_SOLVER_ITERATIONS = 100."""
 
