@@ -96,6 +96,27 @@ def test_a_killed_run_loses_only_the_trial_it_was_in(tmp_path):
     assert states[-1] == "complete" and len(states) == done + 2
 
 
+def test_a_trial_killed_before_its_first_heartbeat_is_failed_on_resume(tmp_path, monkeypatch):
+    # Optuna's stale check passes over a running trial with no heartbeat; the resume's own check
+    # fails it once it is older than the grace period, and leaves it running before
+    import optuna
+
+    from cosim.filter import design
+
+    study = optuna.create_study(storage=design._storage(tmp_path), directions=["maximize"])
+    first = study.ask()  # no heartbeat: ask() does not start the heartbeat thread
+    second = study.ask()
+    monkeypatch.setattr(design, "HEARTBEAT", 10.0)  # both younger than its 30 s grace
+    design._fail_unbeaten(study, tmp_path)
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states[first.number] == optuna.trial.TrialState.RUNNING and states[second.number] == optuna.trial.TrialState.RUNNING
+    monkeypatch.setattr(design, "HEARTBEAT", 0.01)  # both now older than its grace period
+    time.sleep(0.1)
+    design._fail_unbeaten(study, tmp_path)
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states[first.number] == optuna.trial.TrialState.FAIL and states[second.number] == optuna.trial.TrialState.FAIL
+
+
 @pytest.mark.parametrize("entry, message", [
     ("{low: 5, high: 3}", "design.space.gait.cycle_time: low 5 must be below high 3"),
     ("{low: 0, high: 3, log: true}", "design.space.gait.cycle_time: a log range needs low > 0 (got 0)"),

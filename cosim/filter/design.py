@@ -21,7 +21,8 @@ Storage: Optuna's RDB storage on SQLite in ``DIR/study.db`` (``optuna-dashboard 
 shows it); ``--resume`` continues it.  Workers are processes on this machine sharing that storage;
 each trial's evaluation runs in a watched child (``isolation.call_watched``), so a crashing FMU
 ends only its trial, and a worker killed outright leaves its trial to the storage's heartbeat,
-which marks it failed when the study next runs.
+which marks it failed when the study next runs (or, killed before its first heartbeat, to the
+resume's own check, ``_fail_unbeaten``).
 """
 
 from __future__ import annotations
@@ -347,6 +348,8 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
         raise DesignError(f"--resume: the study in {out} has objectives {study.metric_names}, not {names}")
     study.set_metric_names(names)
     study.set_user_attr("source", str(source))
+    if resume:
+        _fail_unbeaten(study, out)
     done_before = len(study.trials)
     total = done_before + trials
     limit = timeout if timeout is not None else float(d["timeout"]) if d.get("timeout") else None
@@ -366,6 +369,31 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
         p.start()
     _watch(procs, study, done_before, total, progress)
     return write_design_outputs(load(source), out, study, dims, names)
+
+
+def _fail_unbeaten(study, out: Path) -> None:
+    """Fail the running trials that never wrote a heartbeat and started longer ago than the grace
+    period: a worker killed before its trial's first heartbeat.  Optuna's stale-trial check passes
+    over a trial without a heartbeat, so that trial would stay running for ever; a live worker
+    writes its first within HEARTBEAT of starting it."""
+    import datetime
+    import sqlite3
+
+    import optuna
+
+    running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+    if not running:
+        return
+    with sqlite3.connect(f"file:{Path(out) / 'study.db'}?mode=ro", uri=True) as db:
+        beaten = {row[0] for row in db.execute("SELECT trial_id FROM trial_heartbeats")}
+    now = datetime.datetime.now()
+    for trial in running:
+        started = trial.datetime_start
+        if trial._trial_id not in beaten and started is not None and (now - started).total_seconds() > 3 * HEARTBEAT:
+            try:
+                study._storage.set_trial_state_values(trial._trial_id, state=optuna.trial.TrialState.FAIL)
+            except optuna.exceptions.UpdateFinishedTrialError:  # another process finished it meanwhile
+                pass
 
 
 def _base_scenario(scenario: Scenario, out: Path, resume: bool) -> Path:
