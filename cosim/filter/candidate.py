@@ -33,7 +33,7 @@ from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_s
 from ..model.body import JOINTS
 from ..model.energy import joint_energy
 from ..model.kinematics import UnreachableError
-from ..model.verdict import walk_verdict
+from ..model.verdict import SLIP_LIMIT, walk_verdict
 from ..model.zmp import NonFiniteSample
 from ..model.motion import margin_after_settling, trace_motion
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
@@ -251,6 +251,9 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         k = int(np.argmin(motion.columns["lowest_sole_y"]))
         raise _Stop(Status.UNSTABLE_REAL, f"the real chain puts a sole {-motion.min_sole_height * 1000:.1f} mm into the "
                                           f"floor at t = {pattern.time[k]:.3f} s (more than {SOLE_TOLERANCE * 1000:g} mm)")
+    if motion.max_slip > SLIP_LIMIT:  # the walk's one verdict (model.verdict): a foot that slides has slipped
+        raise _Stop(Status.UNSTABLE_REAL, f"the real chain slides the feet {motion.max_slip * 1000:.1f} mm over a double "
+                                          f"support (limit {SLIP_LIMIT * 1000:g} mm)")
 
 
 # ---------------------------------------------------------------- one candidate

@@ -160,9 +160,16 @@ def trace_motion(body: BodyModel, table: dict[str, np.ndarray],
     zmp, evaluated = _eq6(body, t, np.stack([table[f"{n}_x"] for n in SEGMENT_NAMES]),
                           np.stack([table[f"{n}_y"] for n in SEGMENT_NAMES]),
                           np.stack([theta[n] for n in SEGMENT_NAMES]), contact)
-    if polygon == "touching":  # where the floor pushes on each foot, as the plant reports it
-        lo, hi = contact_interval(body, ankles, pitches, contact,
-                                  {leg: (table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"]) for leg in LEGS})
+    if polygon == "touching":
+        # where the floor pushes on each foot, as the plant reports it, however lightly: a foot
+        # that still touches pulls the centre of pressure towards it (a rear foot unloading in a
+        # flat-footed double support holds the CoP behind the front heel until it lifts), so the
+        # support is every point the floor pushes, not just the feet over CONTACT_THRESHOLD (which
+        # decides Eq 6's contact phases: a grazing foot does not start one)
+        extent = {leg: (table[f"contact_{leg}_xmin"], table[f"contact_{leg}_xmax"]) for leg in LEGS}
+        touching = {leg: np.where(np.isfinite(extent[leg][0]) & (table[f"contact_{leg}_fy"] > 0), FLAT, SWING)
+                    for leg in LEGS}
+        lo, hi = contact_interval(body, ankles, pitches, touching, extent)
     else:
         lo, hi = support_interval(body, ankles, pitches, contact, polygon)
     out["zmp_x"] = zmp

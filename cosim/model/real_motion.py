@@ -62,6 +62,7 @@ FLAT_PITCH = 1e-12  # rad: a foot pitched less than this is flat (round-off)
 ROLL_BACK = 1e-5  # m: a front foot whose far end the chain lifts again by this much has stopped rolling down ...
 SETTLE_GAP = 1e-2  # m: ... and settles flat if its far end had come this close to the floor
 LANDING = 2e-3  # m: a swing foot that comes down this close to the floor and no closer lands there
+JUMP = 1e-9  # m: a hip that moves this much between two samples by a change of support jumps
 SOLE_TOLERANCE = 1e-3  # m: a real motion that puts a sole deeper into the floor is not one the robot can make
 OTHER = {"r": "l", "l": "r"}
 
@@ -134,6 +135,8 @@ class _Walker:
         self.contact = {leg: np.full(n, SWING) for leg in LEGS}
         self.slips: list[float] = [0.0]
         self.breaks: list[int] = []  # samples where a foot's pivot changes within a contact phase
+        self.junctions: list[int] = []  # samples where the constraint that sets the pose changes
+        self.resting = None  # the (stance end, rear end) a single support rests on (``_rest_on_both``)
 
     def start(self, rear: str, start_hip_x: float) -> None:
         """The pattern opens with a double support: the rear foot flat, about to roll over its toe;
@@ -187,8 +190,13 @@ class _Walker:
             # flat about its pivot while the rear foot leaves the floor
             self.slips.append(slip)
             self._begin_single(self.front, self.rear)
-            if gap > TOUCH:  # it settles flat from the next sample, a jump: a new phase for Eq 6
+            if gap > TOUCH or (1 - w) * slip > JUMP:
+                # it settles flat from the next sample, or the hip, not yet passed over to the
+                # front foot's no-slip position (a touchdown less than Td ago), takes it at once:
+                # a jump, so a new phase for Eq 6's derivatives
                 self.breaks.append(k + 1)
+            else:
+                self.junctions.append(k + 1)  # a new constraint: the pose's rate may jump (a kink)
         else:
             self.slips[-1] = max(self.slips[-1], slip)
         self.hip[:, k], self.theta[k] = hip, theta
@@ -204,6 +212,8 @@ class _Walker:
         """Single support on the foot of ``pivot``, flat, the pivot it came down about staying put;
         the ``rear`` foot still touches the floor (and supports) until the chain lifts it off."""
         self.stance, self.airborne, self.swing_low, self.descending = pivot.leg, False, math.inf, False
+        self.resting = None
+        self.hovering: list[int] = []  # samples the rear foot supported from just above the floor
         local = heel_local(self.chain.body) if pivot.name == "heel" else toe_local(self.chain.body)
         self.anchor = (float(pivot.floor_x - local[0]), float(-local[1]))
         self.rear_floor_x = None if rear is None else rear.floor_x
@@ -219,18 +229,42 @@ class _Walker:
         low = min(heights, key=heights.get)
         lowest, before, was_descending = heights[low], self.swing_low, self.descending
         self.swing_low, self.descending = lowest, lowest < before
-        if not self.airborne and lowest <= TOUCH and self.rear_floor_x is not None:
+        if not self.airborne and self.rear_floor_x is not None and lowest < -TOUCH:
+            # the chain presses the rear foot into the floor while the front one stands flat: the
+            # robot rests on both instead, on the line through one end of each foot that leaves
+            # no sole point under the floor (the front foot tips about an end by the little the
+            # chain is out of shape, as the plant's robot settles onto both feet)
+            rested = self._rest_on_both(k, s, swing, theta)
+            if rested is not None:
+                hip, theta = rested[:2]
+                heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
+                low = min(heights, key=heights.get)
+                lowest = heights[low]
+        else:
+            rested = None
+        pair = None if rested is None else rested[2]
+        if pair != self.resting:  # the ends resting on the floor change: a new constraint
+            self.resting = pair
+            self.junctions.append(k)
+        if not self.airborne and lowest <= LANDING and self.rear_floor_x is not None:
             # the rear foot has not yet left the floor (a flat-footed double support: the weight
-            # is on the front foot, flat, and the rear one still supports where it touches, or is
-            # pressed into, the floor); its pivot sliding over the floor is the feet's slide.  A
-            # rear foot the chain holds above the floor supports nothing (rigid contact, as for a
-            # landing foot: conservative) but may come back down, until it has risen past
-            # SOLE_TOLERANCE
+            # is on the front foot, flat, and the rear one still supports where it touches the
+            # floor); its pivot sliding over the floor is the feet's slide.  A rear foot that the
+            # chain holds a hair above the floor (within LANDING, as for a landing foot) still
+            # supports, the robot tipping onto it by that hair (the plant's does), unless the
+            # chain goes on to lift it past LANDING: then it left when it last touched
             self.contact[swing][k] = self._code(_Pivot(swing, low, 0.0), k, theta)
-            x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
-            self.slips[-1] = max(self.slips[-1], abs(x - self.rear_floor_x))
-        if lowest > SOLE_TOLERANCE:
-            self.rear_floor_x = None  # it has left the floor: it supports no more
+            if lowest <= TOUCH:
+                self.hovering.clear()
+                x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
+                self.slips[-1] = max(self.slips[-1], abs(x - self.rear_floor_x))
+            else:
+                self.hovering.append(k)
+        if lowest > LANDING and self.rear_floor_x is not None:
+            self.rear_floor_x = None  # it has left the floor: it supports no more, nor did it since it last touched
+            for i in self.hovering:
+                self.contact[swing][i] = SWING
+            self.hovering.clear()
         if lowest > LANDING:
             self.airborne = True  # a foot lands only after it has left the floor
         closest = was_descending and not self.descending and before <= LANDING
@@ -241,6 +275,29 @@ class _Walker:
             return
         self.hip[:, k], self.theta[k] = hip, theta
         self.contact[s][k] = FLAT
+
+    def _rest_on_both(self, k: int, stance: str, rear: str, flat_theta: float):
+        """(hip, theta, (stance end, rear end)) with one end of the stance foot at its floor position (where the flat
+        foot puts it) and one end of the rear foot on the floor, no sole point below it: of the
+        four such lines, the one turning the body least from the stance foot flat; None if none
+        leaves every sole point on or above the floor."""
+        c = self.chain
+        best = None
+        for end in ("heel", "toe"):
+            local = heel_local(c.body) if end == "heel" else toe_local(c.body)
+            floor_x = self.anchor[0] + local[0]  # the flat foot's end (local y: the sole's depth below the ankle)
+            for other in ("heel", "toe"):
+                dx = c.xs[rear][other][k] - c.xs[stance][end][k]
+                dy = c.ys[rear][other][k] - c.ys[stance][end][k]
+                if dx == 0:
+                    continue
+                theta = -math.atan(dy / dx)
+                pe = c.point(stance, end, k, theta)
+                hip = (floor_x - pe[0], -pe[1])
+                lowest = min(hip[1] + c.point(leg, p, k, theta)[1] for leg in (stance, rear) for p in ("heel", "toe"))
+                if lowest >= -1e-9 and (best is None or abs(theta - flat_theta) < abs(best[1] - flat_theta)):
+                    best = (hip, theta, (end, other))
+        return best
 
     def _touch_down(self, k: int, stance: str, swing: str, point: str, hip: np.ndarray, theta: float) -> None:
         c = self.chain
@@ -259,6 +316,27 @@ class _Walker:
         self.touchdown, self.stance, self.front_least = self.time[k], None, math.inf
 
 
+KINK = 10.0  # a second difference this many times its neighbours' is a kink, not a curve
+
+
+def _kinks(junctions: list[int], hip: np.ndarray, theta: np.ndarray) -> list[int]:
+    """The junctions at which the pose's rate jumps: a real chain brings a foot down flat, or
+    presses the rear one onto the floor, at a rate the new constraint stops at once.  Eq 6's
+    second derivatives are taken within each phase, so a kink starts one; a junction the motion
+    passes smoothly (the plan's own joints) does not.  The test: the pose's second difference
+    across the junction against the same two samples either side of it."""
+    q = np.vstack([hip, theta])
+    n = q.shape[1]
+    out = []
+    for j in junctions:
+        if not 3 <= j <= n - 4:
+            continue
+        d2 = lambda i: np.abs(q[:, i + 1] - 2 * q[:, i] + q[:, i - 1])  # noqa: E731
+        if np.any(np.maximum(d2(j - 1), d2(j)) > KINK * np.maximum(d2(j - 2), d2(j + 2)) + 1e-12):
+            out.append(j)
+    return out
+
+
 def real_motion_from_joints(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray],
                             start_hip_x: float, double_support_time: float, polygon: str = DEFAULT_POLYGON,
                             rear_leg: str = "r") -> RealMotion:
@@ -269,7 +347,8 @@ def real_motion_from_joints(body: BodyModel, time: np.ndarray, joints: dict[str,
     walker.start(rear_leg, start_hip_x)
     walker.run()
     legs = segment_orientations(walker.theta, joints)
-    starts = sorted(set(phase_starts(walker.contact)) | set(walker.breaks))
+    kinks = _kinks(walker.junctions, walker.hip, walker.theta)
+    starts = sorted(set(phase_starts(walker.contact)) | set(walker.breaks) | set(kinks))
     columns = motion_columns(body, time, walker.hip, walker.theta, legs, walker.contact, polygon, starts)
     heights = []
     for leg in LEGS:
