@@ -176,3 +176,62 @@ def test_flat_feet_the_delayed_chain_stays_on_the_floor_where_the_plant_walks(fl
     sim = run_simulation(load(ROOT / "scenarios" / "flat.yaml", ["plant.gif=false"]), tmp_path, 0.01, 0.01, frames=False)
     assert sim.run.result.completed and sim.summary["simulation"]["walked_distance_m"] > \
         0.9 * sim.summary["simulation"]["planned_distance_m"]
+
+
+# ---------------------------------------------------------------- contact band, resting, kinks
+
+def _agreement_gait(model: str, tc: float, dsf: float = 0.2, extra=()):
+    """One of benchmarks/agreement.py's gaits: flat feet, 6 cm steps, 2 steps from rest."""
+    return load(ROOT / "scenarios" / f"paper_{model}.yaml",
+                [f"gait.cycle_time={tc}", "gait.step_length=0.06", f"gait.double_support_fraction={dsf}",
+                 "gait.feet=flat", "gait.cycles=2", "plant.gif=false", *extra])
+
+
+def _fast(scenario, xed, xsd):
+    from cosim.filter import absolute_fmus
+    from cosim.filter.candidate import CandidateResult, _evaluate, context_for
+
+    result = CandidateResult(xed, xsd)
+    detail = _evaluate(context_for(absolute_fmus(scenario.data), scenario.source), result)
+    return result, detail.real_motion
+
+
+def test_a_lagging_walk_from_rest_ends_standing_on_both_feet():
+    """The paper's first-order lag at Tc 6 s: the lagging leg brings the last swing foot down
+    slower and slower, so it never touches, and the walk ends with it a hair above the floor.  The
+    robot ends standing on both feet: that foot supports (it did not, and the ZMP ahead of the
+    stance toe read 4.9 mm outside; the full co-simulation walks this candidate,
+    docs/results/agreement.md)."""
+    result, motion = _fast(_agreement_gait("lag", 6.0, 0.3), 0.03, 0.015)
+    assert result.margin_real_m > 0 and result.min_sole_height_m >= -1e-3, result
+    last = slice(-500, None)  # the last half second: standing
+    assert motion["contact_r"][last].all() and motion["contact_l"][last].all()
+    assert motion["lowest_sole_y"][last].max() < 2e-3  # the band: within LANDING of the floor
+
+
+def test_dc_motors_press_the_rear_foot_into_the_floor_and_the_robot_rests_on_both():
+    """The DC motors on flat feet at Tc 12 s: the rebuilt chain pressed the rear foot's toe 1.3 mm
+    into the floor while the front foot stood flat (and the fast path rejected the candidate); the
+    robot rests on one end of each foot instead, no sole below the floor, and the Eq 6 ZMP has no
+    spike where the resting begins (a kink starts a contact phase).  The full co-simulation walks
+    the same candidate."""
+    from cosim.filter import absolute_fmus, evaluate_candidate
+
+    result, motion = _fast(_agreement_gait("dc", 12.0), 0.015, 0.0)
+    assert result.min_sole_height_m >= -1e-3 and result.margin_real_m > 0, result
+    ev = motion["evaluated"] > 0
+    assert np.abs(motion["zmp_x"][ev] - motion["hip_x"][ev]).max() < 0.1  # no kink spike (one read 0.4 m)
+    sc = _agreement_gait("dc", 12.0, extra=["filter.real_trajectory=plant"])
+    plant = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.015, 0.0)
+    assert plant.status.value == "stable", plant.reason
+
+
+def test_a_kink_starts_a_phase_and_a_smooth_curve_does_not():
+    from cosim.model.real_motion import _kinks
+
+    t = np.arange(200) * 1e-3
+    smooth = np.vstack([0.1 * t ** 2, 0.2 + 0.01 * np.sin(t)])
+    kinked = np.vstack([np.where(t < 0.1, 0.0, 0.2 * (t - 0.1)), np.full_like(t, 0.2)])  # a rate jump at sample 100
+    assert _kinks([100, 150], smooth, 0.01 * t) == []
+    assert _kinks([100, 150], kinked, np.zeros_like(t)) == [100]
+    assert _kinks([100], kinked[:, ::-1], np.zeros_like(t)) == [100]  # mirrored in time: the same kink (200-1-100 = 99..100)

@@ -42,6 +42,18 @@ def test_cop_agrees_with_the_kinematic_zmp_in_single_support(paper, ideal_walk):
     assert rms < 0.1 * s.body.foot_length, rms
 
 
+def test_the_plants_centre_of_pressure_lies_in_its_support_polygon(paper, ideal_walk):
+    """The CoP is a weighted mean of the points the floor pushes, so the support, which counts
+    every one of them however lightly loaded (a flat foot from heel to toe), contains it at every
+    sample a foot touches: a rule that dropped a lightly loaded foot let it fall outside."""
+    s, _ = paper
+    motion = trace_motion(s.body, ideal_walk.table)
+    cop, lo, hi = ideal_walk.table["zmp_cop_x"], motion["support_min_x"], motion["support_max_x"]
+    on = np.isfinite(lo) & np.isfinite(cop)
+    assert on.mean() > 0.99
+    assert np.all(cop[on] >= lo[on] - 1e-9) and np.all(cop[on] <= hi[on] + 1e-9)
+
+
 def test_cli_bad_mapping_exits_2_and_writes_nothing(tmp_path):
     out = tmp_path / "out"
     run = subprocess.run([sys.executable, "-m", "cosim", "simulate", "scenarios/paper.yaml", "--out", str(out),

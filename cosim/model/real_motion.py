@@ -155,6 +155,12 @@ class _Walker:
                 self._double(k)
             else:
                 self._single(k)
+        if self.stance is not None and self.airborne and self.band_from is not None:
+            # the walk ends at rest with the swing foot a hair above the floor, approaching it (a
+            # lagging leg closes the last gap slower and slower: it never touches): the robot
+            # stands on both feet, the swing one supporting since it came within LANDING
+            swing = OTHER[self.stance]
+            self.contact[swing][self.band_from:] = FLAT
 
     def _double(self, k: int) -> None:
         c = self.chain
@@ -214,6 +220,7 @@ class _Walker:
         self.stance, self.airborne, self.swing_low, self.descending = pivot.leg, False, math.inf, False
         self.resting = None
         self.hovering: list[int] = []  # samples the rear foot supported from just above the floor
+        self.band_from = None  # where the swing foot came down within LANDING of the floor, and stayed
         local = heel_local(self.chain.body) if pivot.name == "heel" else toe_local(self.chain.body)
         self.anchor = (float(pivot.floor_x - local[0]), float(-local[1]))
         self.rear_floor_x = None if rear is None else rear.floor_x
@@ -267,6 +274,9 @@ class _Walker:
             self.hovering.clear()
         if lowest > LANDING:
             self.airborne = True  # a foot lands only after it has left the floor
+            self.band_from = None
+        elif self.airborne and self.band_from is None:
+            self.band_from = k  # the swing foot has come down within LANDING of the floor
         closest = was_descending and not self.descending and before <= LANDING
         if self.airborne and (lowest <= TOUCH or closest):
             # on the floor, or as close as it comes (it rises again): the sole takes up the gap
