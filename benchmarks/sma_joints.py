@@ -82,9 +82,14 @@ def measure(case: str, overrides: list[str]) -> dict:
             "mechanical_J_per_step": sum(e["mechanical_J_per_step"] or 0.0 for e in energy.values()),
             "max_temperature_K": column_max((".T_a", ".T_b", ".T_out")),
             "max_stress_Pa": column_max((".sigma_a", ".sigma_b", ".sigma_out")),
-            "wires": {j: f"{a['wires']} x {a['diameter'] * 1e6:.0f} um, {a['length']:.2f} m"
-                      + (f", N {a['ratio']:g}" if "ratio" in a else "") for j, a in s["actuators"].items()},
+            "wires": bundles(s["actuators"]),
             "commit": _git_commit()}
+
+
+def bundles(actuators: dict) -> dict[str, str]:
+    """Each joint's sized bundle as the page gives it, from the summary's ``actuators`` rows."""
+    return {j: f"{a['wires']} x {a['diameter'] * 1e6:.0f} um, {a['length']:.2f} m"
+            + (f", N {a['ratio']:g}" if "ratio" in a else "") for j, a in actuators.items()}
 
 
 STAND = 10.0  # s the robot stands, the reference held in its start pose (benchmarks/standing.py's test)

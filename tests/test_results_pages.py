@@ -38,3 +38,20 @@ def test_the_paper_verdicts_page_gives_ideal_trackings_fall_at_tc_3():
 
     (row,) = [r for r in rows(ROOT / "docs" / "results" / "paper_verdicts.md") if r[:3] == ["3", "touching", "rest"]]
     assert paper_verdicts.ideal(3.0, "touching", "rest") == row[5]
+
+
+def test_the_sma_joints_page_gives_the_shipped_scenarios_sizing():
+    """The shipped SMA walker's bundles on the page are what the sizing gives today."""
+    import sma_joints
+    from cosim.actuation.sizing import size_actuators
+    from cosim.actuation.spec import actuator_specs
+    from cosim.master.runs import pattern_torques
+    from cosim.model.setup import requested_pattern
+    from cosim.scenario import load
+
+    s, pattern, _, _ = requested_pattern(load(sma_joints.SCENARIO, ["plant.gif=false"]))
+    _, table = pattern_torques(s, pattern)
+    sizing = size_actuators(s, table, actuator_specs(s.scenario["actuators"]))
+    wires = sma_joints.bundles({j: v.as_row() for j, v in sizing.items()})
+    line = "- worm 60 MPa: " + "; ".join(f"{j} {w}" for j, w in wires.items())
+    assert line in (ROOT / "docs" / "results" / "sma_joints.md").read_text().splitlines()
