@@ -36,4 +36,6 @@ nav:
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
       - Measured with the paper's conventions: history.md
+  - Notes:
+      - The co-simulation's measurements: notes/cosimulation-measurements.md
   - Development: development.md
