@@ -61,8 +61,9 @@ def scenario_page() -> str:
 
 def columns_page() -> str:
     lines = [HEADER.format(source="cosim/outputs/columns.py") + "# Output columns and units", "",
-             "Every CSV that cosim writes has a sidecar `<name>.columns.json` giving each column's unit, "
-             "description and source; this table lists the rules they are written from (a pattern matches "
+             "Every CSV that cosim writes has a sidecar `<name>.columns.json`, a Frictionless Tabular Data "
+             "Resource giving each column's type, unit, description and source; this table lists the rules they "
+             "are written from (a pattern matches "
              "the column's name: `{j}` a joint, `{s}` a segment, `{a}` an axis, `{f}` a foot). Columns "
              "named `<instance>.<variable>` are an FMU's outputs and take their unit from its "
              "modelDescription.", "",

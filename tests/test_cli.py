@@ -106,14 +106,28 @@ def test_unreachable_pattern_is_a_clear_error(tmp_path):
     assert r.returncode == 2 and "cannot reach" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+def fields(sidecar_path: Path) -> dict[str, dict]:
+    """A sidecar's fields by name (a Frictionless Tabular Data Resource's schema)."""
+    return {f["name"]: f for f in json.loads(Path(sidecar_path).read_text())["schema"]["fields"]}
+
+
 def _every_csv_has_its_columns_described(folder: Path) -> int:
+    """Every CSV has its sidecar, a Tabular Data Resource that the Frictionless library reads and
+    validates against the CSV itself (each value of its declared type), with each column's unit,
+    description and source."""
+    from frictionless import validate
+
     csvs = sorted(folder.rglob("*.csv"))
     for csv in csvs:
         header = csv.read_text().splitlines()[0].split(",")
-        sidecar = json.loads(csv.with_name(csv.stem + ".columns.json").read_text())
-        assert sidecar["file"] == csv.name and list(sidecar["columns"]) == header, csv
-        for name, info in sidecar["columns"].items():
+        path = csv.with_name(csv.stem + ".columns.json")
+        sidecar = json.loads(path.read_text())
+        assert sidecar["path"] == csv.name and sidecar["profile"] == "tabular-data-resource", csv
+        assert list(fields(path)) == header, csv
+        for name, info in fields(path).items():
             assert info["unit"] and info["description"] and info["source"], (csv, name, info)
+        report = validate(str(path))
+        assert report.valid, (csv, report.flatten(["rowNumber", "fieldName", "type", "note"])[:5])
     return len(csvs)
 
 
@@ -130,8 +144,8 @@ def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
     assert (tmp_path / "r" / "best" / "real.csv").is_file()
     counts = [_every_csv_has_its_columns_described(tmp_path / k) for k in ("p", "s", "r")]
     assert counts[0] == 2 and counts[1] >= 4 and counts[2] >= 5, counts
-    sim = json.loads((tmp_path / "s" / "simulation.columns.json").read_text())["columns"]
-    assert sim["knee_r.T_out"] == {"unit": "K", "description": "wire temperature",
+    sim = fields(tmp_path / "s" / "simulation.columns.json")
+    assert sim["knee_r.T_out"] == {"name": "knee_r.T_out", "type": "number", "unit": "K", "description": "wire temperature",
                                    "source": "FMU SMAJointActuator.fmu (SMAActuators.SMAJointActuator)"}
     assert sim["tau_knee_r"]["unit"] == "N.m" and sim["time"]["unit"] == "s" and sim["contact_r"]["unit"] == "1"
 

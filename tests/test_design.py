@@ -42,7 +42,7 @@ def test_resume_continues_the_study_and_repeats_nothing(study):
     assert not trials.duplicated(subset=keys).any()  # the resumed sampler did not start over
     loaded = optuna.load_study(study_name="design_dc-design", storage=f"sqlite:///{out / 'study.db'}")
     assert len(loaded.trials) == 6
-    sidecar = json.loads((out / "trials.columns.json").read_text())["columns"]
+    sidecar = {f["name"]: f for f in json.loads((out / "trials.columns.json").read_text())["schema"]["fields"]}
     assert sidecar["gait.cycle_time"]["unit"] == "s" and sidecar["speed_m_s"]["unit"] == "m/s"
     assert sidecar["control.xed"]["unit"] == "1" and "fraction of gait.step_length" in sidecar["control.xed"]["description"]
 

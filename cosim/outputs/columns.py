@@ -1,5 +1,6 @@
-"""The unit, description and source of every column the CSVs hold, written beside each CSV as
-``<name>.columns.json`` (SI units; "1" for dimensionless).  FMU output columns
+"""The unit, description and source of every column the CSVs hold, written beside each CSV in
+``<name>.columns.json``, its Frictionless Tabular Data Resource (``outputs.files.csv_resource``;
+SI units, "1" for dimensionless).  FMU output columns
 (``<instance>.<variable>``) take theirs from the FMU's modelDescription.  A column no rule knows
 is an error: a new column must be described here before it can be written."""
 

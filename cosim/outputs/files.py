@@ -7,6 +7,7 @@ import contextlib
 import fcntl
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
@@ -57,13 +58,37 @@ def write_json(path: Path, data: dict) -> Path:
     return write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
 
 
-def write_csv(path: Path, frame: pd.DataFrame, fmu_columns: dict[str, dict] | None = None) -> Path:
-    """The CSV (full double precision, so that other toolchains read back exactly what was
-    computed) and, beside it, ``<name>.columns.json``: each column's unit, description and source
-    (``outputs/columns.py``; FMU outputs from ``fmu_columns``, their modelDescriptions')."""
+def _field_type(dtype) -> str:
+    """The Table Schema type of a column of ``dtype`` (what pandas writes for it)."""
+    if pd.api.types.is_bool_dtype(dtype):
+        return "boolean"
+    if pd.api.types.is_integer_dtype(dtype):
+        return "integer"
+    if pd.api.types.is_numeric_dtype(dtype):
+        return "number"
+    return "string"
+
+
+def csv_resource(path: Path, frame: pd.DataFrame, fmu_columns: dict[str, dict] | None = None) -> dict:
+    """The CSV's sidecar: a Frictionless Tabular Data Resource (https://specs.frictionlessdata.io),
+    so that other tools read the table with its types; each field carries its SI ``unit``,
+    ``description`` and ``source`` (``outputs/columns.py``; FMU outputs from ``fmu_columns``, their
+    modelDescriptions').  A missing value is an empty cell (NaN: a quantity not defined there)."""
     from .columns import describe
 
-    sidecar = {"file": Path(path).name, "columns": describe(frame.columns, fmu_columns)}
+    described = describe(frame.columns, fmu_columns)
+    name = re.sub(r"[^a-z0-9._-]", "-", Path(path).stem.lower())
+    fields = [{"name": str(c), "type": _field_type(frame[c].dtype), **described[c]} for c in frame.columns]
+    return {"profile": "tabular-data-resource", "name": name, "path": Path(path).name, "format": "csv",
+            "mediatype": "text/csv", "encoding": "utf-8",
+            "schema": {"fields": fields, "missingValues": [""]}}
+
+
+def write_csv(path: Path, frame: pd.DataFrame, fmu_columns: dict[str, dict] | None = None) -> Path:
+    """The CSV (full double precision, so that other toolchains read back exactly what was
+    computed) and, beside it, ``<name>.columns.json``, its Frictionless Tabular Data Resource
+    (``csv_resource``): each column's type, unit, description and source."""
+    sidecar = csv_resource(path, frame, fmu_columns)
     written = atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
     write_json(Path(path).with_name(Path(path).stem + ".columns.json"), sidecar)
     return written
