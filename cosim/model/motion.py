@@ -25,10 +25,11 @@ CONTACT_THRESHOLD = 0.02  # of the weight: a simulated foot carrying less is not
 SETTLE = 0.05  # s: the robot settling onto its feet from the pattern's start pose
 
 
-def _ends(body: BodyModel, ankle: np.ndarray, pitch: np.ndarray):
-    """A foot's heel and toe (2, n) on the floor plane, and whether it is flat."""
+def _ends(body: BodyModel, ankle: np.ndarray, pitch: np.ndarray, settled: np.ndarray | None = None):
+    """A foot's heel and toe (2, n) on the floor plane, and whether it is flat (or ``settled``)."""
+    flat = np.abs(pitch) <= FLAT_FOOT_PITCH
     return (foot_point(ankle, pitch, heel_local(body)), foot_point(ankle, pitch, toe_local(body)),
-            np.abs(pitch) <= FLAT_FOOT_PITCH)
+            flat if settled is None else flat | settled)
 
 
 def _union(spans) -> tuple[np.ndarray, np.ndarray]:
@@ -43,12 +44,13 @@ def _union(spans) -> tuple[np.ndarray, np.ndarray]:
 
 
 def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict,
-                     polygon: str = DEFAULT_POLYGON):
+                     polygon: str = DEFAULT_POLYGON, settled: dict | None = None):
     """Support polygon (its x extent) from the feet touching the floor.
 
     ``"touching"`` (the default): a foot supports where it touches the floor, read from its own
     pitch: flat (|pitch| <= ``FLAT_FOOT_PITCH``) from heel to toe, pitched past that only at its
-    lower end.  ``"feet"`` (the paper's convention, kept to reproduce it; not conservative): every
+    lower end, unless ``settled`` there (the fast path's rigid construction: the far end within
+    its contact band of the floor, so the robot settles the foot down).  ``"feet"`` (the paper's convention, kept to reproduce it; not conservative): every
     foot in contact counts from its heel to its toe, so in double support the polygon spans both
     feet even while the front one lands on its heel and the rear one rolls on its toe.
     ``"contact_points"``: a foot coded by its gait phase as rolling over its toe or heel supports
@@ -59,7 +61,7 @@ def support_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
 
     def spans():
         for leg, c in contact.items():
-            heel, toe, flat = _ends(body, ankles[leg], pitches[leg])
+            heel, toe, flat = _ends(body, ankles[leg], pitches[leg], None if settled is None else settled[leg])
             heel_x, toe_x = heel[0], toe[0]
             if polygon == "feet":
                 first, last = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
@@ -100,7 +102,7 @@ def _eq6(body: BodyModel, time: np.ndarray, x: np.ndarray, y: np.ndarray, theta:
 
 def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np.ndarray,
                    legs: dict, contact: dict, polygon: str = DEFAULT_POLYGON,
-                   starts: list[int] | None = None) -> dict[str, np.ndarray]:
+                   starts: list[int] | None = None, settled: dict | None = None) -> dict[str, np.ndarray]:
     """Trace columns of a sagittal motion given by the hip path, the trunk orientation and the
     legs' segment orientations: joint angles, segment CoMs and orientations, ZMP, margin.
     Eq 6's derivatives are taken within each contact phase (``starts``; by default where the
@@ -123,7 +125,7 @@ def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np
                           contact, starts)
     ankles = {leg: pos[f"ankle_{leg}"] for leg in LEGS}
     feet = {leg: legs[leg]["foot"] for leg in LEGS}
-    lo, hi = support_interval(body, ankles, feet, contact, polygon)
+    lo, hi = support_interval(body, ankles, feet, contact, polygon, settled)
     cols["zmp_x"], cols["support_min_x"], cols["support_max_x"] = zmp, lo, hi
     cols["margin"] = stability_margin(zmp, lo, hi)
     cols["evaluated"] = evaluated

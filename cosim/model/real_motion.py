@@ -137,6 +137,8 @@ class _Walker:
         self.breaks: list[int] = []  # samples where a foot's pivot changes within a contact phase
         self.junctions: list[int] = []  # samples where the constraint that sets the pose changes
         self.resting = None  # the (stance end, rear end) a single support rests on (``_rest_on_both``)
+        self.settled = {leg: np.zeros(n, bool) for leg in LEGS}  # a foot's far end within the band (``_far_end``)
+        self.far_hovering: dict[str, list[int]] = {leg: [] for leg in LEGS}
 
     def start(self, rear: str, start_hip_x: float) -> None:
         """The pattern opens with a double support: the rear foot flat, about to roll over its toe;
@@ -208,6 +210,24 @@ class _Walker:
         self.hip[:, k], self.theta[k] = hip, theta
         for pivot in (self.rear, self.front):
             self.contact[pivot.leg][k] = self._code(pivot, k, theta)
+        rear = self.rear
+        far = "heel" if rear.name == "toe" else "toe"
+        self._far_end(rear.leg, k, hip[1] + c.point(rear.leg, far, k, theta)[1])
+
+    def _far_end(self, leg: str, k: int, height: float) -> None:
+        """The contact band for a supporting rear foot's far end: within LANDING of the floor it
+        touches (the foot supports from heel to toe, as a flat one: the robot settles it down by
+        that hair), unless the chain goes on to lift it past LANDING; then it has not touched since
+        it last did."""
+        hovering = self.far_hovering[leg]
+        if height <= TOUCH:
+            hovering.clear()
+        elif height <= LANDING:
+            self.settled[leg][k] = True
+            hovering.append(k)
+        else:
+            self.settled[leg][hovering] = False
+            hovering.clear()
 
     def _code(self, pivot: _Pivot, k: int, theta: float) -> int:
         if abs(self.chain.pitches[pivot.leg][k] + theta) <= FLAT_PITCH:
@@ -261,6 +281,7 @@ class _Walker:
             # supports, the robot tipping onto it by that hair (the plant's does), unless the
             # chain goes on to lift it past LANDING: then it left when it last touched
             self.contact[swing][k] = self._code(_Pivot(swing, low, 0.0), k, theta)
+            self._far_end(swing, k, max(heights.values()))
             if lowest <= TOUCH:
                 self.hovering.clear()
                 x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
@@ -326,7 +347,7 @@ class _Walker:
         self.touchdown, self.stance, self.front_least = self.time[k], None, math.inf
 
 
-KINK = 10.0  # a second difference this many times its neighbours' is a kink, not a curve
+KINK = 3.0  # a second difference this many times its neighbours' is a kink, not a curve
 
 
 def _kinks(junctions: list[int], hip: np.ndarray, theta: np.ndarray) -> list[int]:
@@ -359,7 +380,8 @@ def real_motion_from_joints(body: BodyModel, time: np.ndarray, joints: dict[str,
     legs = segment_orientations(walker.theta, joints)
     kinks = _kinks(walker.junctions, walker.hip, walker.theta)
     starts = sorted(set(phase_starts(walker.contact)) | set(walker.breaks) | set(kinks))
-    columns = motion_columns(body, time, walker.hip, walker.theta, legs, walker.contact, polygon, starts)
+    columns = motion_columns(body, time, walker.hip, walker.theta, legs, walker.contact, polygon, starts,
+                             settled=walker.settled)
     heights = []
     for leg in LEGS:
         ankle = np.stack([columns[f"ankle_{leg}_x"], columns[f"ankle_{leg}_y"]])
