@@ -31,7 +31,6 @@ import datetime
 import itertools
 import json
 import os
-import subprocess
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -39,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from compare import machine  # the benchmarks' one description of this machine
+from compare import git_commit as _git_commit, machine  # the benchmarks' one description of the code and machine
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"delay": "paper_delay", "lag": "paper_lag", "dc": "paper_dc"}
@@ -54,7 +53,7 @@ def gait_overrides(tc: float, ds: float, dsf: float, feet: str, cycles: float) -
 
 def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str]) -> list[dict]:
     """Every judge's verdict on one candidate (rows: judge, stable, margin, status, reason)."""
-    from cosim.commands.simulate import run_simulation
+    from cosim.pipeline import run_simulation
     from cosim.errors import UserError
     from cosim.model.kinematics import UnreachableError
     from cosim.model.setup import pattern_of, setup
@@ -121,16 +120,6 @@ def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
     s, t = a.loc[both, "stable"].astype(bool), b.loc[both, "stable"].astype(bool)
     return {"n": int(len(both)), "both_stable": int((s & t).sum()), "false_stable": int((s & ~t).sum()),
             "false_unstable": int((~s & t).sum()), "both_unstable": int((~s & ~t).sum())}
-
-
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
-        return out.stdout.strip() + ("+changes" if dirty else "") if out.returncode == 0 else "unknown"
-    except OSError:
-        return "unknown"
 
 
 def _commits(rows: pd.DataFrame) -> str:

@@ -14,9 +14,9 @@ import datetime
 import tempfile
 from pathlib import Path
 
-from agreement import _git_commit, machine
+from compare import git_commit as _git_commit, machine
 
-from cosim.commands.simulate import run_simulation
+from cosim.pipeline import run_simulation
 from cosim.model.setup import pattern_of, setup
 from cosim.scenario import load
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agreement import _git_commit, machine
+from compare import git_commit as _git_commit, machine
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "sma_walker.yaml"
@@ -62,7 +62,7 @@ CASES = [
 
 
 def measure(case: str, overrides: list[str]) -> dict:
-    from cosim.commands.simulate import run_simulation
+    from cosim.pipeline import run_simulation
     from cosim.scenario import load
 
     with tempfile.TemporaryDirectory(prefix="cosim-sma-") as tmp:

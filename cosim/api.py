@@ -110,7 +110,7 @@ def simulate(scenario: Scenario | str | Path | Mapping, xed: float | None = None
     command line's does, so a crashing or hanging FMU raises ``cosim.errors.FmuCrash`` here and
     the caller (a notebook's kernel) lives.  An FMU that fails its step raises
     ``cosim.fmi.instance.FmuRunError``; a fall is a result (``fallen``)."""
-    from .commands.simulate import run_simulation, simulate as write_simulation, simulate_watched
+    from .pipeline import run_simulation, simulate as write_simulation, simulate_watched
     from .errors import FmuCrash
     from .filter.isolation import call_watched, candidate_timeout
     from .fmi.instance import FmuRunError

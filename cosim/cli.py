@@ -206,7 +206,7 @@ def _command(args) -> int:
               f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
         return 0
     if args.command == "simulate":
-        from .commands.simulate import simulate_watched
+        from .pipeline import simulate_watched
 
         summary = simulate_watched(_load(args, [f"plant.mode={args.mode}"] if args.mode else []), args.out, args.xed,
                                    args.xsd)["simulation"]

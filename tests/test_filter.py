@@ -22,7 +22,7 @@ from cosim.filter import (Status, absolute_fmus, best_of, evaluate_candidate, gr
                           with_cycle_time)
 from cosim.model.body import JOINTS
 from cosim.scenario import load
-from cosim.commands.simulate import simulate
+from cosim.pipeline import simulate
 from cosim.commands.pattern import run_pattern
 
 ROOT = Path(__file__).resolve().parents[1]

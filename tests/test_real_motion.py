@@ -167,7 +167,7 @@ def test_flat_feet_the_delayed_chain_stays_on_the_floor_where_the_plant_walks(fl
     """The paper's delay on flat feet: the fast path's rebuilt chain keeps every sole within 1 mm of
     the floor (it put one 38 mm under when it took the front heel for the rear foot's), and the
     full co-simulation walks the same pattern to its end."""
-    from cosim.commands.simulate import run_simulation
+    from cosim.pipeline import run_simulation
     from cosim.filter import absolute_fmus, evaluate_candidate
 
     s, pattern = flat_walk

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..actuation.spec import actuator_specs
 from ..fmi.batch import InstanceBatch
+from ..fmi.bundled import bundled_fmu
 from ..fmi.fmu import open_fmu
 from ..fmi.instance import FmuInstance
 from ..master.algorithm import Master
@@ -183,7 +184,7 @@ def _fmu_replay(drive: FmuDrive, inputs: list[list[np.ndarray]], h: float):
     for inst in instances:
         inst.reset(0.0)
     plan = _replay_plan(instances)
-    batched = InstanceBatch.for_instances(instances, *plan) if drive._batch is not None else None
+    batched = InstanceBatch.for_instances(instances, *plan) if drive.batched else None
     if batched is not None:
         rows = [np.concatenate(values) for values in inputs]  # (made before any timing)
         return lambda k: batched.exchange(h, False, (rows[k],))
@@ -287,7 +288,7 @@ def main(scenario_path: Path, steps: int) -> None:
           f"{lock.pybullet_alone_s:.3f} s + 6 FMUs alone {lock.fmus_alone_s:.3f} s) = ratio {lock.ratio:.3f} "
           f"(goal <= 1.10); the two replays in turn {lock.replays_in_turn_s:.3f} s, the master's own share "
           f"{lock.master_ratio:.3f}")
-    fmu = Path("fmus") / "SMAJointActuator.fmu"
+    fmu = bundled_fmu("SMAJointActuator.fmu")  # the project's own, in a checkout or an installed package
     one = one_fmu(fmu, steps)
     line = (f"one FMU ({fmu}), {one.steps} steps: our master {one.ours_s:.3f} s, fmpy.simulate_fmu "
             f"{one.simulate_fmu_s:.3f} s (ratio {one.simulate_fmu_s / one.ours_s:.2f}x ours)")

@@ -76,10 +76,10 @@ def worker_start(temp_root: str | None = None) -> None:
 
 
 def _worker(conn, trail, temp_root) -> None:
-    from ..fmi import instance
+    from ..fmi.instance import record_calls_in
 
     worker_start(temp_root)
-    instance.TRAIL = trail
+    record_calls_in(trail)
     while True:
         try:
             task = conn.recv()
@@ -221,10 +221,10 @@ class Watched:
 
 
 def _call_child(conn, trail, target, args, temp_root) -> None:
-    from ..fmi import instance
+    from ..fmi.instance import record_calls_in
 
     worker_start(temp_root)
-    instance.TRAIL = trail
+    record_calls_in(trail)
     try:
         conn.send(("value", target(*args)))
     except BaseException as exc:  # noqa: BLE001  (handed to the parent, which raises it)

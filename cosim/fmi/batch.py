@@ -69,11 +69,11 @@ class InstanceBatch:
         self.times = np.array([i.time for i in instances], dtype=np.float64)
         plan = np.zeros((len(instances), len(PLAN_FIELDS)), dtype=np.int64)
         for row, inst, src, js in zip(plan, instances, sources, joints):
-            dll, fmi3 = inst._fmu.dll, inst.fmi3
+            dll, fmi3 = inst.slave.dll, inst.fmi3
             src = np.ascontiguousarray(src, dtype=np.int64)
             table = np.ascontiguousarray(np.array(js, dtype=np.int64).reshape(-1, 4))
             self._keep += [src, table]
-            component = inst._fmu.component
+            component = inst.slave.component
             row[:] = [
                 int(fmi3),
                 _address(dll.fmi3SetFloat64 if fmi3 else dll.fmi2SetReal),
@@ -109,7 +109,7 @@ class InstanceBatch:
         """A batch if the C extension is there and can serve every instance, else None."""
         if not compiled() or not instances:
             return None
-        if any(i.kind != "cs" or i._fmu is None for i in instances):
+        if any(i.kind != "cs" or i.slave is None for i in instances):
             return None
         if linearise and not all(i.provides_derivatives for i in instances):
             return None

@@ -93,7 +93,14 @@ class Trail:
         return f"{raw}, last call {self.CALLS[self._call.value]} at t = {self._time.value:.6g} s"
 
 
-TRAIL: Trail | None = None  # set in watched workers only
+TRAIL: Trail | None = None  # set in watched workers only (``record_calls_in``)
+
+
+def record_calls_in(trail: Trail | None) -> None:
+    """Every instance this process makes from now on records its calls in ``trail`` (a watched
+    worker's shared memory, which its watcher reads after a crash), or in none."""
+    global TRAIL
+    TRAIL = trail
 
 
 class FmuInstance:
@@ -133,6 +140,13 @@ class FmuInstance:
     @property
     def time(self) -> float:
         return float(self._clock[0])
+
+    @property
+    def slave(self):
+        """FMPy's FMU2Slave / FMU3Slave (or Model Exchange) object of the live instance, None
+        before ``reset`` instantiates it and after ``close``: its ``dll`` and ``component`` are what
+        a batch of calls from C needs (``fmi/batch.py``)."""
+        return self._fmu
 
     @time.setter
     def time(self, value: float) -> None:

@@ -118,6 +118,11 @@ class FmuDrive:
         for instance, sources, _ in self._wiring:
             flat.take(sources, out=instance.input_values)
 
+    @property
+    def batched(self) -> bool:
+        """Whether the exchange runs from C (``fmi/batch.py``); made by ``reset``."""
+        return self._batch is not None
+
     def longest_time_constant(self) -> float:
         """The longest ``time_constant`` (Eq 17) an actuator reports, 0 if none does."""
         longest = 0.0

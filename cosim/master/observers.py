@@ -51,13 +51,13 @@ class TraceRecorder(Observer):
     """Every ``every``-th physics step, and the last one: reference, plant, torques, FMU outputs,
     contact."""
 
-    # a file the rows are also appended to as they come (every SPILL_EVERY rows), so that what
-    # was recorded survives a crash of FMU code in this process (``cosim simulate``'s watcher)
-    spill: Path | None = None
     SPILL_EVERY = 4
 
-    def __init__(self, every: int):
+    def __init__(self, every: int, spill: Path | None = None):
         self.every = max(1, int(every))
+        # a file the rows are also appended to as they come (every SPILL_EVERY rows), so that what
+        # was recorded survives a crash of FMU code in this process (``cosim simulate``'s watcher)
+        self.spill = spill
         self.rows: list[np.ndarray] = []
         self.names: list[str] = []
         self._spilled = 0

@@ -55,11 +55,13 @@ class Run:
 def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] | None, *, time_step: float,
                      output_every: int, work: Path, parameters: dict | None = None, frames_every: int = 0,
                      communication_step: float | None = None, warmup: float = WARMUP,
-                     torques: dict[str, np.ndarray] | None = None, stand: float = 0.0) -> Run:
+                     torques: dict[str, np.ndarray] | None = None, stand: float = 0.0,
+                     spill: Path | None = None) -> Run:
     """One run of ``pattern`` on the biped: driven by the actuators of ``specs`` (with the sizing's
     start values ``parameters``, and the ideal-tracking ``torques`` for drives that preview the
     torque), or ideally tracked when ``specs`` is None; after ``stand`` seconds of standing in the
-    start pose (``Reference.standing_first``), if any."""
+    start pose (``Reference.standing_first``), if any; the trace also appended to ``spill`` as it is
+    recorded (``TraceRecorder``), if given."""
     settings = plant_settings(s.scenario, time_step, ideal=specs is None)
     reference = Reference.from_pattern(pattern, time_step, torques)
     if stand > 0:
@@ -73,7 +75,7 @@ def simulate_pattern(s: Setup, pattern: Pattern, specs: dict[str, ActuatorSpec] 
                          s.scenario["plant"]["coupling"])
         manipulators.append(WarmupFixture(warmup))
     plant = BipedPlant(s.body, settings, work / "biped.urdf")
-    recorder = TraceRecorder(output_every)
+    recorder = TraceRecorder(output_every, spill)
     observers = [recorder]
     frames = FrameRecorder(frames_every) if frames_every else None
     if frames:
