@@ -122,7 +122,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is out of date")
     args = ap.parse_args(argv)
-    from cosim.fmubuild.build import MODELS
+    from cosim.fmubuild.build import package_models
+
+    MODELS = package_models(ROOT / "modelica")  # the FMUs the build makes, read from the package
 
     missing = set(MODELS) - set(EXPERIMENTS)
     if missing:

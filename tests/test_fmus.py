@@ -22,7 +22,8 @@ from sma_reference import eq17_time_constant, standalone_rhs, stress
 
 ROOT = Path(__file__).resolve().parents[1]
 FMUS = ROOT / "fmus"
-ALL_FMUS = [fmubuild.fmu_path(FMUS, m, v) for m in fmubuild.MODELS for v in fmubuild.FMI_VERSIONS]
+MODELS = fmubuild.package_models(ROOT / "modelica")  # the FMUs the build makes, read from the package
+ALL_FMUS = [fmubuild.fmu_path(FMUS, m, v) for m in MODELS for v in fmubuild.FMI_VERSIONS]
 STANDALONE = {"2.0": FMUS / "SMAJointStandalone.fmu", "3.0": FMUS / "fmi3" / "SMAJointStandalone.fmu"}
 
 
@@ -41,11 +42,24 @@ def test_committed_fmus_are_current_with_their_sources():
     assert run.returncode == 0, run.stderr
 
 
+def test_the_build_reads_its_models_from_the_package(tmp_path):
+    """The FMUs are the package's models that are neither partial nor another model's component;
+    a model added to the package is one more."""
+    assert MODELS == ["SMAJointActuator", "SMAJointStandalone", "SMAWormJoint", "SMAWormStandalone",
+                      "FirstOrderLagJoint", "FirstOrderLagStandalone", "TransportDelayJoint",
+                      "TransportDelayStandalone", "DCMotorJoint", "DCMotorLeg"]  # not DrivenWire, a component
+    text = (ROOT / "modelica" / "SMAActuators.mo").read_text()
+    first, rest = text.split("\n", 1)  # the package's own line; its annotation closes it, so the model goes first
+    added = first + "\n  model SlowLagJoint \"A user's variant\"\n    extends FirstOrderLagJoint;\n  end SlowLagJoint;\n" + rest
+    (tmp_path / "SMAActuators.mo").write_text(added)
+    assert fmubuild.package_models(tmp_path) == ["SlowLagJoint"] + MODELS
+
+
 def test_build_then_edit_makes_every_fmu_stale(tmp_path):
     modelica = tmp_path / "modelica"
     shutil.copytree(ROOT / "modelica", modelica)
     manifest = fmubuild.build(modelica, tmp_path / "fmus")
-    assert len(manifest["fmus"]) == len(fmubuild.MODELS) * len(fmubuild.FMI_VERSIONS)
+    assert len(manifest["fmus"]) == len(MODELS) * len(fmubuild.FMI_VERSIONS)
     assert set(manifest["tools"]) >= {"pymoca", "casadi", "gcc", "python"}
     assert fmubuild.check(modelica, tmp_path / "fmus") == []
     # a rebuild of the same sources gives the same archives (fixed timestamps, same compiler)
@@ -55,7 +69,7 @@ def test_build_then_edit_makes_every_fmu_stale(tmp_path):
     source.write_text(source.read_text().replace("= 150 \"convection coefficient (paper appendix)\"",
                                                  "= 160 \"convection coefficient (paper appendix)\"", 1))
     problems = fmubuild.check(modelica, tmp_path / "fmus")
-    assert len(problems) == len(fmubuild.MODELS) * len(fmubuild.FMI_VERSIONS)
+    assert len(problems) == len(MODELS) * len(fmubuild.FMI_VERSIONS)
     assert all("stale" in p for p in problems)
     run = subprocess.run([sys.executable, "-m", "cosim", "fmus", "check", "--modelica", str(modelica),
                           "--fmus", str(tmp_path / "fmus")], capture_output=True, text=True)
@@ -93,7 +107,7 @@ def test_libcosim_loads_and_steps_every_fmi2_build():
     override = CosimManipulator.create_override()
     execution.add_manipulator(manipulator=override)
     slaves = {}
-    for model in fmubuild.MODELS:
+    for model in MODELS:
         index = execution.add_local_slave(local_slave=CosimLocalSlave(
             fmu_path=str(FMUS / f"{model}.fmu"), instance_name=model))
         refs = {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=index)}

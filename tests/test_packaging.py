@@ -13,7 +13,7 @@ def test_the_licence_is_a_file_and_an_spdx_expression():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert project["license"] == "MIT" and project["license-files"] == ["LICENSE"]
     assert (ROOT / "LICENSE").read_text().startswith("MIT License")
-    assert importlib.metadata.metadata("cosim")["License-Expression"] == "MIT"
+    assert importlib.metadata.metadata("sma-gait-filter")["License-Expression"] == "MIT"
 
 
 def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path):
@@ -32,7 +32,7 @@ def test_the_wheel_carries_what_it_needs_and_runs_outside_the_checkout(tmp_path)
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(wheels)],
                            capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
-    wheel = next(wheels.glob("cosim-*.whl"))
+    wheel = next(wheels.glob("sma_gait_filter-*.whl"))  # the distribution's name
     names = set(zipfile.ZipFile(wheel).namelist())
     for member in ("cosim/bundle/fmus/SMAJointActuator.fmu", "cosim/bundle/fmus/fmi3/SMAJointActuator.fmu",
                    "cosim/bundle/fmus/manifest.json", "cosim/bundle/modelica/SMAActuators.mo",

@@ -82,3 +82,52 @@ def test_a_model_the_build_cannot_take_is_one_line_naming_it_and_writes_nothing(
         assert not out.exists() or not any(out.rglob("*.fmu"))
     run = cosim("fmus", "build", built / "Missing.mo", "--fmus", out)
     assert run.returncode == 2 and "no such Modelica file" in run.stderr
+
+
+RATE_FREE = '''package Rateless "A user's actuator that takes no joint rate"
+  model RatelessJoint "A PD joint that estimates the rate from the angle itself"
+    parameter Real K(unit = "N.m/rad", min = 0) = 50 "stiffness";
+    parameter Real C(unit = "N.m.s/rad", min = 0) = 0.1 "damping";
+    parameter Real T_d(unit = "s", min = 1e-60) = 0.002 "the rate estimate's filter time constant";
+    input Real theta_ref(unit = "rad") "reference";
+    input Real theta(unit = "rad") "angle";
+    output Real tau(unit = "N.m") "torque";
+    Real theta_s(unit = "rad", start = 0, fixed = true) "the angle, filtered";
+  equation
+    der(theta_s) = (theta - theta_s) / T_d;
+    tau = K * (theta_ref - theta) - C * (theta - theta_s) / T_d;
+  end RatelessJoint;
+end Rateless;
+'''
+
+
+def test_a_users_model_built_by_the_cli_walks_in_cosim_simulate_without_a_rate_input(tmp_path):
+    """The walk-through a user follows: build a model of their own with `cosim fmus build`, point
+    a scenario's joints at it (omega left unmapped: it takes no rate) and run `cosim simulate`."""
+    import json
+
+    import pandas as pd
+    import yaml
+
+    from cosim.model.body import JOINTS
+
+    (tmp_path / "Rateless.mo").write_text(RATE_FREE)
+    run = cosim("fmus", "build", tmp_path / "Rateless.mo", "--fmus", tmp_path / "fmus")
+    assert run.returncode == 0, run.stderr
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    scenario = yaml.safe_load((root / "scenarios" / "flat.yaml").read_text())  # a gait ideal tracking walks
+    scenario["actuators"] = {j: {"fmu": "fmus/RatelessJoint.fmu", "variables": {"omega": None}} for j in JOINTS}
+    scenario["gait"]["cycles"] = 1
+    scenario.setdefault("plant", {})["gif"] = False
+    (tmp_path / "mine.yaml").write_text(yaml.safe_dump(scenario))
+    run = cosim("simulate", tmp_path / "mine.yaml", "--out", tmp_path / "out", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())["simulation"]
+    assert summary["status"] == "ok" and summary["stable"], summary  # it walks, by the walk's verdict
+    sim = pd.read_csv(tmp_path / "out" / "simulation.csv")
+    assert sim["knee_r.tau"].abs().max() > 0.1  # the user's FMU carried the knee
+    # with omega mapped to a variable it lacks, the mapping is refused naming the way out
+    scenario["actuators"]["knee_r"]["variables"] = {}
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(scenario))
+    run = cosim("simulate", tmp_path / "bad.yaml", "--out", tmp_path / "bad", cwd=tmp_path)
+    assert run.returncode == 2 and "variables.omega: null" in run.stderr, run.stderr

@@ -15,7 +15,7 @@ from scipy.interpolate import CubicSpline
 from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuInstance, FmuRunError
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
-from .spec import ActuatorSpec, preview_inputs
+from .spec import PREVIEW_ROLES, ActuatorSpec, preview_inputs
 
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
 # s: the longest RK4 substep of an actuator FMU here (cs_max_step, or ours for ME).  Measured on
@@ -102,12 +102,14 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
     then the load integrated in 1 ms substeps with the linearised torque evaluated at the end of
     each (stable for any actuator stiffness)."""
     v = spec.variables
-    previews = spec.roles[3:]
+    previews = [r for r in spec.roles if r in PREVIEW_ROLES]
+    has_rate = "omega" in spec.roles  # omega may be left unmapped: the torque then has no dtau/domega
     inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]], start,
                        kind=spec.kind, max_step=min(step, SUBSTEP))
+    n = 3 if has_rate else 2  # the joint interface's inputs come first: theta_ref, theta[, omega]
     theta = np.zeros_like(ref)
     try:
-        inst.input_values[:] = [ref[0], ref[0], 0.0] + [ahead_start[r] for r in previews]
+        inst.input_values[:] = [ref[0], ref[0], 0.0][:n] + [ahead_start[r] for r in previews]
         inst.reset()
         q, w = float(ref[0]), 0.0
         # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
@@ -116,12 +118,12 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
         dt = step / substeps
         for k in range(len(ref)):
             theta[k] = q
-            inst.input_values[:3] = [ref[k], q, w]
-            for i, r in enumerate(previews, start=3):
+            inst.input_values[:n] = [ref[k], q, w][:n]
+            for i, r in enumerate(previews, start=n):
                 inst.input_values[i] = ahead[r][k]
             inst.set_inputs()
             tau0 = float(inst.outputs()[0])
-            stiffness, rate = inst.derivative(0, 1), inst.derivative(0, 2)
+            stiffness, rate = inst.derivative(0, 1), (inst.derivative(0, 2) if has_rate else 0.0)
             q0, w0 = q, w
             inst.step(step, push_inputs=False)
             tau_rate = (inst.output(0) - tau0) / step  # the FMU stepped first: its states' share (coupling.py)

@@ -55,8 +55,9 @@ class ActuatorSpec:
 
     @property
     def roles(self) -> tuple[str, ...]:
-        """The inputs the master wires for this joint: ROLES, and the previews the FMU has."""
-        return ROLES + tuple(r for r in PREVIEW_ROLES if r in self.variables)
+        """The inputs the master wires for this joint: ROLES (without omega if the scenario leaves
+        it unmapped), and the previews the FMU has."""
+        return tuple(r for r in ROLES if r in self.variables) + tuple(r for r in PREVIEW_ROLES if r in self.variables)
 
     def preview_time(self, sized: Mapping[str, float], model: FmuInterface | None = None) -> float:
         """How far ahead ``model``'s preview inputs look (its ``preview_time`` parameter after the
@@ -131,11 +132,17 @@ def check_unit(interface: FmuInterface, joint: str, role: str, name: str) -> Non
 def actuator_spec(joint: str, entry: dict) -> ActuatorSpec:
     interface = open_fmu(entry["fmu"])
     variables = dict(entry["variables"])
+    if variables.get("omega", "omega") is None:
+        del variables["omega"]  # optional: an FMU that takes no joint rate (its torque's dtau/domega is 0)
     for role in ROLES:
-        interface.variable(variables[role], ("input",), f"{role} of joint {joint}, actuators.{joint}.variables.{role}")
+        if role in variables:
+            hint = (f" (or set actuators.{joint}.variables.omega: null if the FMU takes no joint rate)"
+                    if role == "omega" else "")
+            interface.variable(variables[role], ("input",), f"{role} of joint {joint}, actuators.{joint}.variables.{role}{hint}")
     interface.variable(variables["tau"], ("output",), f"tau of joint {joint}, actuators.{joint}.variables.tau")
     for role in ROLES + ("tau",):
-        check_unit(interface, joint, role, variables[role])
+        if role in variables:
+            check_unit(interface, joint, role, variables[role])
     for role in PREVIEW_ROLES:  # optional: an FMU without a preview input gets none
         ahead = interface.variables.get(variables.get(role, role))
         if ahead is None or ahead.causality != "input":

@@ -154,7 +154,7 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
         for (size_t k = 0; k < n_in; k++) in_values[k] = signals[sources[k]];
         if ((status = set_inputs(p)) > 1) return Py_BuildValue("(nii)", i, CALL_SET, status);
         if ((status = get_outputs(p)) > 1) return Py_BuildValue("(nii)", i, CALL_GET, status);
-        /* per joint of the instance: joint index, its torque's output slot, its theta and omega inputs */
+        /* per joint of the instance: joint index, its torque's output slot, its theta and omega inputs (-1: none) */
         const int64_t* joints = PTR(const int64_t*, p[P_JOINTS]);
         for (int64_t j = 0; j < p[P_N_JOINTS]; j++) {
             const int64_t* row = joints + 4 * j;
@@ -162,7 +162,8 @@ static PyObject* exchange(PyObject* self, PyObject* const* args, Py_ssize_t narg
             finite = finite && isfinite(torque[row[0]]);
             if (linearise) {
                 status = derivative(p, out_vr[row[1]], in_vr[row[2]], &stiffness[row[0]]);
-                if (status <= 1) status = derivative(p, out_vr[row[1]], in_vr[row[3]], &damping[row[0]]);
+                if (row[3] < 0) damping[row[0]] = 0.0;  /* no rate input (omega left unmapped) */
+                else if (status <= 1) status = derivative(p, out_vr[row[1]], in_vr[row[3]], &damping[row[0]]);
                 if (status > 1) return Py_BuildValue("(nii)", i, CALL_DERIVATIVE, status);
             }
         }

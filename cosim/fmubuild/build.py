@@ -29,8 +29,6 @@ from .description import model_description
 from .frontend import ExplicitModel, ModelError, load_model
 
 PACKAGE = "SMAActuators"
-MODELS = ("SMAJointActuator", "SMAJointStandalone", "SMAWormJoint", "SMAWormStandalone", "FirstOrderLagJoint", "FirstOrderLagStandalone",
-          "TransportDelayJoint", "TransportDelayStandalone", "DCMotorJoint", "DCMotorLeg")
 FMI_VERSIONS = ("2.0", "3.0")
 C_DIR = Path(__file__).parent / "c"
 CFLAGS = ["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Werror=implicit-function-declaration", "-DCASADI_SYMBOL_EXPORT="]
@@ -292,6 +290,21 @@ def _classes(source: Path) -> dict[str, list[str]]:
     return out
 
 
+def package_models(modelica: Path) -> list[str]:
+    """The FMUs the project builds: every model of ``modelica/<PACKAGE>.mo`` that is neither partial
+    nor a component of another class (``DrivenWire``, the wire pair's part, is not an FMU), in the
+    file's order.  Read from the package, so a model added to it is built with the others."""
+    from pymoca import parser
+
+    source = modelica / f"{PACKAGE}.mo"
+    try:
+        package = parser.parse(source.read_text()).classes[PACKAGE]
+    except Exception as exc:  # pymoca's parser raises bare exceptions
+        raise BuildError(f"{source}: the Modelica does not parse: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+    parts = {str(sym.type).split(".")[-1] for cls in package.classes.values() for sym in cls.symbols.values()}
+    return [name for name, cls in package.classes.items() if cls.type == "model" and not cls.partial and name not in parts]
+
+
 def build_user_model(source: Path, model: str | None, fmus: Path) -> list[dict]:
     """Build one model of the user's Modelica file ``source`` (``model``: ``Package.Model``, or
     ``Model`` if the file's packages hold only one of that name; None: the file's only model)
@@ -342,7 +355,7 @@ def build(modelica: Path, fmus: Path) -> dict:
     fmus.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cosim-fmus-") as work:
         records = []
-        for name in MODELS:
+        for name in package_models(modelica):
             records += build_model(modelica, fmus, name, digest, tools, Path(work))
     manifest = {"source_sha256": digest, "sources": [str(f.name) for f in source_files(modelica)],
                 "tools": tools, "fmus": records}
@@ -361,7 +374,7 @@ def check(modelica: Path, fmus: Path) -> list[str]:
     digest = source_hash(modelica)
     problems = []
     recorded = {r["file"]: r for r in manifest.get("fmus", [])}
-    for name in MODELS:
+    for name in package_models(modelica):
         for version in FMI_VERSIONS:
             path = fmu_path(fmus, name, version)
             rel = str(path.relative_to(fmus))

@@ -74,8 +74,9 @@ class FmuDrive:
         self._command = Command(linear=self.linear) if self.implicit else Command(torque=self.torque)
         self._batch: InstanceBatch | None = None  # made by reset, once the instances exist
         # per actuator and joint: the instance's inputs that carry its angle and rate
-        self._probes = [[(joint, slot, a.input_roles.index((joint, "theta")), a.input_roles.index((joint, "omega")))
-                         for joint, slot in zip(a.joints, a.tau_slots)] for a in actuators]
+        self._probes = [[(joint, slot, a.input_roles.index((joint, "theta")),
+                          a.input_roles.index((joint, "omega")) if (joint, "omega") in a.input_roles else -1)
+                         for joint, slot in zip(a.joints, a.tau_slots)] for a in actuators]  # -1: omega unmapped
         # per actuator: where each FMU input comes from in the (role, joint) signal table, and
         # which outputs are whose torque -- fancy-index arrays, so a communication point is a few
         # numpy operations per instance
@@ -179,7 +180,7 @@ class FmuDrive:
             if linearise:  # each joint's own stiffness and damping (no cross terms)
                 for joint, slot, theta_in, omega_in in probes:
                     linear.stiffness[joint] = instance.derivative(slot, theta_in)
-                    linear.damping[joint] = instance.derivative(slot, omega_in)
+                    linear.damping[joint] = instance.derivative(slot, omega_in) if omega_in >= 0 else 0.0
             instance.step(h, push_inputs=False)
             if linearise:  # the FMU stepped first: how its states moved the torque
                 for joint, slot in pairs:
