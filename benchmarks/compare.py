@@ -11,7 +11,7 @@
 4. The Dask executor against the process pool, both with 2 workers, on a loopback LocalCluster
    (the fast path's full grid; the best of two interleaved runs of each).
 5. How the fast path's time grows with the grid (7 x 7, 13 x 13, 25 x 25) and with the pattern
-   length (2.5, 5 and 10 steps: the default candidate's stages).
+   length (2.5, 5 and 10 steps: the stages of ``scenarios/flat.yaml``'s candidate).
 
 About 5 minutes on 2 cores.  The machine is shared and noisy: compare ratios within one run.
 Writes what it prints to ``docs/results/benchmarks.md``, with the command, the commit, the date and
@@ -36,6 +36,7 @@ from cosim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER, PAPER_DC = ROOT / "scenarios" / "paper.yaml", ROOT / "scenarios" / "paper_dc.yaml"
+FLAT = ROOT / "scenarios" / "flat.yaml"
 GOALS = {"plant_2w_s": 15.0, "fast_2w_s": 5.0, "lockstep": 1.05, "dask": 0.15}
 
 
@@ -153,11 +154,12 @@ def scaling(thirteen_s: float) -> None:
     print("   grid:  " + ", ".join(f"{n} x {n} ({n * n}) {t:.1f} s ({t / (n * n) * 1000:.0f} ms a candidate)"
                                    for n, t in times.items()))
     # Longer patterns of this robot fail the planned-ZMP check on the whole 7 x 7 grid, so a grid
-    # time would only measure the pattern stage: time the default candidate's stages instead
-    # (the stages run whatever the margin says)
-    print("   pattern length, the default candidate's stages (one process):")
+    # time would only measure the pattern stage: time one candidate's stages instead (the stages
+    # run whatever the margin says), on the flat-footed gait, which ideal tracking walks to its end
+    # (the paper's best falls in its first steps, which would end the torque stage early)
+    print("   pattern length, scenarios/flat.yaml's candidate's stages (one process):")
     for cycles in (2.5, 5.0, 10.0):
-        stages = one_candidate_stages(load(PAPER, [f"gait.cycles={cycles}"]))
+        stages = one_candidate_stages(load(FLAT, [f"gait.cycles={cycles}"]))
         print(f"     {cycles:>4g} steps: " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items())
               + f"; total {sum(stages.values()):.2f} s")
 
