@@ -35,7 +35,9 @@ nav:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
+      - Speed benchmarks: results/benchmarks.md
       - Measured with the paper's conventions: history.md
   - Notes:
       - The co-simulation's measurements: notes/cosimulation-measurements.md
+      - Benchmarks and the test suite: notes/benchmarks.md
   - Development: development.md
