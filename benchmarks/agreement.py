@@ -181,7 +181,27 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
                   f"{i.loc[k, 'margin_m'] * 1000:.2f} |" for k in fu]
     else:
         lines += ["None in this matrix."]
+    lines += ["", "## The fast path and the co-simulation, candidate by candidate", "",
+              "Each planned-stable candidate's verdicts, fast / plant per actuator model (`stable`, or the status).", ""]
+    lines += candidate_table(rows, models)
     return "\n".join(lines) + "\n"
+
+
+KEY = ["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"]
+
+
+def candidate_table(rows: pd.DataFrame, models) -> list[str]:
+    """The markdown table of every candidate the fast path judged: its gait, (xed, xsd) and, per
+    model, the fast path's and the plant's status."""
+    by = {j: rows[rows.judge == j].set_index(KEY)["status"] for j in rows.judge.unique()}
+    keys = sorted(set().union(*(set(by[f"{m}_fast"].index) for m in models if f"{m}_fast" in by)))
+    head = "| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | " + " | ".join(models) + " |"
+    out = [head, "|" + "---|" * (6 + len(models))]
+    for k in keys:
+        cells = [f"{by[f'{m}_fast'].get(k, 'n/a')} / {by[f'{m}_plant'].get(k, 'n/a')}" if f"{m}_plant" in by else "n/a"
+                 for m in models]
+        out.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | " + " | ".join(cells) + " |")
+    return out
 
 
 def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[dict]:

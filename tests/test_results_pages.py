@@ -55,3 +55,19 @@ def test_the_sma_joints_page_gives_the_shipped_scenarios_sizing():
     wires = sma_joints.bundles({j: v.as_row() for j, v in sizing.items()})
     line = "- worm 60 MPa: " + "; ".join(f"{j} {w}" for j, w in wires.items())
     assert line in (ROOT / "docs" / "results" / "sma_joints.md").read_text().splitlines()
+
+
+def test_the_agreement_page_gives_the_fast_paths_verdicts_on_a_candidate():
+    """One candidate of the page's table (the first at Tc 3 s), judged again by the fast path for
+    every actuator model: the statuses are the page's (the co-simulation's are left to the
+    benchmark: minutes each)."""
+    import agreement
+
+    lines = (ROOT / "docs" / "results" / "agreement.md").read_text().splitlines()
+    start = lines.index("## The fast path and the co-simulation, candidate by candidate")
+    header = next(line for line in lines[start:] if line.startswith("| Tc (s)"))
+    models = [c.strip() for c in header.strip("|").split("|")][6:]
+    row = next([c.strip() for c in line.strip("|").split("|")] for line in lines[start:] if line.startswith("| 3 |"))
+    gait = (float(row[0]), float(row[1]), float(row[2]), row[3])
+    judged = agreement.judge_actuators(gait, float(row[4]), float(row[5]), 2, models, ("fast",))
+    assert [r["status"] for r in judged] == [cell.split(" / ")[0] for cell in row[6:]]
