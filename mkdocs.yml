@@ -40,4 +40,5 @@ nav:
   - Notes:
       - The co-simulation's measurements: notes/cosimulation-measurements.md
       - Benchmarks and the test suite: notes/benchmarks.md
+      - The actuators' measurements: notes/actuators-measurements.md
   - Development: development.md
