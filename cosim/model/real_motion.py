@@ -125,6 +125,20 @@ def _double_support(chain: _Chain, k: int, rear: _Pivot, front: _Pivot, w: float
     return ((1 - w) * x_rear + w * x_front, -pr[1]), theta, abs(x_front - x_rear)
 
 
+def _look_back(held: list[int], k: int, height: float, marks: np.ndarray, undo) -> None:
+    """The contact band's look-back for a point of a supporting foot at ``height``: within LANDING
+    of the floor it counts as touching, and ``held`` keeps the samples since it last touched; once
+    it rises past LANDING it has not touched since it last did, so those samples of ``marks`` go
+    back to ``undo``.  (The plan's own joints lift a foot straight past LANDING: nothing changes.)"""
+    if height <= TOUCH:
+        held.clear()
+    elif height <= LANDING:
+        held.append(k)
+    else:
+        marks[held] = undo
+        held.clear()
+
+
 class _Walker:
     """The sequence of contact phases over the samples (see the module)."""
 
@@ -219,15 +233,9 @@ class _Walker:
         touches (the foot supports from heel to toe, as a flat one: the robot settles it down by
         that hair), unless the chain goes on to lift it past LANDING; then it has not touched since
         it last did."""
-        hovering = self.far_hovering[leg]
-        if height <= TOUCH:
-            hovering.clear()
-        elif height <= LANDING:
+        if TOUCH < height <= LANDING:
             self.settled[leg][k] = True
-            hovering.append(k)
-        else:
-            self.settled[leg][hovering] = False
-            hovering.clear()
+        _look_back(self.far_hovering[leg], k, height, self.settled[leg], False)
 
     def _code(self, pivot: _Pivot, k: int, theta: float) -> int:
         if abs(self.chain.pitches[pivot.leg][k] + theta) <= FLAT_PITCH:
@@ -283,16 +291,12 @@ class _Walker:
             self.contact[swing][k] = self._code(_Pivot(swing, low, 0.0), k, theta)
             self._far_end(swing, k, max(heights.values()))
             if lowest <= TOUCH:
-                self.hovering.clear()
                 x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
                 self.slips[-1] = max(self.slips[-1], abs(x - self.rear_floor_x))
-            else:
-                self.hovering.append(k)
-        if lowest > LANDING and self.rear_floor_x is not None:
-            self.rear_floor_x = None  # it has left the floor: it supports no more, nor did it since it last touched
-            for i in self.hovering:
-                self.contact[swing][i] = SWING
-            self.hovering.clear()
+        if self.rear_floor_x is not None:
+            _look_back(self.hovering, k, lowest, self.contact[swing], SWING)
+            if lowest > LANDING:
+                self.rear_floor_x = None  # it has left the floor: it supports no more, nor did it since it last touched
         if lowest > LANDING:
             self.airborne = True  # a foot lands only after it has left the floor
             self.band_from = None
@@ -359,10 +363,13 @@ def _kinks(junctions: list[int], hip: np.ndarray, theta: np.ndarray) -> list[int
     q = np.vstack([hip, theta])
     n = q.shape[1]
     out = []
+
+    def d2(i: int) -> np.ndarray:
+        return np.abs(q[:, i + 1] - 2 * q[:, i] + q[:, i - 1])
+
     for j in junctions:
         if not 3 <= j <= n - 4:
             continue
-        d2 = lambda i: np.abs(q[:, i + 1] - 2 * q[:, i] + q[:, i - 1])  # noqa: E731
         if np.any(np.maximum(d2(j - 1), d2(j)) > KINK * np.maximum(d2(j - 2), d2(j + 2)) + 1e-12):
             out.append(j)
     return out
