@@ -274,14 +274,19 @@ def build_hostile(modelica: Path, folder: Path, name: str, mode: str, at_time: f
     return fmu_path(Path(folder), name, "2.0")
 
 
-def _classes(source: Path) -> dict[str, list[str]]:
-    """The packages of a Modelica file and the models in each ("": the models outside any package)."""
+def _parse(source: Path):
+    """pymoca's syntax tree of a Modelica file; one that does not parse is a one-line BuildError."""
     from pymoca import parser
 
     try:
-        tree = parser.parse(source.read_text())
+        return parser.parse(source.read_text())
     except Exception as exc:  # pymoca's parser raises bare exceptions
         raise BuildError(f"{source}: the Modelica does not parse: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+
+
+def _classes(source: Path) -> dict[str, list[str]]:
+    """The packages of a Modelica file and the models in each ("": the models outside any package)."""
+    tree = _parse(source)
     out = {name: sorted(n for n, c in cls.classes.items() if c.type == "model" and not c.partial)
            for name, cls in tree.classes.items() if cls.type == "package"}
     top = sorted(n for n, c in tree.classes.items() if c.type == "model" and not c.partial)
@@ -294,13 +299,7 @@ def package_models(modelica: Path) -> list[str]:
     """The FMUs the project builds: every model of ``modelica/<PACKAGE>.mo`` that is neither partial
     nor a component of another class (``DrivenWire``, the wire pair's part, is not an FMU), in the
     file's order.  Read from the package, so a model added to it is built with the others."""
-    from pymoca import parser
-
-    source = modelica / f"{PACKAGE}.mo"
-    try:
-        package = parser.parse(source.read_text()).classes[PACKAGE]
-    except Exception as exc:  # pymoca's parser raises bare exceptions
-        raise BuildError(f"{source}: the Modelica does not parse: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+    package = _parse(modelica / f"{PACKAGE}.mo").classes[PACKAGE]
     parts = {str(sym.type).split(".")[-1] for cls in package.classes.values() for sym in cls.symbols.values()}
     return [name for name, cls in package.classes.items() if cls.type == "model" and not cls.partial and name not in parts]
 
