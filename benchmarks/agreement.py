@@ -42,6 +42,7 @@ from compare import git_commit as _git_commit, machine  # the benchmarks' one de
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"delay": "paper_delay", "lag": "paper_lag", "dc": "paper_dc"}
+KEY = ["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"]  # what names a candidate: its gait and (xed, xsd)
 FULL = {"tc": [3.0, 6.0, 12.0, 20.0], "ds": [0.06, 0.12], "dsf": [0.2, 0.3], "feet": ["rolling", "flat"]}
 QUICK = {"tc": [6.0], "ds": [0.06], "dsf": [0.2], "feet": ["flat"]}
 
@@ -62,7 +63,7 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
 
     tc, ds, dsf, feet = gait
     over = gait_overrides(tc, ds, dsf, feet, cycles)
-    key = {"tc_s": tc, "ds_m": ds, "dsf": dsf, "feet": feet, "xed_m": xed, "xsd_m": xsd}
+    key = dict(zip(KEY, (*gait, xed, xsd)))
     rows = []
 
     def row(judge_name, stable, margin, status, reason, seconds):
@@ -99,7 +100,7 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
     from cosim.scenario import load
 
     over = gait_overrides(*gait, cycles)
-    key = {"tc_s": gait[0], "ds_m": gait[1], "dsf": gait[2], "feet": gait[3], "xed_m": xed, "xsd_m": xsd}
+    key = dict(zip(KEY, (*gait, xed, xsd)))
     rows = []
     for model in models:
         for mode in modes:
@@ -114,8 +115,8 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
 
 def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
     """Counts of (screen says stable?, truth says stable?) over the candidates both judged."""
-    a = rows[rows.judge == screen].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
-    b = rows[rows.judge == truth].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+    a = rows[rows.judge == screen].set_index(KEY)
+    b = rows[rows.judge == truth].set_index(KEY)
     both = a.index.intersection(b.index)
     s, t = a.loc[both, "stable"].astype(bool), b.loc[both, "stable"].astype(bool)
     return {"n": int(len(both)), "both_stable": int((s & t).sum()), "false_stable": int((s & ~t).sum()),
@@ -160,8 +161,8 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
               "ones the filter passes on).", "",
               "Why the fast path rejects what the co-simulation walks (false unstable), by its reason:", ""]
     for m in models:
-        f = rows[rows.judge == f"{m}_fast"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
-        q = rows[rows.judge == f"{m}_plant"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
+        q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
         both = f.index.intersection(q.index)
         reasons = pd.Series([f.loc[k, "reason"].split(" at t = ")[0].split(" (")[0] for k in both
                              if not f.loc[k, "stable"] and q.loc[k, "stable"]], dtype=str)
@@ -171,8 +172,8 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
               "Why the plan says unstable where ideal tracking walks (false unstable), by gait:", ""]
     c = confusion(rows, "plan", "ideal")
     if c["false_unstable"]:
-        p = rows[rows.judge == "plan"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
-        i = rows[rows.judge == "ideal"].set_index(["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"])
+        p = rows[rows.judge == "plan"].set_index(KEY)
+        i = rows[rows.judge == "ideal"].set_index(KEY)
         both = p.index.intersection(i.index)
         fu = [k for k in both if not p.loc[k, "stable"] and i.loc[k, "stable"]]
         lines += ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | planned margin (mm) | ideal windowed margin (mm) |",
@@ -186,8 +187,6 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     lines += candidate_table(rows, models)
     return "\n".join(lines) + "\n"
 
-
-KEY = ["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"]
 
 
 def candidate_table(rows: pd.DataFrame, models) -> list[str]:
@@ -207,7 +206,6 @@ def candidate_table(rows: pd.DataFrame, models) -> list[str]:
 def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
     """The fast path's rows of every journaled planned-stable candidate, judged again; the journal
     rewritten whole (to a temporary file first: a run stopped half-way leaves the old one)."""
-    fields = ("tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m")
     stable = [r for r in done if r["judge"] == "plan" and r["stable"]]
     print(f"judging {len(stable)} planned-stable candidates again by the fast path", flush=True)
     fresh = []
@@ -219,8 +217,8 @@ def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[di
             fresh += [dict(r, commit=commit) for r in future.result()]
             if k % 10 == 0 or k == len(futures):
                 print(f"  {k}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
-    again = {(tuple(r[f] for f in fields), r["judge"]) for r in fresh}
-    kept = [r for r in done if (tuple(r[f] for f in fields), r["judge"]) not in again]
+    again = {(tuple(r[f] for f in KEY), r["judge"]) for r in fresh}
+    kept = [r for r in done if (tuple(r[f] for f in KEY), r["judge"]) not in again]
     rows = kept + fresh
     tmp = journal.with_suffix(".tmp")
     tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -249,7 +247,7 @@ def main(argv=None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     journal = args.out / "rows.jsonl"
     done = [json.loads(line) for line in journal.read_text().splitlines()] if journal.exists() else []
-    seen = {(r["tc_s"], r["ds_m"], r["dsf"], r["feet"], r["xed_m"], r["xsd_m"]) for r in done}
+    seen = {tuple(r[f] for f in KEY) for r in done}
     tasks = []
     for gait in itertools.product(matrix["tc"], matrix["ds"], matrix["dsf"], matrix["feet"]):
         grid = np.round(np.linspace(0.0, gait[1] / 2, args.resolution_steps + 1), 9)

@@ -57,7 +57,7 @@ class ActuatorSpec:
     def roles(self) -> tuple[str, ...]:
         """The inputs the master wires for this joint: ROLES (without omega if the scenario leaves
         it unmapped), and the previews the FMU has."""
-        return tuple(r for r in ROLES if r in self.variables) + tuple(r for r in PREVIEW_ROLES if r in self.variables)
+        return tuple(r for r in SIGNALS if r in self.variables)  # SIGNALS: ROLES, then PREVIEW_ROLES
 
     def preview_time(self, sized: Mapping[str, float], model: FmuInterface | None = None) -> float:
         """How far ahead ``model``'s preview inputs look (its ``preview_time`` parameter after the
