@@ -193,15 +193,18 @@ class DesignResult:
 
 def design(scenario: Scenario | str | Path | Mapping, overrides: Overrides = (), out: Path | None = None,
            trials: int | None = None, timeout: float | None = None, workers: int | None = None,
-           resume: bool = False, progress: bool = False) -> DesignResult:
+           resume: bool = False, progress: bool = False, executor: str = "process",
+           scheduler: str | None = None) -> DesignResult:
     """The search of ``cosim design`` over the scenario's ``design.space`` (Optuna, the study in
-    ``out/study.db``; without ``out`` in a temporary folder, discarded afterwards)."""
+    ``out/study.db``; without ``out`` in a temporary folder, discarded afterwards); ``executor``
+    ``dask`` runs its workers on the Dask cluster at ``scheduler``."""
     from .filter.design import design as run
 
     scenario = _scenario(scenario, overrides)
 
     def result(folder: Path) -> DesignResult:
-        r = run(scenario, folder, trials=trials, timeout=timeout, workers=workers, resume=resume, progress=progress)
+        r = run(scenario, folder, trials=trials, timeout=timeout, workers=workers, resume=resume, progress=progress,
+                executor=executor, scheduler=scheduler)
         return DesignResult(r.trials, r.pareto, r.objectives)
 
     if out is not None:

@@ -74,7 +74,12 @@ def parser() -> argparse.ArgumentParser:
     des.add_argument("--out", required=True, type=Path, help="output folder (the study in DIR/study.db)")
     des.add_argument("--trials", type=_positive_int, help="trials to add (default: the scenario's design.trials)")
     des.add_argument("--timeout", type=float, help="wall seconds after which no new trial starts")
-    des.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
+    des.add_argument("--workers", type=_positive_int,
+                     help="worker processes, or with --executor dask tasks on the cluster (default: this machine's cores)")
+    des.add_argument("--executor", choices=("process", "dask"), default="process",
+                     help="process: workers on this machine sharing DIR/study.db; dask: workers as tasks on a Dask "
+                          "cluster sharing the study through Optuna's DaskStorage")
+    des.add_argument("--scheduler", help="Dask scheduler address for --executor dask")
     des.add_argument("--resume", action="store_true", help="continue the study in --out")
     des.add_argument("--quiet", action="store_true", help="no progress bar")
     bench = sub.add_parser("bench", help="print the co-simulation's speed ratios (lockstep overhead, FMU stepping, real-time factor)")

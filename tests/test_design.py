@@ -159,3 +159,48 @@ def test_without_optuna_the_command_says_how_to_get_it(tmp_path):
     r = cosim("design", SMALL, "--out", tmp_path / "o", "--trials", 1, env=env)
     assert r.returncode == 2 and r.stderr.strip() == "cosim: error: cosim design needs Optuna: pip install -e '.[design]'"
     assert not (tmp_path / "o").exists()
+
+
+def test_a_study_on_a_loopback_dask_cluster_is_the_same_study(tmp_path):
+    """--executor dask: the workers are tasks on the cluster, sharing the study through Optuna's
+    DaskStorage over the same DIR/study.db; a local --resume then continues it."""
+    from dask.distributed import LocalCluster
+
+    out = tmp_path / "study"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        r = cosim("design", SMALL, "--out", out, "--trials", 4, "--workers", 2, "--quiet", "--executor", "dask",
+                  "--scheduler", cluster.scheduler_address)
+    assert r.returncode in (0, 3), r.stderr
+    trials = pd.read_csv(out / "trials.csv")
+    assert list(trials.number) == list(range(4)) and set(trials.state) == {"complete"}
+    assert set(trials.stage) <= {"invalid", "unreachable", "plan", "plant", "feasible"} and trials.stage.ne("").all()
+    keys = ["gait.cycle_time", "control.xed", "control.xsd", "gait.step_length"]
+    assert not trials.duplicated(subset=keys).any()  # the two tasks' samplers drew different trials
+    resumed = cosim("design", SMALL, "--out", out, "--trials", 1, "--workers", 1, "--quiet", "--resume")
+    assert resumed.returncode in (0, 3), resumed.stderr
+    assert len(pd.read_csv(out / "trials.csv")) == 5
+
+
+def test_dask_needs_a_scheduler(tmp_path):
+    r = cosim("design", SMALL, "--out", tmp_path / "o", "--trials", 1, "--executor", "dask")
+    assert r.returncode == 2 and not (tmp_path / "o").exists()
+    assert r.stderr.strip() == "cosim: error: --executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)"
+
+
+def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
+    """Feasible is 0; otherwise each stage short of a walk adds one, and within a stage a later
+    fall or a smaller negative margin is nearer (the sampler learns from the ordering)."""
+    from cosim.filter.design import Outcome
+
+    def v(stage, **kw):
+        return Outcome(stage, **kw).violation()
+
+    assert v("feasible", margin_m=0.004) == 0.0
+    worst_to_best = [v("invalid"), v("unreachable"), v("plan", margin_m=-0.3), v("plan", margin_m=-0.002),
+                     v("fast", margin_m=-0.2), v("fast", margin_m=-0.001), v("plant", lasted_fraction=0.0),
+                     v("plant", lasted_fraction=0.6), v("plant", lasted_fraction=1.0), v("plant", margin_m=-0.08),
+                     v("plant", margin_m=-0.003), v("plant", margin_m=-0.0)]
+    assert all(a > b for a, b in zip(worst_to_best, worst_to_best[1:])) and worst_to_best[-1] > 0
+    assert v("plant", margin_m=-0.001) == pytest.approx(0.01 + 0.49 * 0.001 / 0.05)
+    assert v("plan") == v("plan", margin_m=-1.0)  # no margin at all counts as the worst of its stage

@@ -140,10 +140,11 @@ def _steps(s, pattern) -> int:
     return int(round(pattern.time[-1] / s.scenario["plant"]["time_step"]))
 
 
-def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
-    """``steps`` physics steps of the scenario's co-simulation, with its physics and
-    communication steps and its coupling, against PyBullet and the FMUs alone."""
-    s = setup(load(scenario_path))
+def lockstep_overhead(scenario_path: Path, steps: int, overrides: list[str] = (),
+                      repeats: int = REPEATS) -> LockstepOverhead:
+    """``steps`` physics steps (at most the pattern's) of the scenario's co-simulation, with its
+    physics and communication steps and its coupling, against PyBullet and the FMUs alone."""
+    s = setup(load(scenario_path, list(overrides)))
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
     steps = min(steps, _steps(s, pattern))
     with tempfile.TemporaryDirectory() as tmp:
@@ -155,7 +156,7 @@ def lockstep_overhead(scenario_path: Path, steps: int) -> LockstepOverhead:
         master.close()
         cosim_walls, plant_walls, fmu_walls, turn_walls = [], [], [], []
         drift = 0.0  # the largest distance of a replayed robot from the co-simulation's, at the end
-        for _ in range(REPEATS):
+        for _ in range(repeats):
             master, plant, reference, _, wall = _cosim(s, pattern, work, steps, None)
             cosim_walls.append(wall)
             # PyBullet alone, replaying the torques

@@ -11,7 +11,7 @@ from ..filter.run import TOO_FAST_EXIT
 def main(args, scenario_loader) -> int:
     scenario = scenario_loader(args, [])
     run = design(scenario, args.out, trials=args.trials, timeout=args.timeout, workers=args.workers,
-                 resume=args.resume, progress=not args.quiet)
+                 resume=args.resume, progress=not args.quiet, executor=args.executor, scheduler=args.scheduler)
     counts = ", ".join(f"{n} {stage}" for stage, n in Counter(run.trials["stage"]).most_common()) if len(run.trials) else "none"
     if run.pareto.empty:
         print(f"NO WALK: none of the {len(run.trials)} trials walks in the full co-simulation ({counts}); "

@@ -27,6 +27,7 @@ resume's own check, ``_fail_unbeaten``).
 
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing as mp
 import os
@@ -39,6 +40,7 @@ import numpy as np
 from ..errors import UserError
 from ..scenario import Scenario, ScenarioError, load
 
+LOG = logging.getLogger(__name__)
 STAGES = ("invalid", "unreachable", "plan", "fast", "plant", "feasible")
 OBJECTIVES = ("speed_m_s", "margin_m", "energy_J_per_m")
 DIRECTIONS = {"speed_m_s": "maximize", "margin_m": "maximize", "energy_J_per_m": "minimize"}
@@ -51,6 +53,7 @@ DEFAULT_SPACE = {
     "control.xsd": {"low": 0.0, "high": 0.5, "scale": "gait.step_length"},
 }
 SAMPLERS = ("tpe", "nsga2")
+MARGIN_SCALE = 0.05  # m: the margin that grades an infeasible trial within its stage (Outcome.violation)
 
 
 class DesignError(ScenarioError):
@@ -143,11 +146,29 @@ class Outcome:
     margin_m: float = float("nan")
     energy_J_per_m: float = float("nan")
     planned_margin_m: float = float("nan")
+    lasted_fraction: float = float("nan")  # a walk that fell: the share of the pattern's time it lasted
     timing: dict = field(default_factory=dict)
 
     @property
     def feasible(self) -> bool:
         return self.stage == "feasible"
+
+    def violation(self) -> float:
+        """Optuna's constraint (<= 0: feasible): how far the trial is from a walk.  The whole part
+        counts the stages it fell short by (plant 0, fast 1, plan 2, unreachable 3, invalid 4); the
+        fraction grades it within its stage, so that the sampler is drawn from the trials that fell
+        late, or walked with a small negative margin, rather than from any that reached the plant:
+        a fall scores 0.51 to 1 (1 at once, 0.51 at the end of the pattern); a walk that leaves the
+        support, or a wire past its limit, 0.01 to 0.5 by its margin over MARGIN_SCALE; a planned
+        (or fast-path) margin, 0.01 to 1 by the same scale."""
+        if self.feasible:
+            return 0.0
+        short = float(len(STAGES) - 2 - STAGES.index(self.stage))
+        if self.stage == "plant" and math.isfinite(self.lasted_fraction):
+            return short + 1.0 - 0.49 * self.lasted_fraction
+        margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE
+        top = 0.5 if self.stage == "plant" else 1.0
+        return short + 0.01 + (top - 0.01) * min(1.0, max(0.0, -margin) / MARGIN_SCALE)
 
 
 def _limits_violated(table: dict, scenario: Scenario) -> str:
@@ -215,7 +236,8 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
     timing["plant_s"] = time.perf_counter() - start
     if result.status is not Status.STABLE:
         return Outcome("plant", f"{result.status.value}: {result.reason}", speed_m_s=speed,
-                       margin_m=result.margin_real_m, planned_margin_m=planned, timing=timing)
+                       margin_m=result.margin_real_m, planned_margin_m=planned,
+                       lasted_fraction=result.lasted_fraction, timing=timing)
     table = result.detail.run.table
     violated = _limits_violated(table, plant)
     if violated:
@@ -232,9 +254,9 @@ def _watched_trial(source: str, overrides: list[str], screen: str, timeout: floa
 
     watched = call_watched(evaluate_trial, (source, overrides, screen), timeout)
     if watched.error is not None:
-        return Outcome("plant", f"{type(watched.error).__name__}: {watched.error}".splitlines()[0])
-    if watched.status is not None:
-        return Outcome("plant", f"{watched.status.value}: {watched.reason}")
+        return Outcome("plant", f"{type(watched.error).__name__}: {watched.error}".splitlines()[0], lasted_fraction=0.0)
+    if watched.status is not None:  # (a crash or a hang counts as a fall at once)
+        return Outcome("plant", f"{watched.status.value}: {watched.reason}", lasted_fraction=0.0)
     return watched.value
 
 
@@ -275,17 +297,20 @@ def _objectives(energy: bool) -> list[str]:
     return list(OBJECTIVES) if energy else list(OBJECTIVES[:2])
 
 
-def _objective(source: str, dims: list[Dimension], screen: str, timeout: float, energy: bool):
+def _objective(source: str, dims: list[Dimension], screen: str, timeout: float, energy: bool, isolate: bool = True):
     def run(trial):
         values = {d.key: d.suggest(trial) for d in dims}
         try:
-            outcome = _watched_trial(source, overrides_of(dims, values), screen, timeout)
+            over = overrides_of(dims, values)
+            # (on a Dask worker, in its own process: Dask's own worker restarts stand for the watched child)
+            outcome = _watched_trial(source, over, screen, timeout) if isolate else evaluate_trial(source, over, screen)
         except Exception as exc:  # noqa: BLE001  (recorded as the trial's reason; the study goes on)
             outcome = Outcome("invalid", f"{type(exc).__name__}: {exc}".splitlines()[0])
-        for attr in ("stage", "reason", "speed_m_s", "margin_m", "energy_J_per_m", "planned_margin_m", "timing"):
+        for attr in ("stage", "reason", "speed_m_s", "margin_m", "energy_J_per_m", "planned_margin_m", "lasted_fraction",
+                     "timing"):
             trial.set_user_attr(attr, getattr(outcome, attr))
         # Optuna's constraint (<= 0: feasible): how many stages short of a walk it stopped
-        trial.set_constraint("walks", 0.0 if outcome.feasible else float(len(STAGES) - 1 - STAGES.index(outcome.stage)))
+        trial.set_constraint("walks", outcome.violation())
         objs = {"speed_m_s": outcome.speed_m_s, "margin_m": outcome.margin_m, "energy_J_per_m": outcome.energy_J_per_m}
         bad = {"speed_m_s": 0.0, "margin_m": -1.0, "energy_J_per_m": 1e9}  # an infeasible trial's stand-ins
         return tuple(objs[k] if math.isfinite(objs[k]) else bad[k] for k in _objectives(energy))
@@ -293,6 +318,7 @@ def _objective(source: str, dims: list[Dimension], screen: str, timeout: float, 
 
 
 def _worker(out: str, study_name: str, source: str, dims, screen, timeout, energy, share, seed, wall) -> None:
+    """A local worker process: its share of the trials, each in a watched child."""
     import optuna
 
     from .isolation import worker_start
@@ -301,6 +327,17 @@ def _worker(out: str, study_name: str, source: str, dims, screen, timeout, energ
     _quiet(optuna)
     study = optuna.load_study(study_name=study_name, storage=_storage(Path(out)), sampler=_sampler(*seed))
     study.optimize(_objective(source, dims, screen, timeout, energy), n_trials=share, timeout=wall)
+
+
+def _dask_worker(storage, study_name: str, source: str, dims, screen, timeout, energy, share, seed, wall) -> int:
+    """A Dask task: its share of the trials through the study's DaskStorage (the scheduler holds
+    the SQLite storage), each evaluated in the Dask worker's own process; its sampler its own seed."""
+    import optuna
+
+    _quiet(optuna)
+    study = optuna.load_study(study_name=study_name, storage=storage, sampler=_sampler(*seed))
+    study.optimize(_objective(source, dims, screen, timeout, energy, isolate=False), n_trials=share, timeout=wall)
+    return share
 
 
 @dataclass(frozen=True)
@@ -312,14 +349,26 @@ class DesignRun:
 
 
 def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout: float | None = None,
-           workers: int | None = None, resume: bool = False, progress: bool = True) -> DesignRun:
-    """Run (or, with ``resume``, continue) the study in ``out`` and write its outputs there."""
+           workers: int | None = None, resume: bool = False, progress: bool = True, executor: str = "process",
+           scheduler: str | None = None) -> DesignRun:
+    """Run (or, with ``resume``, continue) the study in ``out`` and write its outputs there.
+
+    ``executor``: ``process`` (``workers`` local processes sharing ``out/study.db``) or ``dask``
+    (``workers`` tasks on the Dask cluster at ``scheduler``, sharing the study through Optuna's
+    ``DaskStorage``, which keeps the same ``out/study.db`` open on the scheduler's machine)."""
     import importlib.util
 
     from .isolation import candidate_timeout
+    from .sweep import check_executor
 
     if importlib.util.find_spec("optuna") is None:  # (before importing it: the one line says how to get it)
         raise DesignError("cosim design needs Optuna: pip install -e '.[design]'")
+    if executor not in ("process", "dask"):
+        raise DesignError(f"--executor {executor}: cosim design runs on process or dask")
+    if executor == "dask":
+        check_executor(executor, None, scheduler)
+        if importlib.util.find_spec("optuna_integration") is None:
+            raise DesignError("cosim design --executor dask needs optuna-integration: pip install -e '.[design]'")
     out = Path(out)
     dims = search_space(scenario)
     d = scenario["design"]
@@ -355,20 +404,59 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     limit = timeout if timeout is not None else float(d["timeout"]) if d.get("timeout") else None
     per_trial = candidate_timeout(scenario.data) * 3  # the torque run, the plant and a margin
     args = (str(out), name, str(source), dims, d["screen"], per_trial, energy)
-    context = mp.get_context("fork")
     workers = min(workers, trials)
     shares = [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
     # each worker its own seed, and a resumed study new ones (the same seed would draw the same
     # startup trials again)
     seeds = [None if d["seed"] is None else d["seed"] + 7919 * done_before + i for i in range(workers)]
-    # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
-    # with this process all the same)
-    procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i]), limit))
-             for i in range(workers)]
-    for p in procs:
-        p.start()
-    _watch(procs, study, done_before, total, progress)
+    if executor == "dask":
+        _on_dask(scheduler, out, args[1:], shares, [(d["sampler"], seed) for seed in seeds], limit, study,
+                 done_before, total, progress)
+    else:
+        context = mp.get_context("fork")
+        # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
+        # with this process all the same)
+        procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i]), limit))
+                 for i in range(workers)]
+        for p in procs:
+            p.start()
+        def stop():
+            for p in procs:
+                p.terminate()
+                p.join()
+        _watch(lambda: any(p.is_alive() for p in procs), stop, study, done_before, total, progress)
+        for p in procs:
+            p.join()
     return write_design_outputs(load(source), out, study, dims, names)
+
+
+def _on_dask(scheduler: str, out: Path, args: tuple, shares: list[int], seeds: list, limit, study, done_before: int,
+             total: int, progress: bool) -> None:
+    """The workers as Dask tasks.  A Dask worker that dies mid-trial (an FMU crash) leaves its trial
+    running in the storage, and Dask runs the task again elsewhere; once every task has ended no
+    trial can still be running, so those left are failed."""
+    import optuna
+    from dask.distributed import Client
+    from optuna_integration.dask import DaskStorage
+
+    try:
+        client = Client(scheduler, timeout=10)
+    except OSError as exc:
+        raise DesignError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    try:
+        storage = DaskStorage(storage_url(out), client=client)
+        futures = [client.submit(_dask_worker, storage, *args, share, seed, limit, pure=False)
+                   for share, seed in zip(shares, seeds)]
+        _watch(lambda: not all(f.done() for f in futures), lambda: client.cancel(futures), study, done_before, total,
+               progress)
+        failed = [f for f in futures if f.status == "error"]
+        for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            study._storage.set_trial_state_values(trial._trial_id, state=optuna.trial.TrialState.FAIL)
+        if failed:
+            LOG.warning("%d of %d Dask tasks failed (%s); the study keeps every trial they finished", len(failed),
+                        len(futures), failed[0].exception())
+    finally:
+        client.close()
 
 
 def _fail_unbeaten(study, out: Path) -> None:
@@ -417,13 +505,14 @@ def _base_scenario(scenario: Scenario, out: Path, resume: bool) -> Path:
     return path
 
 
-def _watch(procs, study, done_before: int, total: int, progress: bool) -> None:
-    """Wait for the workers with a progress bar showing the best feasible speed so far."""
+def _watch(running, stop, study, done_before: int, total: int, progress: bool) -> None:
+    """Wait while ``running()`` with a progress bar showing the best feasible speed so far;
+    ``stop()`` the workers on an interrupt."""
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=done_before, desc="trials", unit="trial", disable=not progress, dynamic_ncols=True)
     try:
-        while any(p.is_alive() for p in procs):
+        while running():
             time.sleep(1.0)
             finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
             bar.n = len(finished)
@@ -431,12 +520,9 @@ def _watch(procs, study, done_before: int, total: int, progress: bool) -> None:
             bar.set_postfix_str(f"best speed {best * 100:.2f} cm/s" if best is not None else "no feasible walk yet")
             bar.refresh()
     except BaseException:
-        for p in procs:
-            p.terminate()
+        stop()
         raise
     finally:
-        for p in procs:
-            p.join()
         bar.close()
 
 
