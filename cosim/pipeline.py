@@ -24,7 +24,7 @@ from .model.kinematics import segment_orientations
 from .model.motion import cop_zmp_rms, trace_motion
 from .model.pattern import Pattern
 from .model.setup import Setup, requested_pattern
-from .model.verdict import walk_verdict
+from .model.verdict import WalkVerdict, walk_verdict
 from .outputs import figures, files
 from .outputs.columns import fmu_columns_of
 from .outputs.pattern import write_pattern_outputs
@@ -52,30 +52,55 @@ class Simulated:
         return pd.DataFrame(table)
 
 
+@dataclass
+class Cosimulated:
+    """One pattern's run on the plant and what the walk's judges read from it."""
+
+    run: Run
+    motion: dict            # trace_motion of the run's table
+    verdict: WalkVerdict    # the walk's one verdict
+    energy: dict            # joint -> JointEnergy (with actuator FMUs), else empty
+    fmu_warnings: list[str]
+
+
+def cosimulate(s: Setup, pattern: Pattern, specs, work: Path, parameters: dict | None = None,
+               torques: dict | None = None, frames_every: int = 0, spill: Path | None = None) -> Cosimulated:
+    """The pattern on the PyBullet biped at the scenario's plant settings, driven by the actuator
+    FMUs of ``specs`` (sized by ``parameters``, previewing ``torques``) or ideally tracked
+    (``specs`` None), and judged: its motion, its verdict and its actuators' energy.  The one
+    co-simulation of ``cosim simulate``, the API and the filter's plant stage."""
+    p = s.scenario["plant"]
+    h = p["time_step"]
+    with FmuWarnings() as warnings:
+        run = simulate_pattern(s, pattern, specs, time_step=h, output_every=steps_per_sample(p["output_rate"], h),
+                               work=work, parameters=parameters, frames_every=frames_every, torques=torques,
+                               spill=spill)
+    motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
+    failure = run.result.explain() if not run.result.completed else ""
+    verdict = walk_verdict(run.table, motion, run.result.completed, failure, s.run_up)
+    # what the walk cost each joint's actuator (the SMA FMUs report their power)
+    energy = joint_energy(run.table, {j: spec.instance for j, spec in specs.items()}, s.gait.cycle_time) if specs else {}
+    return Cosimulated(run, motion, verdict, energy, warnings.messages)
+
+
 def run_simulation(scenario, work: Path, xed: float | None = None, xsd: float | None = None,
                    frames: bool = True, spill: Path | None = None) -> Simulated:
     """The simulation of one pattern, with its work files (the URDF) in ``work`` (and its trace
     appended to ``spill`` as it is recorded, if given)."""
     s, pattern, xed, xsd = requested_pattern(scenario, xed, xsd)
     p = scenario["plant"]
-    h = p["time_step"]
-    every = steps_per_sample(p["output_rate"], h)
-    frames_every = steps_per_sample(p["gif_fps"], h) if p["gif"] and frames else 0
+    frames_every = steps_per_sample(p["gif_fps"], p["time_step"]) if p["gif"] and frames else 0
     sizing: dict[str, JointSizing] = {}
     parameters, specs, torques = None, None, None
     if p["mode"] == "fmu":
         specs = actuator_specs(scenario["actuators"])  # every mapping checked before anything runs
         sizing, parameters, torques = _sizing(s, pattern, specs)
-    with FmuWarnings() as warnings:
-        run = simulate_pattern(s, pattern, specs, time_step=h, output_every=every, work=work,
-                               parameters=parameters, frames_every=frames_every, torques=torques, spill=spill)
-    motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
-    summary = simulation_summary(s, pattern, run, motion, sizing)
-    if specs:  # what the walk cost each joint's actuator (the SMA FMUs report their power)
-        energy = joint_energy(run.table, {j: spec.instance for j, spec in specs.items()}, s.gait.cycle_time)
-        summary["simulation"]["energy"] = {j: e.as_dict() for j, e in energy.items()}
-    summary["simulation"]["fmu_warnings"] = warnings.messages
-    return Simulated(s, pattern, xed, xsd, run, motion, sizing, summary, fmu_columns_of(specs) if specs else {})
+    sim = cosimulate(s, pattern, specs, work, parameters, torques, frames_every, spill)
+    summary = simulation_summary(s, pattern, sim.run, sim.motion, sizing, sim.verdict)
+    if specs:
+        summary["simulation"]["energy"] = {j: e.as_dict() for j, e in sim.energy.items()}
+    summary["simulation"]["fmu_warnings"] = sim.fmu_warnings
+    return Simulated(s, pattern, xed, xsd, sim.run, sim.motion, sizing, summary, fmu_columns_of(specs) if specs else {})
 
 
 class FmuWarnings(logging.Handler):
@@ -134,13 +159,13 @@ def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], 
     return sizing, sized_parameters(sizing, specs), torques
 
 
-def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizing: dict) -> dict:
+def simulation_summary(s: Setup, pattern: Pattern, run: Run, motion: dict, sizing: dict,
+                       verdict: WalkVerdict | None) -> dict:
     t = run.table
     planned = float(pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])
     walked = float(t["base_x"][-1] - t["base_x"][0]) if len(t["time"]) else 0.0
     start = s.run_up
-    verdict = walk_verdict(t, motion, run.result.completed, run.result.explain() if not run.result.completed else "",
-                           start) if motion else None
+    verdict = verdict if motion else None
     finite = (lambda v: v if v is not None and np.isfinite(v) else None)
     return {"simulation": {
         "mode": s.scenario["plant"]["mode"], "contact": s.scenario["plant"]["contact"],

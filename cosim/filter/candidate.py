@@ -29,16 +29,16 @@ from ..actuation.sizing import SizingError, size_actuators, sized_parameters, su
 from ..actuation.spec import ActuatorSpec, actuator_specs
 from ..errors import UserError
 from ..fmi.instance import FmuRunError
-from ..master.runs import WARMUP, pattern_torques, simulate_pattern, steps_per_sample
+from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS
-from ..model.energy import joint_energy
 from ..model.kinematics import UnreachableError
-from ..model.verdict import SLIP_LIMIT, walk_verdict
+from ..model.verdict import SLIP_LIMIT
 from ..model.zmp import NonFiniteSample
-from ..model.motion import margin_after_settling, trace_motion
+from ..model.motion import margin_after_settling
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
 from ..model.trajectory import PatternError
+from ..pipeline import cosimulate
 from ..scenario import Scenario
 
 NAN = float("nan")
@@ -209,16 +209,13 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
                result: CandidateResult) -> None:
     s = ctx.setup
     f = s.scenario["filter"]
-    if f["real_trajectory"] == "plant":
-        plant = s.scenario["plant"]
+    if f["real_trajectory"] == "plant":  # the pipeline's one co-simulation, as `cosim simulate` runs it
         with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
-            run = simulate_pattern(s, pattern, ctx.specs, time_step=plant["time_step"],
-                                   output_every=steps_per_sample(plant["output_rate"], plant["time_step"]),
-                                   work=Path(tmp), parameters=parameters, warmup=WARMUP, torques=table)
+            sim = cosimulate(s, pattern, ctx.specs, Path(tmp), parameters, table)
+        run = sim.run
         detail.run = run
-        energy = joint_energy(run.table, {j: spec.instance for j, spec in ctx.specs.items()}, s.gait.cycle_time)
         nan = (lambda v: NAN if v is None else v)
-        for j, e in energy.items():
+        for j, e in sim.energy.items():
             result.energy_J_per_step[j] = nan(e.electrical_J_per_step)
             result.peak_current_A[j] = nan(e.peak_current_A)
             result.work_J_per_step[j] = nan(e.mechanical_J_per_step)
@@ -226,13 +223,11 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
             result.lasted_fraction = min(1.0, run.result.time / float(pattern.time[-1]))
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
             raise _Stop(status, run.result.explain())
-        motion = trace_motion(s.body, run.table, s.scenario["evaluation"]["support_polygon"])
-        verdict = walk_verdict(run.table, motion, True, "", s.run_up)
-        result.margin_real_m = verdict.margin_m
-        result.max_slip_m = verdict.max_slip_m
-        result.min_sole_height_m = float(np.min(motion["lowest_sole_y"]))
-        if not verdict.stable:
-            raise _Stop(Status.UNSTABLE_REAL, verdict.reason)
+        result.margin_real_m = sim.verdict.margin_m
+        result.max_slip_m = sim.verdict.max_slip_m
+        result.min_sole_height_m = float(np.min(sim.motion["lowest_sole_y"]))
+        if not sim.verdict.stable:
+            raise _Stop(Status.UNSTABLE_REAL, sim.verdict.reason)
         return
     inertia = eq12_inertia(s.body)
     h = f["torque_time_step"]
