@@ -6,13 +6,15 @@ grid whose plan is stable, and keeps the best windowed margin.  The search (``co
 runs in chunks of trials, each chunk a ``--resume`` of the study, until a walk's margin is within
 1 mm of the grid's best or it has co-simulated as many candidates as the grid did.  Its count is
 the number of trials that reached the full co-simulation up to and including that walk.  Several
-seeds, as a search is random; goal: at most a third of the grid's count.
+seeds, as a search is random, for each of the two samplers (multivariate TPE and NSGA-II); goal:
+at most a third of the grid's count.
 
 Prints the counts and writes ``docs/results/design_vs_grid.md`` (the command, the commit, the date
 and the machine in its header).  Asserts nothing (a benchmark).
 
     python benchmarks/design_vs_grid.py [--scenario paper_dc] [--tc 6] [--ds 0.06] [--dsf 0.2] [--feet flat]
-                                        [--resolution 0.005] [--seeds 1 2 3] [--chunk 3] [--out out/design_vs_grid]
+                                        [--resolution 0.005] [--seeds 1 2 3] [--samplers tpe nsga2] [--chunk 3]
+                                        [--out out/design_vs_grid]
 """
 
 from __future__ import annotations
@@ -59,29 +61,30 @@ def grid(scenario: str, over: list[str], out: Path) -> dict:
             "wall_s": float((out / "grid_wall_s").read_text()) if (out / "grid_wall_s").exists() else float("nan")}
 
 
-def search(scenario: str, over: list[str], half: float, seed: int, target: float, cap: int, chunk: int,
+def search(scenario: str, over: list[str], half: float, sampler: str, seed: int, target: float, cap: int, chunk: int,
            out: Path) -> dict:
     """Chunks of trials until a walk reaches the target margin or the co-simulations reach the cap."""
-    folder = out / f"search_seed{seed}"
+    folder = out / f"search_{sampler}_seed{seed}"
     shutil.rmtree(folder, ignore_errors=True)
     space = {"control.xed": {"low": 0.0, "high": half}, "control.xsd": {"low": 0.0, "high": half}}
-    sets = over + [f"design.space={json.dumps(space)}", f"design.seed={seed}", "design.screen=plan"]
+    sets = over + [f"design.space={json.dumps(space)}", f"design.seed={seed}", "design.screen=plan",
+                   f"design.sampler={sampler}"]
     start = time.perf_counter()
     trials = pd.DataFrame()
     resume: list[str] = []
     while True:
         cosim(["design", scenario, "--out", str(folder), "--trials", str(chunk), "--workers", "1", "--quiet",
-               *resume, *[x for o in sets for x in ("--set", o)]], out / f"search_seed{seed}.log")
+               *resume, *[x for o in sets for x in ("--set", o)]], out / f"search_{sampler}_seed{seed}.log")
         resume = ["--resume"]
         trials = pd.read_csv(folder / "trials.csv").sort_values("number")
         judged = trials[trials.stage.isin(["plant", "feasible"])].reset_index(drop=True)
         hit = judged.index[(judged.stage == "feasible") & (judged.margin_m >= target)]
         if len(hit):
-            return {"seed": seed, "reached": True, "cosimulations": int(hit[0]) + 1, "trials": len(trials),
+            return {"sampler": sampler, "seed": seed, "reached": True, "cosimulations": int(hit[0]) + 1, "trials": len(trials),
                     "margin_m": float(judged.margin_m[hit[0]]), "wall_s": time.perf_counter() - start}
         if len(judged) >= cap or len(trials) >= 6 * cap:
             best = judged[judged.stage == "feasible"].margin_m.max() if len(judged) else float("nan")
-            return {"seed": seed, "reached": False, "cosimulations": len(judged), "trials": len(trials),
+            return {"sampler": sampler, "seed": seed, "reached": False, "cosimulations": len(judged), "trials": len(trials),
                     "margin_m": float(best), "wall_s": time.perf_counter() - start}
 
 
@@ -99,18 +102,22 @@ def page(args, g: dict, runs: list[dict], commit: str) -> str:
              f"- grid: {g['points']} points, {g['cosimulated']} co-simulated (the others planned unstable or "
              f"unreachable), {g['stable']} stable; best margin {g['best_m'] * 1000:.2f} mm at (xed, xsd) = "
              f"({g['best_at'][0] * 100:.2g}, {g['best_at'][1] * 100:.2g}) cm; {g['wall_s']:.0f} s with 2 workers",
-             "", "| seed | reached | co-simulations | against the grid's | trials (with the screened) | margin (mm) | wall (s) |",
-             "|---|---|---|---|---|---|---|"]
+             "", "| sampler | seed | reached | co-simulations | against the grid's | trials (with the screened) | "
+             "margin (mm) | wall (s) |", "|---|---|---|---|---|---|---|---|"]
     for r in runs:
-        lines.append(f"| {r['seed']} | {'yes' if r['reached'] else 'no'} | {r['cosimulations']} | "
+        lines.append(f"| {r['sampler']} | {r['seed']} | {'yes' if r['reached'] else 'no'} | {r['cosimulations']} | "
                      f"{r['cosimulations'] / g['cosimulated']:.2f} | {r['trials']} | {r['margin_m'] * 1000:.2f} | "
                      f"{r['wall_s']:.0f} |")
-    counts = sorted(r["cosimulations"] if r["reached"] else float("inf") for r in runs)
-    median = counts[len(counts) // 2]
-    verdict = (f"the median search needs {median:g} co-simulations, {median / g['cosimulated']:.2f} of the grid's "
-               f"{g['cosimulated']} (goal at most {third:.1f}: {'met' if median <= third else 'not met'})"
-               if median != float("inf") else "the median search did not reach the grid's best within the grid's count")
-    lines += ["", f"Result: {verdict}.", ""]
+    lines.append("")
+    for sampler in dict.fromkeys(r["sampler"] for r in runs):
+        counts = sorted(r["cosimulations"] if r["reached"] else float("inf") for r in runs if r["sampler"] == sampler)
+        median = counts[len(counts) // 2]
+        verdict = (f"the median search needs {median:g} co-simulations, {median / g['cosimulated']:.2f} of the grid's "
+                   f"{g['cosimulated']} (goal at most {third:.1f}: {'met' if median <= third else 'not met'})"
+                   if median != float("inf") else "the median search did not reach the grid's best within the grid's "
+                   "count")
+        lines.append(f"- {sampler}: {verdict}.")
+    lines.append("")
     return "\n".join(lines)
 
 
@@ -124,6 +131,7 @@ def main() -> None:
     ap.add_argument("--cycles", type=float, default=2.0)
     ap.add_argument("--resolution", type=float, default=0.005)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--samplers", nargs="+", default=["tpe", "nsga2"], choices=["tpe", "nsga2"])
     ap.add_argument("--chunk", type=int, default=3)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "design_vs_grid")
     ap.add_argument("--page", type=Path, default=PAGE)
@@ -139,8 +147,9 @@ def main() -> None:
     print(f"grid: {g}", flush=True)
     target = g["best_m"] - WITHIN
     with ThreadPoolExecutor(2) as pool:  # two searches at once, one worker each (the machine's 2 cores)
-        runs = list(pool.map(lambda seed: search(scenario, over, args.ds / 2, seed, target, g["cosimulated"],
-                                                 args.chunk, out), args.seeds))
+        runs = list(pool.map(lambda job: search(scenario, over, args.ds / 2, *job, target, g["cosimulated"],
+                                                args.chunk, out),
+                             [(sampler, seed) for sampler in args.samplers for seed in args.seeds]))
     for r in runs:
         print(f"search: {r}", flush=True)
     args.page.write_text(page(args, g, runs, commit))
