@@ -82,8 +82,8 @@ def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
     standalone sibling: a 20 ms lag held by a stiff PD) on Eq 12's load, exchanging every 5 ms:
     the fast path reads the torque's drift over each step after the FMU's step (coupling.py's τ̇)
     and follows solve_ivp of the same system (the reference held over each step, as the FMU sees
-    it) within 0.5 mrad of a 0.3 rad swing (measured 0.1; holding the lag's share of the torque
-    over the step instead, 2.8)."""
+    it) within 0.5 mrad of a 0.3 rad swing (holding the lag's share of the torque over the step
+    instead of reading its drift misses this by several times)."""
     import dataclasses
 
     from scipy.integrate import solve_ivp
