@@ -174,7 +174,8 @@ def test_a_study_on_a_loopback_dask_cluster_is_the_same_study(tmp_path):
     assert r.returncode in (0, 3), r.stderr
     trials = pd.read_csv(out / "trials.csv")
     assert list(trials.number) == list(range(4)) and set(trials.state) == {"complete"}
-    assert set(trials.stage) <= {"invalid", "unreachable", "plan", "plant", "feasible"} and trials.stage.ne("").all()
+    assert set(trials.stage) <= {"invalid", "unreachable", "plan", "ideal", "plant", "feasible"}
+    assert trials.stage.ne("").all()
     keys = ["gait.cycle_time", "control.xed", "control.xsd", "gait.step_length"]
     assert not trials.duplicated(subset=keys).any()  # the two tasks' samplers drew different trials
     resumed = cosim("design", SMALL, "--out", out, "--trials", 1, "--workers", 1, "--quiet", "--resume")
@@ -198,7 +199,7 @@ def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
 
     assert v("feasible", margin_m=0.004) == 0.0
     worst_to_best = [v("invalid"), v("unreachable"), v("plan", margin_m=-0.3), v("plan", margin_m=-0.002),
-                     v("fast", margin_m=-0.2), v("fast", margin_m=-0.001), v("plant", lasted_fraction=0.0),
+                     v("ideal", lasted_fraction=0.1), v("ideal", lasted_fraction=0.9), v("fast", margin_m=-0.2), v("fast", margin_m=-0.001), v("plant", lasted_fraction=0.0),
                      v("plant", lasted_fraction=0.6), v("plant", lasted_fraction=1.0), v("plant", margin_m=-0.08),
                      v("plant", margin_m=-0.003), v("plant", margin_m=-0.0)]
     assert all(a > b for a, b in zip(worst_to_best, worst_to_best[1:])) and worst_to_best[-1] > 0

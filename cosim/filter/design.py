@@ -8,7 +8,9 @@ A trial is one configuration: the scenario with the values the sampler chose for
 2. the plan: reachable (``unreachable``) and planned stable (``plan``), under the scenario's
    support rule;
 3. with ``design.screen: fast``, the filter's fast path (``fast``);
-4. the full co-simulation (``plant``): the walk's one verdict (``cosim.model.verdict``), and for
+4. the full co-simulation (``plant``): first the pattern's ideal tracking, whose torques size
+   the actuators (a fall there is ``ideal``: no actuator can walk that gait), then the actuators
+   in the loop, judged by the walk's one verdict (``cosim.model.verdict``), and for
    wire actuators every traced temperature at or below the limit and every stress at or below
    the rated one.  Only a trial that passes it is *feasible* and enters the Pareto front.
 
@@ -41,7 +43,7 @@ from ..errors import UserError
 from ..scenario import Scenario, ScenarioError, load
 
 LOG = logging.getLogger(__name__)
-STAGES = ("invalid", "unreachable", "plan", "fast", "plant", "feasible")
+STAGES = ("invalid", "unreachable", "plan", "ideal", "fast", "plant", "feasible")
 OBJECTIVES = ("speed_m_s", "margin_m", "energy_J_per_m")
 DIRECTIONS = {"speed_m_s": "maximize", "margin_m": "maximize", "energy_J_per_m": "minimize"}
 DEFAULT_SPACE = {
@@ -155,16 +157,17 @@ class Outcome:
 
     def violation(self) -> float:
         """Optuna's constraint (<= 0: feasible): how far the trial is from a walk.  The whole part
-        counts the stages it fell short by (plant 0, fast 1, plan 2, unreachable 3, invalid 4); the
-        fraction grades it within its stage, so that the sampler is drawn from the trials that fell
-        late, or walked with a small negative margin, rather than from any that reached the plant:
-        a fall scores 0.51 to 1 (1 at once, 0.51 at the end of the pattern); a walk that leaves the
+        counts the stages it fell short by (plant 0, fast 1, ideal 2, plan 3, unreachable 4,
+        invalid 5: a gait that falls in ideal tracking cannot be walked by any actuator, so it is
+        further from a walk than any gait that reached the actuators); the fraction grades it
+        within its stage, so that the sampler is drawn from the trials that came nearest: a fall
+        scores 0.51 to 1 (1 at once, 0.51 at the end of the pattern); a walk that leaves the
         support, or a wire past its limit, 0.01 to 0.5 by its margin over MARGIN_SCALE; a planned
         (or fast-path) margin, 0.01 to 1 by the same scale."""
         if self.feasible:
             return 0.0
         short = float(len(STAGES) - 2 - STAGES.index(self.stage))
-        if self.stage == "plant" and math.isfinite(self.lasted_fraction):
+        if self.stage in ("plant", "ideal") and math.isfinite(self.lasted_fraction):
             return short + 1.0 - 0.49 * self.lasted_fraction
         margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE
         top = 0.5 if self.stage == "plant" else 1.0
@@ -228,14 +231,15 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
         fast = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, xed, xsd)
         timing["fast_s"] = time.perf_counter() - start
         if fast.status is not Status.STABLE:
-            return Outcome("fast", f"{fast.status.value}: {fast.reason}", speed_m_s=speed, margin_m=fast.margin_real_m,
-                           planned_margin_m=planned, timing=timing)
+            return Outcome(_stage_of(fast, "fast"), f"{fast.status.value}: {fast.reason}", speed_m_s=speed,
+                           margin_m=fast.margin_real_m, planned_margin_m=planned,
+                           lasted_fraction=fast.lasted_fraction, timing=timing)
     start = time.perf_counter()
     plant = load(source, overrides + ["filter.real_trajectory=plant", "plant.gif=false"])
     result = evaluate_candidate(absolute_fmus(plant.data), plant.source, xed, xsd, keep_detail=True)
     timing["plant_s"] = time.perf_counter() - start
     if result.status is not Status.STABLE:
-        return Outcome("plant", f"{result.status.value}: {result.reason}", speed_m_s=speed,
+        return Outcome(_stage_of(result, "plant"), f"{result.status.value}: {result.reason}", speed_m_s=speed,
                        margin_m=result.margin_real_m, planned_margin_m=planned,
                        lasted_fraction=result.lasted_fraction, timing=timing)
     table = result.detail.run.table
@@ -246,6 +250,14 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
     walked = float(table["base_x"][-1] - table["base_x"][0])
     return Outcome("feasible", "", speed_m_s=speed, margin_m=result.margin_real_m,
                    energy_J_per_m=_energy_per_metre(table, walked), planned_margin_m=planned, timing=timing)
+
+
+def _stage_of(result, stage: str) -> str:
+    """``ideal`` for a candidate whose pattern fell in ideal tracking (the torque run, before any
+    actuator: the plan's false stable), else ``stage``."""
+    from ..filter.candidate import Status
+
+    return "ideal" if result.status is Status.TRACKING_FAILED else stage
 
 
 def _watched_trial(source: str, overrides: list[str], screen: str, timeout: float) -> Outcome:
