@@ -76,7 +76,7 @@ def fastest(name: str, folder: Path) -> dict:
 
     scenario = load(ROOT / "scenarios" / f"{name}.yaml")
     trials = pd.read_csv(folder / "study" / "trials.csv")
-    pareto = pd.read_csv(folder / "study" / "pareto.csv")
+    walks = trials[trials.stage == "feasible"]  # the fastest of them is on the Pareto front
     stages = trials.stage.value_counts()
     # the plan's false stable: planned stable, yet ideal tracking (the torque run) fell
     fell = trials.reason.fillna("").str.startswith("tracking_failed") & (trials.planned_margin_m > 0)
@@ -84,9 +84,9 @@ def fastest(name: str, folder: Path) -> dict:
            "planned_stable": int((trials.planned_margin_m > 0).sum()), "fell_ideal": int(fell.sum()),
            "fell_rolling": int((fell & (trials.get("gait.feet") == "rolling")).sum()),
            "fell_max_planned_mm": float(trials.planned_margin_m[fell].max() * 1000) if fell.any() else float("nan")}
-    if pareto.empty:
+    if walks.empty:
         return row
-    best = pareto.sort_values("speed_m_s", ascending=False).iloc[0]
+    best = walks.sort_values("speed_m_s", ascending=False).iloc[0]
     dims = search_space(scenario)
     values = {d.key: best[d.key] for d in dims}
     over = overrides_of(dims, values)

@@ -205,3 +205,25 @@ def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
     assert all(a > b for a, b in zip(worst_to_best, worst_to_best[1:])) and worst_to_best[-1] > 0
     assert v("plant", margin_m=-0.001) == pytest.approx(0.01 + 0.49 * 0.001 / 0.05)
     assert v("plan") == v("plan", margin_m=-1.0)  # no margin at all counts as the worst of its stage
+
+
+def test_energy_per_metre_is_the_wires_power_integrated_over_the_distance():
+    """Analytic: 2 W into one wire and 3 W into another for 4 s over 0.5 m is 40 J/m; actuators
+    that report no power give NaN, and only the SMA scenarios make energy an objective."""
+    import math
+
+    import numpy as np
+
+    from cosim.actuation.spec import actuator_specs
+    from cosim.filter.design import _energy_per_metre, reports_power
+    from cosim.scenario import load
+
+    specs = actuator_specs(load(ROOT / "scenarios" / "sma_walker.yaml")["actuators"])
+    t = np.linspace(0.0, 4.0, 401)
+    table = {"time": t, **{f"{spec.instance}.power_out": np.full_like(t, 0.0) for spec in specs.values()}}
+    table[f"{specs['knee_r'].instance}.power_out"] = np.full_like(t, 2.0)
+    table[f"{specs['hip_l'].instance}.power_out"] = np.full_like(t, 3.0)
+    assert _energy_per_metre(table, 0.5, specs) == pytest.approx(40.0)
+    assert math.isnan(_energy_per_metre({"time": t}, 0.5, specs))
+    assert reports_power(specs)
+    assert not reports_power(actuator_specs(load(ROOT / "scenarios" / "paper_lag.yaml")["actuators"]))

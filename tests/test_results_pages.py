@@ -71,3 +71,35 @@ def test_the_agreement_page_gives_the_fast_paths_verdicts_on_a_candidate():
     gait = (float(row[0]), float(row[1]), float(row[2]), row[3])
     judged = agreement.judge_actuators(gait, float(row[4]), float(row[5]), 2, models, ("fast",))
     assert [r["status"] for r in judged] == [cell.split(" / ")[0] for cell in row[6:]]
+
+
+def _design_rows() -> list[list[str]]:
+    return [r for r in rows(ROOT / "docs" / "results" / "design.md") if r[0] in ("paper_delay", "paper_lag", "paper_dc",
+                                                                                 "sma_walker")]
+
+
+def test_the_readme_headline_is_the_design_pages_table():
+    import design_headline
+
+    page = [line for line in (ROOT / "docs" / "results" / "design.md").read_text().splitlines() if line.startswith("|")]
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split(design_headline.START, 1)[1].split(design_headline.END, 1)[0]
+    assert [line for line in block.splitlines() if line.startswith("|")] == page and len(page) == 2 + len(_design_rows())
+
+
+def test_the_design_pages_fastest_dc_walk_walks_with_its_margin(tmp_path):
+    """The page's command for the DC robot's fastest walk, run again: it walks, with the page's margin."""
+    import json
+    import subprocess
+
+    (row,) = [r for r in _design_rows() if r[0] == "paper_dc"]
+    if row[3] == "none walks":
+        pytest.skip("the page records no walk for the DC robot")
+    text = (ROOT / "docs" / "results" / "design.md").read_text()
+    command = re.search(r"- paper_dc: `cosim simulate (.*?)`", text).group(1).split()
+    sim = subprocess.run([sys.executable, "-m", "cosim", "simulate", *[c.replace('"', "") for c in command],
+                          "--set", "plant.gif=false", "--out", str(tmp_path / "sim")], cwd=ROOT, capture_output=True,
+                         text=True)
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())["simulation"]
+    assert summary["stable"] and summary["margin_m"] * 1000 == pytest.approx(float(row[9]), abs=0.01)

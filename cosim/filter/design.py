@@ -186,22 +186,29 @@ def _limits_violated(table: dict, scenario: Scenario) -> str:
     return ""
 
 
-def _energy_per_metre(table: dict, walked: float) -> float:
-    """Electrical energy of every wire (the integral of V times I) per metre walked (J/m); NaN
-    when the actuators report no voltage and current (a DC motor or a delay model)."""
-    t = table["time"]
-    total, found = 0.0, False
-    for name in table:
-        if name.endswith(".V_out"):
-            current = table.get(name[:-len(".V_out")] + ".current_out")
-            if current is not None and len(t) > 1:
-                total += float(np.trapezoid(np.asarray(table[name]) * np.asarray(current), t))
-                found = True
-    return total / walked if found and walked > 0 else float("nan")
+def reports_power(specs) -> bool:
+    """Whether any actuator FMU reports the electrical power into its wires (``power_out``, what
+    ``cosim.model.energy`` integrates): then energy per metre is an objective."""
+    from ..model.energy import POWER
+
+    return any(POWER in spec.interface.variables and spec.interface.variables[POWER].causality == "output"
+               for spec in specs.values())
+
+
+def _energy_per_metre(table: dict, walked: float, specs) -> float:
+    """The actuators' electrical energy (``cosim.model.energy``: the integral of the power into
+    the wires) per metre walked (J/m); NaN when no actuator reports its power (a DC motor, the
+    delay and lag models)."""
+    from ..model.energy import joint_energy
+
+    energy = joint_energy(table, {j: spec.instance for j, spec in specs.items()}, 1.0)
+    total = [e.electrical_J for e in energy.values() if e.electrical_J is not None]
+    return sum(total) / walked if total and walked > 0 else float("nan")
 
 
 def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
     """Screen, then judge one configuration (see the module)."""
+    from ..actuation.spec import actuator_specs
     from ..filter.candidate import Status, evaluate_candidate
     from ..filter.sweep import absolute_fmus
     from ..model.kinematics import UnreachableError
@@ -249,7 +256,8 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
                        timing=timing)
     walked = float(table["base_x"][-1] - table["base_x"][0])
     return Outcome("feasible", "", speed_m_s=speed, margin_m=result.margin_real_m,
-                   energy_J_per_m=_energy_per_metre(table, walked), planned_margin_m=planned, timing=timing)
+                   energy_J_per_m=_energy_per_metre(table, walked, actuator_specs(plant["actuators"])),
+                   planned_margin_m=planned, timing=timing)
 
 
 def _stage_of(result, stage: str) -> str:
@@ -393,9 +401,9 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
         raise DesignError(f"{out} already holds a study (study.db): add --resume to continue it, or choose another --out")
     if resume and not db.exists():
         raise DesignError(f"--resume: {out} holds no study to continue (no study.db)")
-    from ..actuation.spec import actuator_specs, wire_joints
+    from ..actuation.spec import actuator_specs
 
-    energy = bool(wire_joints(actuator_specs(scenario["actuators"])))
+    energy = reports_power(actuator_specs(scenario["actuators"]))
     names = _objectives(energy)
     import optuna
 
@@ -556,6 +564,7 @@ def _frames(study, dims: list[Dimension], names: list[str]):
     if trials.empty:
         return trials, trials
     ok = trials[trials.stage == "feasible"]
+    names = [k for k in names if ok[k].notna().any()] or names  # (an objective no trial measured decides nothing)
     signs = np.array([1.0 if DIRECTIONS[k] == "maximize" else -1.0 for k in names])
     values = ok[names].to_numpy(float) * signs
     keep = [i for i in range(len(ok)) if not any(np.all(values[j] >= values[i]) and np.any(values[j] > values[i])
