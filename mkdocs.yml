@@ -35,6 +35,7 @@ nav:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
+      - The fastest walk of each actuator model: results/design.md
       - Speed benchmarks: results/benchmarks.md
       - Measured with the paper's conventions: history.md
   - Notes:

@@ -133,7 +133,8 @@ def table(out: Path, records: dict) -> tuple[list[str], list[str]]:
             lines.append(f"| {name} | {budget} | {f['trials']} ({f['stages']}) | none walks | | | | | | | | {grid} |")
             continue
         b, g = f["best"], f["gait"]
-        energy = "" if pd.isna(b["energy_J_per_m"]) else f"{b['energy_J_per_m']:.3g}"
+        e = b.get("energy_J_per_m", float("nan"))  # (an objective only where the actuators report power)
+        energy = "" if pd.isna(e) else f"{e:.3g}"
         lines.append(f"| {name} | {budget} | {f['trials']} ({f['stages']}) | {b['speed_m_s'] * 100:.2f} cm/s | "
                      f"{g['cycle_time']:.3g} | {g['step_length'] * 100:.3g} | {g['double_support_fraction']:.2f} | "
                      f"{g['feet']} | ({f['xed'] * 100:.2g}, {f['xsd'] * 100:.2g}) | {b['margin_m'] * 1000:.2f} | "
