@@ -36,6 +36,7 @@ nav:
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
       - The fastest walk of each actuator model: results/design.md
+      - The design search against the grid: results/design_vs_grid.md
       - Speed benchmarks: results/benchmarks.md
       - Measured with the paper's conventions: history.md
   - Notes:
