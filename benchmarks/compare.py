@@ -14,8 +14,8 @@
    length (2.5, 5 and 10 steps: the stages of ``scenarios/flat.yaml``'s candidate).
 6. ``cosim design``'s trials: one full-co-simulation trial (every stage, in this process) against
    PyBullet stepping the same walk alone, replaying its torques; the share of trials the screen
-   settles without the plant; and a study's parallel efficiency from 1 to 2 workers (the same
-   trials count and seed).
+   settles without the plant (the default space); and a study's parallel efficiency from 1 to 2
+   workers (the same trials count and seed, over (xed, xsd) at a gait whose trials reach the plant).
 
 About 10 minutes on 2 cores.  The machine is shared and noisy: compare ratios within one run.
 Writes what it prints to ``docs/results/benchmarks.md``, with the command, the commit, the date and
@@ -199,8 +199,6 @@ def one_candidate_stages(scenario) -> dict[str, float]:
 def design_trials(trials: int = 16) -> None:
     import tempfile
 
-    import pandas as pd
-
     from cosim.filter.design import design, evaluate_trial
 
     print("6. cosim design's trials")
@@ -212,21 +210,25 @@ def design_trials(trials: int = 16) -> None:
           f"({', '.join(f'{k} {v:.1f} s' for k, v in outcome.timing.items())}) against PyBullet alone replaying "
           f"its {alone.steps} steps' torques {alone.pybullet_alone_s:.1f} s: ratio {trial / alone.pybullet_alone_s:.2f} "
           f"(goal <= {GOALS['trial']}); the lockstep itself {alone.cosim_s:.1f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        screened = design(load(PAPER_DC, ["design.seed=3"]), Path(tmp) / "study", trials=40, workers=2,
+                          progress=False).trials
+    share = screened.stage.isin(["invalid", "unreachable", "plan", "fast"]).mean()
+    print(f"   the screen settles {share * 100:.0f} % of {len(screened)} trials without the plant (paper_dc's "
+          "default space, the plan as its screen)")
+    # the efficiency on trials that reach the plant: (xed, xsd) at the walking gait, where most do
+    space = '{"control.xed": {"low": 0, "high": 0.03}, "control.xsd": {"low": 0, "high": 0.03}}'
     walls, frames = {}, {}
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
-            scenario = load(PAPER_DC, ["design.seed=3"])
+            scenario = load(PAPER_DC, WALKING + ["design.seed=3", f"design.space={space}"])
             begin = time.perf_counter()
             run = design(scenario, Path(tmp) / "study", trials=trials, workers=workers, progress=False)
             walls[workers], frames[workers] = time.perf_counter() - begin, run.trials
-    every = pd.concat(frames.values())
-    screened = every.stage.isin(["invalid", "unreachable", "plan", "fast"]).mean()
-    print(f"   the screen settles {screened * 100:.0f} % of {len(every)} trials without the plant (paper_dc's "
-          "default space, the plan as its screen)")
     stages = {w: ", ".join(f"{n} {s}" for s, n in f.stage.value_counts().items()) for w, f in frames.items()}
-    print(f"   a study of {trials} trials: 1 worker {walls[1]:.1f} s ({stages[1]}), 2 workers {walls[2]:.1f} s "
-          f"({stages[2]}); parallel efficiency {walls[1] / (2 * walls[2]) * 100:.0f} % (the two draw different "
-          "trials: compare the stages)")
+    print(f"   a study of {trials} trials over (xed, xsd) at that gait: 1 worker {walls[1]:.1f} s ({stages[1]}), "
+          f"2 workers {walls[2]:.1f} s ({stages[2]}); parallel efficiency {walls[1] / (2 * walls[2]) * 100:.0f} % "
+          "(the two draw different trials: compare the stages)")
 
 
 class _Tee:

@@ -103,3 +103,24 @@ def test_the_design_pages_fastest_dc_walk_walks_with_its_margin(tmp_path):
     assert sim.returncode == 0, sim.stdout + sim.stderr
     summary = json.loads((tmp_path / "sim" / "summary.json").read_text())["simulation"]
     assert summary["stable"] and summary["margin_m"] * 1000 == pytest.approx(float(row[9]), abs=0.01)
+
+
+def test_the_design_vs_grid_pages_best_grid_point_walks_with_its_margin(tmp_path):
+    """The grid's best (xed, xsd) on the page, walked again at the page's gait: its margin."""
+    import json
+    import subprocess
+
+    text = (ROOT / "docs" / "results" / "design_vs_grid.md").read_text()
+    gait = re.search(r"`scenarios/(\w+)\.yaml` at a fixed gait: Tc ([\d.]+) s, step ([\d.]+) cm, double support "
+                     r"([\d.]+), (\w+) feet, ([\d.]+) steps", text).groups()
+    best, xed, xsd = (float(x) for x in re.search(r"best margin (-?[\d.]+) mm at \(xed, xsd\) = \(([\d.]+), "
+                                                  r"([\d.]+)\) cm", text).groups())
+    sets = [f"gait.cycle_time={gait[1]}", f"gait.step_length={float(gait[2]) / 100}",
+            f"gait.double_support_fraction={gait[3]}", f"gait.feet={gait[4]}", f"gait.cycles={gait[5]}",
+            "plant.gif=false"]
+    sim = subprocess.run([sys.executable, "-m", "cosim", "simulate", f"scenarios/{gait[0]}.yaml", "--xed", str(xed / 100),
+                          "--xsd", str(xsd / 100), *[x for s in sets for x in ("--set", s)], "--out",
+                          str(tmp_path / "sim")], cwd=ROOT, capture_output=True, text=True)
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())["simulation"]
+    assert summary["stable"] and summary["margin_m"] * 1000 == pytest.approx(best, abs=0.01)
