@@ -235,3 +235,32 @@ def test_a_kink_starts_a_phase_and_a_smooth_curve_does_not():
     assert _kinks([100, 150], smooth, 0.01 * t) == []
     assert _kinks([100, 150], kinked, np.zeros_like(t)) == [100]
     assert _kinks([100], kinked[:, ::-1], np.zeros_like(t)) == [100]  # mirrored in time: the same kink (200-1-100 = 99..100)
+
+
+def test_a_chain_out_of_shape_rocks_back_onto_the_rear_foot_while_the_zmp_is_behind_the_front_heel(flat_walk):
+    """The flat-footed first double support from rest, the rear knee bent by a hair more than
+    planned (a chain out of shape: with the front foot flat the rear one would hover above the
+    floor, and lift off later as the pattern goes on): the robot rests where its ZMP is.  While
+    that is behind the front heel, the rear foot stays on the floor and supports, and the ZMP
+    stays in the support; kept flat on the front foot alone, the ZMP would be behind its heel."""
+    s, pattern = flat_walk
+    t = pattern.time
+    rear, front = "r", "l"  # the start pose's legs
+    joints = {j: pattern.columns[j].copy() for j in JOINTS}
+    joints[f"knee_{rear}"] += 2e-4 * np.clip(t / 0.5, 0, 1)  # rad
+    motion = rebuild(s, pattern, joints)
+    c = motion.columns
+    early = (t > 0.1) & (t < 3.0)  # the first double support
+    front_heel = c[f"ankle_{front}_x"] - s.body.heel_to_ankle
+    assert np.all(c["zmp_x"][early] < front_heel[early] - 5e-3)
+
+    def lowest(leg):
+        pitch = c[f"foot_{leg}_theta"]
+        return np.minimum(*(c[f"ankle_{leg}_y"] + x * np.sin(pitch) - s.body.ankle_height * np.cos(pitch)
+                            for x in (-s.body.heel_to_ankle, s.body.ankle_to_toe)))
+
+    assert np.abs(lowest(rear)[early]).max() < 1e-9  # the rear foot rests on the floor
+    assert lowest(front)[early].min() > -1e-9  # and neither is pressed into it
+    assert np.all(motion.contact[rear][early] != SWING)
+    evaluated = early & (c["evaluated"] > 0)
+    assert c["margin"][evaluated].min() > 5e-3

@@ -32,6 +32,17 @@ pitch, and the ground decides them, sample by sample:
   of the floor, the weight is on the front foot, which settles flat about its pivot.  (Both are thresholds of this kinematic
   construction; a consistent motion, such as the plan, never meets them.)
 
+* **Rest**: in a flat-footed double support (the stance foot flat, the rear one not yet lifted)
+  a real chain, out of shape by a hair, cannot keep both soles on the floor, and the centre of
+  mass decides where the robot rests.  While the ZMP (Eq 6, from the poses of the samples before
+  and the one tried) lies over the soles on the floor, the stance foot stands flat.  Otherwise the
+  robot rests on another edge of its soles that leaves none under the floor and has the ZMP over
+  it: one end of each foot, or the rear foot flat (it rocks back onto the rear foot while its
+  centre of mass is behind the front heel); the rest it is on holds while its ZMP stays over it
+  (a rocker turns over only when its ZMP passes the edge it rests on).  A sole counts from heel
+  to toe while it is flat, as in the support polygon (``motion.FLAT_FOOT_PITCH``).  If no rest
+  has the ZMP over it the stance foot stays flat and the ZMP leaves the support: the robot tips.
+
 Contact is rigid: a foot that the chain holds a millimetre above the floor does not land (the
 plant's soft contact would let it); docs/filter.md compares the two.  The construction keeps the
 supporting soles on the floor; a foot the chain swings through the floor (a toe scuffing just
@@ -52,19 +63,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .body import LEGS, BodyModel
-from .kinematics import down, foot_point, heel_local, segment_orientations, toe_local
-from .motion import DEFAULT_POLYGON, FLAT, HEEL, SWING, TOE, motion_columns
-from .zmp import phase_starts
+from .body import LEGS, SEGMENT_NAMES, BodyModel
+from .kinematics import down, foot_point, heel_local, segment_orientations, segment_positions, toe_local
+from .motion import DEFAULT_POLYGON, FLAT, FLAT_FOOT_PITCH, HEEL, SWING, TOE, motion_columns
+from .zmp import phase_starts, zmp_x
 
 TOUCH = 1e-12  # m: a sole point this close to the floor is on it (round-off)
 FLAT_PITCH = 1e-12  # rad: a foot pitched less than this is flat (round-off)
 ROLL_BACK = 1e-5  # m: a front foot whose far end the chain lifts again by this much has stopped rolling down ...
 SETTLE_GAP = 1e-2  # m: ... and settles flat if its far end had come this close to the floor
+RESTING = 1e-9  # m: a sole point this close to the floor rests on it (a pose's round-off)
 LANDING = 2e-3  # m: a swing foot that comes down this close to the floor and no closer lands there
 JUMP = 1e-9  # m: a hip that moves this much between two samples by a change of support jumps
 SOLE_TOLERANCE = 1e-3  # m: a real motion that puts a sole deeper into the floor is not one the robot can make
 OTHER = {"r": "l", "l": "r"}
+REAR_FLAT = ("rear", "flat")  # a single support resting on the rear foot, flat (``_rest_on_both``)
 
 
 @dataclass(frozen=True)
@@ -100,11 +113,31 @@ class _Chain:
         self.xs = {leg: {name: p[0].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
         self.ys = {leg: {name: p[1].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
         self.pitches = {leg: p.tolist() for leg, p in self.pitch.items()}
+        # the centre of mass in the same frame: where the robot rests when the chain, out of shape,
+        # cannot keep both feet on the floor
+        segments = segment_positions(body, np.zeros((2, n)), np.zeros(n), legs)
+        self.masses, self.inertias = body.masses(), body.inertias()
+        self.segments = np.stack([segments[name] for name in SEGMENT_NAMES], axis=-1)  # (2, n, segments)
+        self.orientations = np.stack([np.zeros(n)] + [legs[leg][part] for leg in LEGS for part in
+                                                      ("thigh", "shank", "foot")], axis=-1)
+        assert SEGMENT_NAMES == ("trunk",) + tuple(f"{p}_{leg}" for leg in LEGS for p in ("thigh", "shank", "foot"))
+        com = np.tensordot(self.segments, self.masses, axes=([2], [0])) / self.masses.sum()
+        self.com = (com[0].tolist(), com[1].tolist())
 
     def point(self, leg: str, name: str, k: int, theta: float) -> tuple[float, float]:
         x, y = self.xs[leg][name][k], self.ys[leg][name][k]
         c, s = math.cos(theta), math.sin(theta)
         return c * x - s * y, s * x + c * y
+
+    def com_x(self, k: int, theta: float) -> float:
+        """The centre of mass's x from the hip, the trunk turned by theta."""
+        return math.cos(theta) * self.com[0][k] - math.sin(theta) * self.com[1][k]
+
+    def segments_at(self, k: int, hip, theta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The segments' CoM x, y and orientations (segments,) in a pose."""
+        c, s = math.cos(theta), math.sin(theta)
+        x, y = self.segments[0, k], self.segments[1, k]
+        return hip[0] + c * x - s * y, hip[1] + s * x + c * y, self.orientations[k] + theta
 
 
 @dataclass
@@ -253,30 +286,44 @@ class _Walker:
         self.anchor = (float(pivot.floor_x - local[0]), float(-local[1]))
         self.rear_floor_x = None if rear is None else rear.floor_x
         self.rear_name = None if rear is None else rear.name
+        self.rear_anchor_x = self.rear_floor_x  # where the rear foot's pivot stands (``_rear_flat``)
 
     def _single(self, k: int) -> None:
         c, s = self.chain, self.stance
+        swing = OTHER[s]
+        if self.resting == REAR_FLAT:
+            # resting on the rear foot, the stance foot a hair above the floor: were it to come down
+            # now, it would come down flat where it is (and the rear foot, were it to lift, leaves
+            # from where it stands: ``rear_anchor_x``), so neither change of rest makes the pose jump
+            hip, theta = self._rear_flat(k, swing)
+            self.anchor = (hip[0] + c.point(s, "ankle", k, theta)[0], self.anchor[1])
         theta = -c.pitches[s][k]
         ankle = c.point(s, "ankle", k, theta)
         hip = (self.anchor[0] - ankle[0], self.anchor[1] - ankle[1])
-        swing = OTHER[s]
         heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
         low = min(heights, key=heights.get)
         lowest, before, was_descending = heights[low], self.swing_low, self.descending
         self.swing_low, self.descending = lowest, lowest < before
-        if not self.airborne and self.rear_floor_x is not None and lowest < -TOUCH:
-            # the chain presses the rear foot into the floor while the front one stands flat: the
-            # robot rests on both instead, on the line through one end of each foot that leaves
-            # no sole point under the floor (the front foot tips about an end by the little the
-            # chain is out of shape, as the plant's robot settles onto both feet)
-            rested = self._rest_on_both(k, s, swing, theta)
+        rested = None
+        if not self.airborne and self.rear_floor_x is not None and (
+                lowest < -TOUCH or (lowest <= LANDING and (self.resting is not None
+                                                           or not self._holds(k, s, swing, hip, theta)))):
+            # the chain presses the rear foot into the floor while the front one stands flat, or
+            # holds it a hair above the floor while the ZMP is not over the soles on the floor, or
+            # the robot already rests elsewhere: it rests on both instead, or on the rear foot, on
+            # the line through one end of each foot (or the rear sole) that leaves no sole point
+            # under the floor and the ZMP over it (the front foot tips about an end by the little
+            # the chain is out of shape, as the plant's robot settles onto both feet or rocks back)
+            rested = self._rest_on_both(k, s, swing, theta, pressed=lowest < -TOUCH)
+            if (rested is None or rested[2] != self.resting) and lowest >= -TOUCH and self._holds(k, s, swing, hip, theta):
+                rested = None  # the rest it was on has turned over, onto the stance foot flat
             if rested is not None:
                 hip, theta = rested[:2]
                 heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
                 low = min(heights, key=heights.get)
                 lowest = heights[low]
-        else:
-            rested = None
+        if not self.airborne and self.rear_floor_x is not None and (rested is None or rested[2] != REAR_FLAT):
+            self.rear_anchor_x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
         pair = None if rested is None else rested[2]
         if pair != self.resting:  # the ends resting on the floor change: a new constraint
             self.resting = pair
@@ -311,13 +358,66 @@ class _Walker:
         self.hip[:, k], self.theta[k] = hip, theta
         self.contact[s][k] = FLAT
 
-    def _rest_on_both(self, k: int, stance: str, rear: str, flat_theta: float):
-        """(hip, theta, (stance end, rear end)) with one end of the stance foot at its floor position (where the flat
-        foot puts it) and one end of the rear foot on the floor, no sole point below it: of the
-        four such lines, the one turning the body least from the stance foot flat; None if none
-        leaves every sole point on or above the floor."""
+    def _zmp(self, k: int, hip, theta: float) -> float:
+        """The ZMP (Eq 6) the robot would have were it in this pose at sample k: at k - 1, from
+        the poses at k - 2, k - 1 and this one (a sample late, the first a stencil can give); its
+        centre of mass where a change of rest lies within that stencil (no acceleration to use)."""
         c = self.chain
-        best = None
+        if k < 2 or (self.junctions and self.junctions[-1] >= k - 1) or (self.breaks and self.breaks[-1] >= k - 1):
+            return hip[0] + c.com_x(k, theta)
+        poses = [c.segments_at(j, self.hip[:, j], self.theta[j]) for j in (k - 2, k - 1)]
+        poses.append(c.segments_at(k, hip, theta))
+        x, y, o = (np.stack([p[i] for p in poses], axis=-1) for i in range(3))
+        dt = self.time[k] - self.time[k - 1]
+
+        def dd(v):
+            return (v[:, 2:3] - 2 * v[:, 1:2] + v[:, 0:1]) / (dt * dt)
+
+        return float(zmp_x(c.masses, c.inertias, x[:, 1:2], y[:, 1:2], dd(x), dd(y), dd(o))[0]) + \
+            (hip[0] + c.com_x(k, theta)) - (self.hip[0, k - 1] + c.com_x(k - 1, self.theta[k - 1]))
+
+    def _rear_flat(self, k: int, rear: str):
+        """(hip, theta) with the rear foot flat, its pivot where it stands (``rear_anchor_x``)."""
+        c = self.chain
+        theta = -c.pitches[rear][k]
+        pr = c.point(rear, self.rear_name, k, theta)
+        return (self.rear_anchor_x - pr[0], -pr[1]), theta
+
+    def _resting_span(self, k: int, legs, hip, theta: float) -> tuple[float, float, float]:
+        """(lowest sole point, and the x span of the soles resting on the floor) in a pose: a foot
+        whose lower end rests on the floor supports from heel to toe while it is flat (pitched
+        within ``FLAT_FOOT_PITCH``, the support polygon's rule), otherwise at that end."""
+        c = self.chain
+        lowest, xs = math.inf, []
+        for leg in legs:
+            ends = [(hip[1] + y, hip[0] + x) for x, y in (c.point(leg, p, k, theta) for p in ("heel", "toe"))]
+            low = min(ends)
+            lowest = min(lowest, low[0])
+            if low[0] <= RESTING:
+                xs += [x for _, x in ends] if abs(c.pitches[leg][k] + theta) <= FLAT_FOOT_PITCH else [low[1]]
+        return lowest, (min(xs) if xs else math.inf), (max(xs) if xs else -math.inf)
+
+    def _holds(self, k: int, stance: str, rear: str, hip, theta: float) -> bool:
+        """Whether the stance foot, flat, holds the robot: the centre of mass (and the ZMP's lead
+        over it) over the soles resting on the floor (the stance sole, and the rear foot's)."""
+        _, lo, hi = self._resting_span(k, (stance, rear), hip, theta)
+        return lo <= self._zmp(k, hip, theta) <= hi
+
+    def _rest_state(self, k: int, stance: str, rear: str, hip, theta: float) -> tuple[bool, bool]:
+        """(on the floor, balanced) for a pose: no sole point below the floor, and the centre of
+        mass (and the ZMP's lead over it) over the soles resting on it."""
+        lowest, lo, hi = self._resting_span(k, (stance, rear), hip, theta)
+        if lowest < -RESTING:
+            return False, False
+        return True, lo <= self._zmp(k, hip, theta) <= hi
+
+    def _rests(self, k: int, stance: str, rear: str) -> list:
+        """The poses (hip, theta, resting) resting on the floor other than the stance foot flat:
+        one end of the stance foot at its floor position (where the flat foot puts it) and one end
+        of the rear foot on the floor (``resting`` = (stance end, rear end)), or the rear foot flat
+        where it stands (``REAR_FLAT``)."""
+        c = self.chain
+        out = []
         for end in ("heel", "toe"):
             local = heel_local(c.body) if end == "heel" else toe_local(c.body)
             floor_x = self.anchor[0] + local[0]  # the flat foot's end (local y: the sole's depth below the ankle)
@@ -328,11 +428,31 @@ class _Walker:
                     continue
                 theta = -math.atan(dy / dx)
                 pe = c.point(stance, end, k, theta)
-                hip = (floor_x - pe[0], -pe[1])
-                lowest = min(hip[1] + c.point(leg, p, k, theta)[1] for leg in (stance, rear) for p in ("heel", "toe"))
-                if lowest >= -1e-9 and (best is None or abs(theta - flat_theta) < abs(best[1] - flat_theta)):
-                    best = (hip, theta, (end, other))
-        return best
+                out.append(((floor_x - pe[0], -pe[1]), theta, (end, other)))
+        out.append((*self._rear_flat(k, rear), REAR_FLAT))
+        return out
+
+    def _rest_on_both(self, k: int, stance: str, rear: str, flat_theta: float, pressed: bool = True):
+        """Where the robot rests when the stance foot, flat, does not hold it (``_rests``): the
+        rest it rested on at the last sample while that one stays on the floor and balanced (a
+        rocker does not turn over while its centre of mass stays over the edge it rests on);
+        otherwise, of the balanced ones, the one turning the body least from the stance foot
+        flat.  If none is balanced: for a rear foot the chain presses into the floor
+        (``pressed``) the line turning least, otherwise None (the robot tips: the ZMP says so)."""
+        best = fallback = None
+        for hip, theta, resting in self._rests(k, stance, rear):
+            floor, balanced = self._rest_state(k, stance, rear, hip, theta)
+            if not floor:
+                continue
+            turn = abs(theta - flat_theta)
+            if balanced:
+                if resting == self.resting:
+                    return hip, theta, resting
+                if best is None or turn < abs(best[1] - flat_theta):
+                    best = (hip, theta, resting)
+            elif resting != REAR_FLAT and (fallback is None or turn < abs(fallback[1] - flat_theta)):
+                fallback = (hip, theta, resting)
+        return best if best is not None else (fallback if pressed else None)
 
     def _touch_down(self, k: int, stance: str, swing: str, point: str, hip: np.ndarray, theta: float) -> None:
         c = self.chain
