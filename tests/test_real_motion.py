@@ -264,3 +264,29 @@ def test_a_chain_out_of_shape_rocks_back_onto_the_rear_foot_while_the_zmp_is_beh
     assert np.all(motion.contact[rear][early] != SWING)
     evaluated = early & (c["evaluated"] > 0)
     assert c["margin"][evaluated].min() > 5e-3
+
+
+def test_a_lagging_chain_rocks_back_onto_the_rear_foot_in_the_first_double_support():
+    """The paper's first-order lag on flat feet at Tc 12 s, from rest: the lagging chain lifts the
+    rear foot a hair while the ZMP is still over it, behind the front heel, and lifts it past the
+    contact band only seconds later.  The robot rests on the rear foot meanwhile (it did not: the
+    rear foot lost its support back to the start, and the ZMP read 18.8 mm outside the front foot);
+    it turns over onto the front foot as its ZMP passes the front heel, so the ZMP stays at the
+    edge it turns over (a margin of micrometres).  The full co-simulation walks the candidate
+    (docs/results/agreement.md)."""
+    result, motion = _fast(_agreement_gait("lag", 12.0), 0.0, 0.0)
+    assert result.min_sole_height_m >= -1e-3 and result.margin_real_m > -1e-5, result
+    t = motion["time"]
+    first = (t > 0.1) & (t < 7.0)  # the first double support (the robot stands on both feet)
+    assert motion["contact_r"][first].all() and motion["contact_l"][first].all()
+
+
+def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_floor():
+    """The lag at Tc 12 s with 30 % double support: at the end of the walk the lagging rear foot
+    hovers 2 mm above the floor, its toe beside the stance heel, and comes closest and rises again.
+    Landing it there would turn the robot about the stance toe and put the stance heel 1.7 mm into
+    the floor, or about two points a millimetre apart (it read 55.7 mm under): it does not land,
+    and every sole stays within the tolerance."""
+    result, motion = _fast(_agreement_gait("lag", 12.0, 0.3), 0.0, 0.0)
+    assert result.min_sole_height_m >= -1e-3, result
+    assert motion["lowest_sole_y"].min() >= -1e-3

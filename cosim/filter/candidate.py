@@ -32,9 +32,8 @@ from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS
 from ..model.kinematics import UnreachableError
-from ..model.verdict import SLIP_LIMIT
+from ..model.verdict import SLIP_LIMIT, windowed_margin
 from ..model.zmp import NonFiniteSample
-from ..model.motion import margin_after_settling
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
 from ..model.trajectory import PatternError
@@ -244,8 +243,12 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])
     detail.real_joints, detail.real_motion = real, motion.columns
-    result.margin_real_m = margin_after_settling(pattern.time, motion.columns["margin"], s.run_up,
-                                                 motion.columns["evaluated"])
+    # the walk's one verdict (model.verdict): the ZMP's running median against the support, so a
+    # foot the chain brings down at a rate (a kink, Eq 6's one-sided stencil before it) decides no
+    # more than a touchdown in the plant does
+    m = motion.columns
+    result.margin_real_m = windowed_margin(pattern.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], s.run_up,
+                                           m["evaluated"], "the real motion's ZMP (Eq 6)")[0]
     result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
     if motion.min_sole_height < -SOLE_TOLERANCE:
         k = int(np.argmin(motion.columns["lowest_sole_y"]))

@@ -352,9 +352,11 @@ class _Walker:
         closest = was_descending and not self.descending and before <= LANDING
         if self.airborne and (lowest <= TOUCH or closest):
             # on the floor, or as close as it comes (it rises again): the sole takes up the gap
-            self._touch_down(k, s, swing, low, hip, theta)
-            self._double(k)
-            return
+            rear, front = self._landing(k, s, swing, low, hip, theta)
+            if lowest <= TOUCH or self._lands(k, rear, front):
+                self._touch_down(k, rear, front)
+                self._double(k)
+                return
         self.hip[:, k], self.theta[k] = hip, theta
         self.contact[s][k] = FLAT
 
@@ -454,20 +456,36 @@ class _Walker:
                 fallback = (hip, theta, resting)
         return best if best is not None else (fallback if pressed else None)
 
-    def _touch_down(self, k: int, stance: str, swing: str, point: str, hip: np.ndarray, theta: float) -> None:
+    def _landing(self, k: int, stance: str, swing: str, point: str, hip, theta: float) -> tuple[_Pivot, _Pivot]:
+        """The (rear, front) pivots of the double support that a swing foot coming down at its
+        ``point`` begins."""
         c = self.chain
         landed = _Pivot(swing, point, float(hip[0] + c.point(swing, point, k, theta)[0]))
         at = {end: float(hip[0] + c.point(stance, end, k, theta)[0]) for end in ("heel", "toe")}
         near = 0.5 * (c.body.heel_to_ankle + c.body.ankle_to_toe)
-        if landed.floor_x >= at["heel"]:
+        if c.xs[swing]["ankle"][k] >= c.xs[stance]["ankle"][k]:
             # the usual step: the stance foot rolls over its toe behind the foot that landed; on a
             # step shorter than the foot (feet side by side) the two points can nearly meet, and
-            # the line between them no longer fixes the trunk: the stance foot's heel serves then
+            # the line between them no longer fixes the trunk: the stance foot's heel serves then.
+            # Which foot is in front is read from the ankles (as in a double support): on a short
+            # step the swing foot's toe can come down just ahead of the stance heel from behind
             end = "toe" if landed.floor_x - at["toe"] >= near else "heel"
-            self.rear, self.front = _Pivot(stance, end, at[end]), landed
-        else:  # the swing foot came down behind: it is the rear one, the stance foot rolls on its heel
-            end = "heel" if at["heel"] - landed.floor_x >= near else "toe"
-            self.rear, self.front = landed, _Pivot(stance, end, at[end])
+            return _Pivot(stance, end, at[end]), landed
+        # the swing foot came down behind: it is the rear one, the stance foot rolls on its heel
+        end = "heel" if at["heel"] - landed.floor_x >= near else "toe"
+        return landed, _Pivot(stance, end, at[end])
+
+    def _lands(self, k: int, rear: _Pivot, front: _Pivot) -> bool:
+        """Whether a swing foot that comes as close as it comes, a hair above the floor, lands: not
+        where taking up the gap would turn the robot about the pivots so that a sole goes more than
+        ``SOLE_TOLERANCE`` into the floor (beside the stance foot's heel a rear toe cannot be
+        brought down by turning about either end of it: the robot stands on, the foot hovering)."""
+        c = self.chain
+        hip, theta, _ = _double_support(c, k, rear, front, 0.0)
+        return min(hip[1] + c.point(leg, p, k, theta)[1] for leg in LEGS for p in ("heel", "toe")) >= -SOLE_TOLERANCE
+
+    def _touch_down(self, k: int, rear: _Pivot, front: _Pivot) -> None:
+        self.rear, self.front = rear, front
         self.touchdown, self.stance, self.front_least = self.time[k], None, math.inf
 
 

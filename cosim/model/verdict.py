@@ -28,7 +28,7 @@ import pandas as pd
 from .body import JOINTS, LEGS
 from .kinematics import segment_orientations
 from .motion import stability_margin
-from .zmp import check_finite
+from .zmp import NonFiniteSample, check_finite
 
 WINDOW = 0.05          # s: the ZMP's running median
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
@@ -53,6 +53,26 @@ def running_median(time: np.ndarray, values: np.ndarray, window: float = WINDOW)
         return np.asarray(values, float).copy()
     n = max(1, int(round(window / float(time[1] - time[0]))))
     return pd.Series(np.asarray(values, float)).rolling(n, center=True, min_periods=1).median().to_numpy()
+
+
+def windowed_margin(time: np.ndarray, zmp: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float,
+                    evaluated: np.ndarray | None = None, what: str = "the ZMP (Eq 6)") -> tuple[float, float]:
+    """(the windowed margin's minimum, its time) from ``start`` on over the samples where Eq 6 is
+    ``evaluated``: the margin of the ZMP's running median over ``WINDOW`` against the support
+    polygon (-inf where no foot supports).  A NaN sample among them is an error naming it; so is a
+    window with no sample."""
+    keep = time >= start
+    if evaluated is not None:
+        keep &= np.asarray(evaluated) > 0
+    if not keep.any():
+        raise NonFiniteSample(f"the windowed ZMP margin: no sample after t = {start:.3f} s (the run ended at "
+                              f"t = {time[-1] if len(time) else 0.0:.3f} s)")
+    tw = time[keep]
+    check_finite(tw, zmp[keep], what)
+    windowed = stability_margin(running_median(tw, zmp[keep]), lo[keep], hi[keep])
+    check_finite(tw, windowed, "the windowed ZMP margin", infinite_ok=True)
+    i = int(np.argmin(windowed))
+    return float(windowed[i]), float(tw[i])
 
 
 def foot_tilt(table: dict, motion: dict) -> np.ndarray:
@@ -114,20 +134,16 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
         reason = failure or f"the walk ended at t = {t[-1] if len(t) else 0.0:.3f} s, before its run-up did"
         return WalkVerdict(False, reason, completed, nothing, nothing, nothing, nothing, nothing)
     tw = t[keep]
-    zmp = motion["zmp_x"][keep]
-    check_finite(tw, zmp, "the simulated ZMP (Eq 6)")
-    lo, hi = motion["support_min_x"][keep], motion["support_max_x"][keep]
-    raw = stability_margin(zmp, lo, hi)
-    windowed = stability_margin(running_median(tw, zmp), lo, hi)
-    check_finite(tw, windowed, "the windowed ZMP margin", infinite_ok=True)
-    i = int(np.argmin(windowed))
+    margin, when = windowed_margin(t, motion["zmp_x"], motion["support_min_x"], motion["support_max_x"], start,
+                                   motion.get("evaluated"), "the simulated ZMP (Eq 6)")
+    raw = stability_margin(motion["zmp_x"][keep], motion["support_min_x"][keep], motion["support_max_x"][keep])
     tilt = foot_tilt(table, motion)[keep]
     slip = foot_slip(table)[keep]
     reason = ""
-    if not windowed[i] > 0:
-        reason = ("no foot is on the floor" if np.isneginf(windowed[i]) else
+    if not margin > 0:
+        reason = ("no foot is on the floor" if np.isneginf(margin) else
                   f"the ZMP (a {WINDOW * 1000:g} ms running median) leaves the support polygon by "
-                  f"{-windowed[i] * 1000:.1f} mm") + f" at t = {tw[i]:.3f} s"
+                  f"{-margin * 1000:.1f} mm") + f" at t = {when:.3f} s"
     elif tilt.max() > TILT_LIMIT:
         k = int(np.argmax(tilt))
         reason = f"a loaded foot tips {np.degrees(tilt[k]):.1f} deg from its planned pitch at t = {tw[k]:.3f} s " \
@@ -135,8 +151,8 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
     elif slip.max() > SLIP_LIMIT:
         k = int(np.argmax(slip))
         reason = f"a loaded foot slides {slip[k] * 1000:.1f} mm at t = {tw[k]:.3f} s (limit {SLIP_LIMIT * 1000:g} mm)"
-    return WalkVerdict(not reason, reason, True, float(windowed[i]), float(tw[i]), float(raw.min()),
+    return WalkVerdict(not reason, reason, True, margin, when, float(raw.min()),
                        float(tilt.max()), float(slip.max()))
 
 
-__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict"]
+__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict", "windowed_margin"]

@@ -54,7 +54,7 @@ RULES: list[tuple[str, str, str, str]] = [
     ("status", "1", "the candidate's status (stable, unstable_real, ... ; see docs/filter.md)", "filter"),
     ("reason", "1", "why the candidate stopped, in words", "filter"),
     ("margin_planned_m", "m", "the planned pattern's minimum ZMP margin", "filter"),
-    ("margin_real_m", "m", "the real motion's minimum ZMP margin after the run-up", "filter"),
+    ("margin_real_m", "m", "the real motion's windowed ZMP margin (a 50 ms running median) after the run-up, as the walk's one verdict takes it", "filter"),
     ("min_sole_height_m", "m", "lowest sole corner of the real motion", "filter"),
     ("max_slip_m", "m", "largest slide of the feet over one double support (fast path)", "filter"),
     (f"max_torque_{_J}_Nm", "N.m", "largest torque of joint {j} in ideal tracking", "filter"),
