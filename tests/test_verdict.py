@@ -6,7 +6,8 @@ import pytest
 
 from cosim.model.body import JOINTS, LEGS
 from cosim.model.kinematics import segment_orientations
-from cosim.model.verdict import SLIP_LIMIT, TILT_LIMIT, WINDOW, running_median, walk_verdict
+from cosim.model.verdict import (SLIP_LIMIT, TILT_LIMIT, WINDOW, running_median, supporting_foot_tilt, walk_verdict,
+                                  windowed_margin)
 from cosim.model.zmp import NonFiniteSample
 
 RATE = 1000.0
@@ -112,3 +113,34 @@ def test_a_foot_rocking_from_heel_to_toe_is_not_a_slide():
         table["contact_r_xmin"][k] = table["contact_r_xmax"][k] = heel if (k // 50) % 2 else toe
     v = walk_verdict(table, motion, True, "", 0.1)
     assert v.stable and v.max_slip_m < 1e-12
+
+
+def test_the_fast_paths_tilt_counts_only_supporting_feet_and_keeps_a_time_shift():
+    """A rebuilt motion whose supporting foot turns 6 deg from its plan while the swing foot turns 30:
+    the tilt is the supporting foot's (the fast path has no forces: a foot supports by its contact
+    code), and a common time shift moves only the time it reports."""
+    t = np.arange(1001) / RATE
+    planned = {f"foot_{leg}_theta": np.full_like(t, 0.1) for leg in LEGS}
+    motion = {"time": t, "contact_r": np.ones_like(t), "contact_l": np.zeros_like(t),
+              "foot_r_theta": 0.1 + np.radians(6.0) * np.sin(np.pi * t), "foot_l_theta": np.full_like(t, 0.1 + np.radians(30))}
+    tilt = supporting_foot_tilt(planned, motion, np.ones_like(t, bool))
+    assert tilt.max_rad == pytest.approx(np.radians(6.0)) and tilt.time_s == pytest.approx(0.5)
+    assert tilt.max_rad > TILT_LIMIT
+    shifted = supporting_foot_tilt(planned, dict(motion, time=t + 3.0), np.ones_like(t, bool))
+    assert shifted.max_rad == tilt.max_rad and shifted.time_s == pytest.approx(3.5)
+    assert supporting_foot_tilt(planned, motion, t > 0.9).max_rad < np.radians(6.0) * np.sin(0.1 * np.pi) + 1e-12
+    motion["contact_r"][:] = 0  # no foot supports: nothing tilts
+    assert supporting_foot_tilt(planned, motion, np.ones_like(t, bool)).max_rad == 0.0
+
+
+def test_the_windowed_margin_is_the_verdicts_and_ignores_a_spike_shorter_than_half_its_window():
+    table, motion = _walk()
+    t = table["time"]
+    spike = (t > 1.0) & (t < 1.0 + 0.4 * WINDOW)
+    motion["zmp_x"][spike] = 0.2  # 150 mm outside, for 20 ms
+    margin, _ = windowed_margin(t, motion["zmp_x"], motion["support_min_x"], motion["support_max_x"], 0.1)
+    assert margin == pytest.approx(0.05)
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.margin_m == margin and v.min_margin_m == pytest.approx(-0.15)
+    motion["zmp_x"][(t > 1.0) & (t < 1.0 + 0.6 * WINDOW)] = 0.2  # 30 ms: the median follows it
+    assert windowed_margin(t, motion["zmp_x"], motion["support_min_x"], motion["support_max_x"], 0.1)[0] < 0

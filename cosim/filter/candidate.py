@@ -30,9 +30,9 @@ from ..actuation.spec import ActuatorSpec, actuator_specs
 from ..errors import UserError
 from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques
-from ..model.body import JOINTS
+from ..model.body import JOINTS, LEGS
 from ..model.kinematics import UnreachableError
-from ..model.verdict import SLIP_LIMIT, windowed_margin
+from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, supporting_foot_tilt, windowed_margin
 from ..model.zmp import NonFiniteSample
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
@@ -254,6 +254,15 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         k = int(np.argmin(motion.columns["lowest_sole_y"]))
         raise _Stop(Status.UNSTABLE_REAL, f"the real chain puts a sole {-motion.min_sole_height * 1000:.1f} mm into the "
                                           f"floor at t = {pattern.time[k]:.3f} s (more than {SOLE_TOLERANCE * 1000:g} mm)")
+    # the walk's one verdict: a supporting foot turned past the limit has tipped.  Its reference is
+    # the pitch its own (real, lagging) joints give it with the trunk upright, not the plan's at the
+    # same instant: the real chain walks the pattern late, and its feet with it
+    m = motion.columns
+    upright = {f"foot_{leg}_theta": m[f"foot_{leg}_theta"] - m["trunk_theta"] for leg in LEGS}
+    tilt = supporting_foot_tilt(upright, m, pattern.time >= s.run_up)
+    if tilt.max_rad > TILT_LIMIT:
+        raise _Stop(Status.UNSTABLE_REAL, f"a supporting foot of the real chain tips {math.degrees(tilt.max_rad):.1f} deg "
+                                          f"about the floor at t = {tilt.time_s:.3f} s (limit {math.degrees(TILT_LIMIT):g} deg)")
     if motion.max_slip > SLIP_LIMIT:  # the walk's one verdict (model.verdict): a foot that slides has slipped
         raise _Stop(Status.UNSTABLE_REAL, f"the real chain slides the feet {motion.max_slip * 1000:.1f} mm over a double "
                                           f"support (limit {SLIP_LIMIT * 1000:g} mm)")

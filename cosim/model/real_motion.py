@@ -306,11 +306,11 @@ class _Walker:
         self.swing_low, self.descending = lowest, lowest < before
         rested = None
         if not self.airborne and self.rear_floor_x is not None and (
-                lowest < -TOUCH or (lowest <= LANDING and (self.resting is not None
-                                                           or not self._holds(k, s, swing, hip, theta)))):
+                self.resting is not None or lowest < -TOUCH or (lowest <= LANDING and not self._holds(k, s, swing, hip, theta))):
             # the chain presses the rear foot into the floor while the front one stands flat, or
             # holds it a hair above the floor while the ZMP is not over the soles on the floor, or
-            # the robot already rests elsewhere: it rests on both instead, or on the rear foot, on
+            # the robot already rests elsewhere (however far the stance foot flat would lift the
+            # rear one: it is not standing flat on it): it rests on both instead, or on the rear foot, on
             # the line through one end of each foot (or the rear sole) that leaves no sole point
             # under the floor and the ZMP over it (the front foot tips about an end by the little
             # the chain is out of shape, as the plant's robot settles onto both feet or rocks back)

@@ -91,6 +91,25 @@ def foot_tilt(table: dict, motion: dict) -> np.ndarray:
     return tilt
 
 
+@dataclass(frozen=True)
+class Tilt:
+    max_rad: float   # the largest turn of a supporting foot away from its planned pitch
+    time_s: float
+
+
+def supporting_foot_tilt(reference: dict, motion: dict, keep: np.ndarray) -> Tilt:
+    """The fast path's counterpart of ``foot_tilt``: the largest turn away from its ``reference``
+    pitch (``foot_<leg>_theta``) of a foot that supports in a rebuilt ``motion`` (its
+    ``contact_<leg>``: a rigid construction has no forces to say which foot carries the robot),
+    over the samples ``keep``."""
+    tilt = np.zeros(len(motion["time"]))
+    for leg in LEGS:
+        on = (motion[f"contact_{leg}"] > 0) & keep
+        tilt = np.where(on, np.maximum(tilt, np.abs(motion[f"foot_{leg}_theta"] - reference[f"foot_{leg}_theta"])), tilt)
+    k = int(np.argmax(tilt))
+    return Tilt(float(tilt[k]), float(motion["time"][k]))
+
+
 SWITCH = 0.5  # of the sole's span: a loaded point that moves this far between two samples is
 # another point taking over (the heel's sphere giving way to the toe's as the foot rocks), not a slide
 SPAN = 0.04   # m: the span assumed for a foot never seen loaded at both ends
@@ -155,4 +174,4 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
                        float(tilt.max()), float(slip.max()))
 
 
-__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "WalkVerdict", "walk_verdict", "windowed_margin"]
+__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "Tilt", "WalkVerdict", "supporting_foot_tilt", "walk_verdict", "windowed_margin"]
