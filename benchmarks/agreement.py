@@ -182,11 +182,35 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
                   f"{i.loc[k, 'margin_m'] * 1000:.2f} |" for k in fu]
     else:
         lines += ["None in this matrix."]
+    lines += ["", "## Where the fast path and the co-simulation disagree", "",
+              "Each disagreement's margins (the walk's windowed margin, mm; a status other than `stable` or "
+              "`unstable_real` has none worth reading). A margin within micrometres of zero is a walk that "
+              "rocks from one rest of its soles to the next, its ZMP at the edge it turns over "
+              "([the judges](../judges.md#where-the-robot-rests-when-the-chain-is-out-of-shape)).", ""]
+    lines += disagreement_table(rows, models)
     lines += ["", "## The fast path and the co-simulation, candidate by candidate", "",
               "Each planned-stable candidate's verdicts, fast / plant per actuator model (`stable`, or the status).", ""]
     lines += candidate_table(rows, models)
     return "\n".join(lines) + "\n"
 
+
+
+def disagreement_table(rows: pd.DataFrame, models) -> list[str]:
+    """The markdown table of the candidates on which a model's fast path and its plant disagree."""
+    out = ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | model | fast | fast margin (mm) | "
+           "plant | plant margin (mm) |", "|" + "---|" * 11]
+    for m in models:
+        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
+        q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
+        for k in sorted(f.index.intersection(q.index)):
+            if bool(f.loc[k, "stable"]) == bool(q.loc[k, "stable"]):
+                continue
+            cells = []
+            for r in (f.loc[k], q.loc[k]):
+                margin = r["margin_m"]
+                cells += [str(r["status"]), f"{margin * 1000:.3f}" if np.isfinite(margin) else "n/a"]
+            out.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | {m} | " + " | ".join(cells) + " |")
+    return out if len(out) > 2 else ["None in this matrix."]
 
 
 def candidate_table(rows: pd.DataFrame, models) -> list[str]:
