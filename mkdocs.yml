@@ -43,4 +43,5 @@ nav:
       - The co-simulation's measurements: notes/cosimulation-measurements.md
       - Benchmarks and the test suite: notes/benchmarks.md
       - The actuators' measurements: notes/actuators-measurements.md
+      - The judges' measurements: notes/judges-measurements.md
   - Development: development.md
