@@ -193,17 +193,24 @@ def run_up(gait, start: str = "rest") -> float:
     return SETTLE if start == "rest" else max(SETTLE, gait.double_support_time)
 
 
-def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, evaluated: np.ndarray | None = None,
-                          what: str = "the ZMP margin") -> float:
-    """The smallest margin from ``start`` on (-inf where no foot supports) over the samples where
-    Eq 6 is ``evaluated`` (not the instants of a contact change); a NaN sample among them is an
-    error naming it (``NonFiniteSample``), and so is a window with no sample."""
+def judged_samples(time: np.ndarray, start: float, evaluated: np.ndarray | None = None,
+                   what: str = "the ZMP margin") -> np.ndarray:
+    """The samples a margin is judged over: from ``start`` on, where Eq 6 is ``evaluated`` (not
+    the instants of a contact change); none is an error naming ``what`` (``NonFiniteSample``)."""
     keep = time >= start
     if evaluated is not None:
         keep &= np.asarray(evaluated) > 0
     if not keep.any():
         raise NonFiniteSample(f"{what}: no sample after t = {start:.3f} s (the run ended at "
                               f"t = {time[-1] if len(time) else 0.0:.3f} s)")
+    return keep
+
+
+def margin_after_settling(time: np.ndarray, margin: np.ndarray, start: float, evaluated: np.ndarray | None = None,
+                          what: str = "the ZMP margin") -> float:
+    """The smallest margin from ``start`` on (-inf where no foot supports) over the samples where
+    Eq 6 is ``evaluated``; a NaN sample among them is an error naming it (``NonFiniteSample``)."""
+    keep = judged_samples(time, start, evaluated, what)
     check_finite(time[keep], margin[keep], what, infinite_ok=True)
     return float(np.min(margin[keep]))
 

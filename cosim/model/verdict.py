@@ -27,8 +27,8 @@ import pandas as pd
 
 from .body import JOINTS, LEGS
 from .kinematics import segment_orientations
-from .motion import stability_margin
-from .zmp import NonFiniteSample, check_finite
+from .motion import judged_samples, stability_margin
+from .zmp import check_finite
 
 WINDOW = 0.05          # s: the ZMP's running median
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
@@ -61,12 +61,7 @@ def windowed_margin(time: np.ndarray, zmp: np.ndarray, lo: np.ndarray, hi: np.nd
     ``evaluated``: the margin of the ZMP's running median over ``WINDOW`` against the support
     polygon (-inf where no foot supports).  A NaN sample among them is an error naming it; so is a
     window with no sample."""
-    keep = time >= start
-    if evaluated is not None:
-        keep &= np.asarray(evaluated) > 0
-    if not keep.any():
-        raise NonFiniteSample(f"the windowed ZMP margin: no sample after t = {start:.3f} s (the run ended at "
-                              f"t = {time[-1] if len(time) else 0.0:.3f} s)")
+    keep = judged_samples(time, start, evaluated, "the windowed ZMP margin")
     tw = time[keep]
     check_finite(tw, zmp[keep], what)
     windowed = stability_margin(running_median(tw, zmp[keep]), lo[keep], hi[keep])
