@@ -35,6 +35,7 @@ nav:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
       - The two SMA joints: results/sma_joints.md
+      - The speed limit of each actuator model: results/speed_limits.md
       - The fastest walk of each actuator model: results/design.md
       - The design search against the grid: results/design_vs_grid.md
       - Speed benchmarks: results/benchmarks.md

@@ -66,10 +66,10 @@ def table(rows: list[dict]) -> list[str]:
         if r.get("cycle_time_s") is None:
             out.append(f"| {r['name']} | none | | | | | {cmd}: {r['message']} |")
             continue
-        below = "none tried" if r.get("unstable_below_s") is None else f"{r['unstable_below_s']:.2f}"
+        below = "none tried" if r.get("unstable_below_s") is None else f"{r['unstable_below_s']:g}"
         best = "" if r.get("xed_m") is None else f"({r['xed_m'] * 100:g}, {r['xsd_m'] * 100:g})"
         margin = "" if r.get("margin_real_m") is None else f"{r['margin_real_m'] * 1000:.2f}"
-        out.append(f"| {r['name']} | {r['cycle_time_s']:.2f} | {below} | {best} | {margin} | {r.get('tried', '')} | {cmd} |")
+        out.append(f"| {r['name']} | {r['cycle_time_s']:g} | {below} | {best} | {margin} | {r.get('tried', '')} | {cmd} |")
     return out
 
 
@@ -82,8 +82,11 @@ def page(rows: list[dict], commit: str) -> str:
              "filter](../filter.md)). The three share the SMA walker's robot and gait (flat feet, 6 cm steps, "
              "20 % double support, 2.5 steps from rest): the SMA walker's own stiff SMA joint "
              "(`scenarios/sma_walker.yaml`), and the paper's delay and lag models with that gait set on them. "
-             "The fast path is a screen ([the judges against each other](agreement.md)); "
-             "`--set filter.real_trajectory=plant` makes the full co-simulation the judge, at many times the cost.", ""]
+             "The fast path is a screen: a speed limit it finds is worth what its verdicts are, and [the judges "
+             "against each other](agreement.md) gives, per model, the walks it passes that the full co-simulation "
+             "rejects. `--set filter.real_trajectory=plant` makes the "
+             "full co-simulation the judge, at many times the cost. \"none tried\": the shortest cycle time "
+             "searched (3 s) is already stable.", ""]
     return "\n".join(lines + table(rows)) + "\n"
 
 

@@ -124,3 +124,24 @@ def test_the_design_vs_grid_pages_best_grid_point_walks_with_its_margin(tmp_path
     assert sim.returncode == 0, sim.stdout + sim.stderr
     summary = json.loads((tmp_path / "sim" / "summary.json").read_text())["simulation"]
     assert summary["stable"] and summary["margin_m"] * 1000 == pytest.approx(best, abs=0.01)
+
+
+def test_the_speed_limits_page_the_best_pattern_at_each_limit_is_stable():
+    """Each actuator model's row: at the page's speed limit, its best (xed, xsd) is stable by the
+    fast path that judged it (the bisection's verdict at that cycle time, for one candidate)."""
+    import speed_limits
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.scenario import load
+
+    judged = 0
+    for row in rows(ROOT / "docs" / "results" / "speed_limits.md"):
+        name, limit, best = row[0], row[1], row[3]
+        if name not in speed_limits.CASES or limit == "none":
+            continue
+        xed, xsd = (float(v) / 100 for v in re.match(r"\(([-\d.e]+), ([-\d.e]+)\)", best).groups())
+        scenario = load(ROOT / "scenarios" / f"{name}.yaml", speed_limits.CASES[name] + [f"gait.cycle_time={limit}"])
+        result = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, xed, xsd)
+        assert result.status.value == "stable", (name, result.reason)
+        assert result.margin_real_m * 1000 == pytest.approx(float(row[4]), abs=0.01)
+        judged += 1
+    assert judged >= 1
