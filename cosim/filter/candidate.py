@@ -257,7 +257,6 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     # the walk's one verdict: a supporting foot turned past the limit has tipped.  Its reference is
     # the pitch its own (real, lagging) joints give it with the trunk upright, not the plan's at the
     # same instant: the real chain walks the pattern late, and its feet with it
-    m = motion.columns
     upright = {f"foot_{leg}_theta": m[f"foot_{leg}_theta"] - m["trunk_theta"] for leg in LEGS}
     tilt = supporting_foot_tilt(upright, m, pattern.time >= s.run_up)
     if tilt.max_rad > TILT_LIMIT:

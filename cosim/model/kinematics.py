@@ -95,6 +95,15 @@ def segment_positions(body: BodyModel, hip: np.ndarray, trunk: np.ndarray,
     return out
 
 
+def orientations_by_segment(trunk: np.ndarray, legs: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Every segment's orientation by its name (``body.SEGMENT_NAMES``): the trunk's and the legs'."""
+    out = {"trunk": trunk}
+    for leg, angles in legs.items():
+        for part in ("thigh", "shank", "foot"):
+            out[f"{part}_{leg}"] = angles[part]
+    return out
+
+
 def joint_angles(trunk: np.ndarray, legs: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Relative joint angles from segment orientations (see the module's conventions)."""
     out = {}

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
-from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, segment_orientations,
+from .kinematics import (foot_com_local, foot_point, heel_local, joint_angles, orientations_by_segment,
+                         segment_orientations,
                          segment_positions, toe_local)
 from .zmp import GRAVITY, NonFiniteSample, check_finite, instants, phase_starts, stability_margin, zmp_of_segments
 
@@ -110,10 +111,7 @@ def motion_columns(body: BodyModel, time: np.ndarray, hip: np.ndarray, trunk: np
     pos = segment_positions(body, hip, trunk, legs)
     cols: dict[str, np.ndarray] = {"time": time}
     cols.update(joint_angles(trunk, legs))
-    orient = {"trunk": trunk}
-    for leg in LEGS:
-        for part in ("thigh", "shank", "foot"):
-            orient[f"{part}_{leg}"] = legs[leg][part]
+    orient = orientations_by_segment(trunk, legs)
     for name in SEGMENT_NAMES:
         cols[f"{name}_x"], cols[f"{name}_y"] = pos[name]
         cols[f"{name}_theta"] = orient[name]

@@ -33,8 +33,8 @@ pitch, and the ground decides them, sample by sample:
   construction; a consistent motion, such as the plan, never meets them.)
 
 * **Rest**: in a flat-footed double support (the stance foot flat, the rear one not yet lifted)
-  a real chain, out of shape by a hair, cannot keep both soles on the floor, and the centre of
-  mass decides where the robot rests.  While the ZMP (Eq 6, from the poses of the samples before
+  a real chain, out of shape by a hair, cannot keep both soles on the floor, and the ZMP decides
+  where the robot rests.  While the ZMP (Eq 6, from the poses of the samples before
   and the one tried) lies over the soles on the floor, the stance foot stands flat.  Otherwise the
   robot rests on another edge of its soles that leaves none under the floor and has the ZMP over
   it: one end of each foot, or the rear foot flat (it rocks back onto the rear foot while its
@@ -64,7 +64,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import LEGS, SEGMENT_NAMES, BodyModel
-from .kinematics import down, foot_point, heel_local, segment_orientations, segment_positions, toe_local
+from .kinematics import (down, foot_point, heel_local, orientations_by_segment, segment_orientations,
+                         segment_positions, toe_local)
 from .motion import DEFAULT_POLYGON, FLAT, FLAT_FOOT_PITCH, HEEL, SWING, TOE, motion_columns
 from .zmp import phase_starts, zmp_x
 
@@ -113,14 +114,14 @@ class _Chain:
         self.xs = {leg: {name: p[0].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
         self.ys = {leg: {name: p[1].tolist() for name, p in pts.items()} for leg, pts in self.points.items()}
         self.pitches = {leg: p.tolist() for leg, p in self.pitch.items()}
-        # the centre of mass in the same frame: where the robot rests when the chain, out of shape,
-        # cannot keep both feet on the floor
+        # the segments (CoMs, orientations) and the centre of mass in the same frame: the ZMP (Eq 6)
+        # of a pose tried, which decides where the robot rests when the chain, out of shape, cannot
+        # keep both feet on the floor
         segments = segment_positions(body, np.zeros((2, n)), np.zeros(n), legs)
+        orientations = orientations_by_segment(np.zeros(n), legs)
         self.masses, self.inertias = body.masses(), body.inertias()
         self.segments = np.stack([segments[name] for name in SEGMENT_NAMES], axis=-1)  # (2, n, segments)
-        self.orientations = np.stack([np.zeros(n)] + [legs[leg][part] for leg in LEGS for part in
-                                                      ("thigh", "shank", "foot")], axis=-1)
-        assert SEGMENT_NAMES == ("trunk",) + tuple(f"{p}_{leg}" for leg in LEGS for p in ("thigh", "shank", "foot"))
+        self.orientations = np.stack([orientations[name] for name in SEGMENT_NAMES], axis=-1)  # (n, segments)
         com = np.tensordot(self.segments, self.masses, axes=([2], [0])) / self.masses.sum()
         self.com = (com[0].tolist(), com[1].tolist())
 
@@ -305,8 +306,10 @@ class _Walker:
         lowest, before, was_descending = heights[low], self.swing_low, self.descending
         self.swing_low, self.descending = lowest, lowest < before
         rested = None
-        if not self.airborne and self.rear_floor_x is not None and (
-                self.resting is not None or lowest < -TOUCH or (lowest <= LANDING and not self._holds(k, s, swing, hip, theta))):
+        on_floor = not self.airborne and self.rear_floor_x is not None  # the rear foot has not left it
+        # whether the stance foot, flat, holds the robot (its ZMP over the soles on the floor)
+        holds = on_floor and lowest >= -TOUCH and self._rest_state(k, s, swing, hip, theta)[1]
+        if on_floor and (self.resting is not None or lowest < -TOUCH or (lowest <= LANDING and not holds)):
             # the chain presses the rear foot into the floor while the front one stands flat, or
             # holds it a hair above the floor while the ZMP is not over the soles on the floor, or
             # the robot already rests elsewhere (however far the stance foot flat would lift the
@@ -315,14 +318,14 @@ class _Walker:
             # under the floor and the ZMP over it (the front foot tips about an end by the little
             # the chain is out of shape, as the plant's robot settles onto both feet or rocks back)
             rested = self._rest_on_both(k, s, swing, theta, pressed=lowest < -TOUCH)
-            if (rested is None or rested[2] != self.resting) and lowest >= -TOUCH and self._holds(k, s, swing, hip, theta):
+            if (rested is None or rested[2] != self.resting) and holds:
                 rested = None  # the rest it was on has turned over, onto the stance foot flat
             if rested is not None:
                 hip, theta = rested[:2]
                 heights = {p: hip[1] + c.point(swing, p, k, theta)[1] for p in ("heel", "toe")}
                 low = min(heights, key=heights.get)
                 lowest = heights[low]
-        if not self.airborne and self.rear_floor_x is not None and (rested is None or rested[2] != REAR_FLAT):
+        if on_floor and (rested is None or rested[2] != REAR_FLAT):
             self.rear_anchor_x = hip[0] + c.point(swing, self.rear_name, k, theta)[0]
         pair = None if rested is None else rested[2]
         if pair != self.resting:  # the ends resting on the floor change: a new constraint
@@ -399,15 +402,9 @@ class _Walker:
                 xs += [x for _, x in ends] if abs(c.pitches[leg][k] + theta) <= FLAT_FOOT_PITCH else [low[1]]
         return lowest, (min(xs) if xs else math.inf), (max(xs) if xs else -math.inf)
 
-    def _holds(self, k: int, stance: str, rear: str, hip, theta: float) -> bool:
-        """Whether the stance foot, flat, holds the robot: the centre of mass (and the ZMP's lead
-        over it) over the soles resting on the floor (the stance sole, and the rear foot's)."""
-        _, lo, hi = self._resting_span(k, (stance, rear), hip, theta)
-        return lo <= self._zmp(k, hip, theta) <= hi
-
     def _rest_state(self, k: int, stance: str, rear: str, hip, theta: float) -> tuple[bool, bool]:
-        """(on the floor, balanced) for a pose: no sole point below the floor, and the centre of
-        mass (and the ZMP's lead over it) over the soles resting on it."""
+        """(on the floor, balanced) for a pose: no sole point below the floor, and the ZMP over the
+        soles resting on it (for the stance foot flat: whether it holds the robot)."""
         lowest, lo, hi = self._resting_span(k, (stance, rear), hip, theta)
         if lowest < -RESTING:
             return False, False
@@ -437,7 +434,7 @@ class _Walker:
     def _rest_on_both(self, k: int, stance: str, rear: str, flat_theta: float, pressed: bool = True):
         """Where the robot rests when the stance foot, flat, does not hold it (``_rests``): the
         rest it rested on at the last sample while that one stays on the floor and balanced (a
-        rocker does not turn over while its centre of mass stays over the edge it rests on);
+        rocker does not turn over while its ZMP stays over the edge it rests on);
         otherwise, of the balanced ones, the one turning the body least from the stance foot
         flat.  If none is balanced: for a rear foot the chain presses into the floor
         (``pressed``) the line turning least, otherwise None (the robot tips: the ZMP says so)."""

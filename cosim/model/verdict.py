@@ -88,7 +88,7 @@ def foot_tilt(table: dict, motion: dict) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Tilt:
-    max_rad: float   # the largest turn of a supporting foot away from its planned pitch
+    max_rad: float   # the largest turn of a supporting foot away from its reference pitch
     time_s: float
 
 
