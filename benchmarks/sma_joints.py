@@ -5,9 +5,10 @@ on the gait of ``scenarios/sma_walker.yaml``.
 Each case is ``cosim simulate scenarios/sma_walker.yaml`` with the case's overrides (the worm at
 several rated stresses ``actuation.max_stress``, series-spring stiffnesses ``K_t`` and exchange
 steps; the bias-spring joint with the paper's actuation settings).  For each it prints and writes
-whether the robot stands (10 s, released in its start pose), whether it walked the pattern, how far, the walk's verdict, the electrical energy per step
-(one Tc) and the peak current of its joints, the mechanical work they did, and the wires' hottest
-temperature and highest stress.
+whether the robot stands (10 s, released in its start pose), whether it walked the pattern, how
+far, the walk's verdict, the electrical energy per step (one Tc) and the peak current of its
+joints, the mechanical work they did, and the wires' hottest temperature and highest stress; and
+the fast path's verdict on the same pattern with its own account of the electrical energy.
 
 Writes ``docs/results/sma_joints.md`` (its header names this command, the commit, the date and the
 machine).  The rows are journaled in ``--out``/rows.jsonl as they finish: a second run computes only
@@ -41,6 +42,11 @@ def _ankles(key: str, value) -> list[str]:
     return [f"actuators.{j}.{key}={value}" for j in ("ankle_r", "ankle_l")]
 
 
+# the paper's joint (the bias-spring pulley) at the paper's actuation settings, on the walker's gait
+BIAS_SPRING = (_every("fmu", "fmus/SMAJointActuator.fmu") + _every("parameters", "{}")
+               + ["actuation.pulley_radius=0.005", "actuation.max_voltage=18", "actuation.overdrive=3",
+                  "actuation.max_stress=172e6", "actuation.max_wires=100", "plant.communication_step=0.001"])
+
 # (case, what it is, overrides of sma_walker.yaml)
 CASES = [
     ("worm 60 MPa", "the shipped scenario: ankles' series springs 15 N.m/rad", []),
@@ -53,10 +59,7 @@ CASES = [
     ("worm 86 MPa", "rated stress 86 MPa", ["actuation.max_stress=86e6"]),
     ("worm 172 MPa", "rated stress 172 MPa (Flexinol's)", ["actuation.max_stress=172e6"]),
     ("worm 60 MPa, 1 ms", "the FMUs exchanging every 1 ms", ["plant.communication_step=0.001"]),
-    ("bias spring", "the paper's joint, the paper's actuation settings (5 mm pulley, 18 V, 172 MPa)",
-     _every("fmu", "fmus/SMAJointActuator.fmu") + _every("parameters", "{}")
-     + ["actuation.pulley_radius=0.005", "actuation.max_voltage=18", "actuation.overdrive=3",
-        "actuation.max_stress=172e6", "actuation.max_wires=100", "plant.communication_step=0.001"]),
+    ("bias spring", "the paper's joint, the paper's actuation settings (5 mm pulley, 18 V, 172 MPa)", BIAS_SPRING),
 ]
 
 
@@ -82,7 +85,22 @@ def measure(case: str, overrides: list[str]) -> dict:
             "max_temperature_K": column_max((".T_a", ".T_b", ".T_out")),
             "max_stress_Pa": column_max((".sigma_a", ".sigma_b", ".sigma_out")),
             "wires": bundles(s["actuators"]),
+            **fast(overrides),
             "commit": _git_commit()}
+
+
+def fast(overrides: list[str]) -> dict:
+    """The same pattern judged by the fast path (the actuators alone, then the rebuilt chain): its
+    status and its account of the wires' electrical energy per step, beside the co-simulation's."""
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.scenario import load
+
+    scenario = load(SCENARIO, overrides + ["plant.gif=false", "filter.real_trajectory=standalone"])
+    c = scenario["control"]
+    result = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, c["xed"], c["xsd"])
+    energy = [v for v in result.energy_J_per_step.values() if np.isfinite(v)]
+    return {"fast_status": result.status.value, "fast_reason": result.reason,
+            "fast_electrical_J_per_step": float(sum(energy)) if energy else None}
 
 
 def bundles(actuators: dict) -> dict[str, str]:
@@ -120,11 +138,13 @@ def page(rows: list[dict], commit: str) -> str:
              "from rest to rest), in the full co-simulation (PyBullet at 0.25 ms, the actuator FMUs in lockstep). "
              "Energy: the drives' electrical energy into every wire, per step (one Tc, averaged over the run), the "
              "largest current one joint draws, and the positive mechanical work of all six joints per step. "
-             "Limits: the wires' hottest temperature and highest stress over the run.", "",
+             "Limits: the wires' hottest temperature and highest stress over the run. The fast path (`cosim run` "
+             "without `--plant`: each actuator's standalone sibling alone, then the rebuilt chain) judges the same "
+             "pattern; its electrical energy per step is its own account from the siblings' power.", "",
              f"Stands: released in its start pose, the reference held there, it stands {STAND:g} s.", "",
              "| case | stands? | walks? | walked / planned | verdict | electrical per step | peak current | "
-             "mechanical per step | hottest wire | highest stress |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "mechanical per step | hottest wire | highest stress | fast path | fast path's electrical per step |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     by_case = {r["case"]: r for r in rows}
     for case, what, _ in CASES:
         r = by_case.get(case)
@@ -138,7 +158,9 @@ def page(rows: list[dict], commit: str) -> str:
                      f"{verdict} | {fmt(r['electrical_J_per_step'] / 1e3, '{:.1f} kJ')} | "
                      f"{fmt(r['peak_current_A'], '{:.1f} A')} | {fmt(r['mechanical_J_per_step'], '{:.2f} J')} | "
                      f"{fmt(r['max_temperature_K'], '{:.1f} K')} | "
-                     f"{fmt(r['max_stress_Pa'] / 1e6 if r['max_stress_Pa'] is not None else None, '{:.0f} MPa')} |")
+                     f"{fmt(r['max_stress_Pa'] / 1e6 if r['max_stress_Pa'] is not None else None, '{:.0f} MPa')} | "
+                     f"{r['fast_status'].replace('_', ' ')} | "
+                     f"{fmt(r['fast_electrical_J_per_step'] / 1e3 if r['fast_electrical_J_per_step'] is not None else None, '{:.1f} kJ')} |")
     lines += ["", "The sized bundles (per joint: wires x diameter, length, and the worm's ratio):", ""]
     for case, _, _ in CASES:
         r = by_case.get(case)

@@ -1,7 +1,8 @@
 """The speed limit of each actuator model at one gait: ``cosim speed-limit`` (the filter's
 bisection over the cycle time, each cycle time judged by the filter's fast path over the (xed,
-xsd) grid) on the SMA walker (``scenarios/sma_walker.yaml``, the stiff SMA joint) and, at the
-same gait and robot, on the paper's delay and its lag (``scenarios/paper_delay.yaml`` and
+xsd) grid) on the SMA walker (``scenarios/sma_walker.yaml``, the stiff SMA joint), on the same
+robot and gait with the paper's bias-spring SMA joint (``benchmarks/sma_joints.py``'s settings),
+and on the paper's delay and its lag (``scenarios/paper_delay.yaml`` and
 ``scenarios/paper_lag.yaml`` with the walker's gait set on them).
 
 Writes ``docs/results/speed_limits.md`` (its header names this command, the commit, the date and
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 from compare import provenance_line, git_commit, machine
+from sma_joints import BIAS_SPRING
 
 ROOT = Path(__file__).resolve().parents[1]
 WALKER = "sma_walker"
@@ -28,17 +30,20 @@ WALKER = "sma_walker"
 GAIT = ["gait.cycle_time=12.0", "gait.step_length=0.06", "gait.double_support_fraction=0.2", "gait.feet=flat",
         "gait.cycles=2.5", "filter.resolution=0.01"]
 SEARCH = ["filter.speed_limit.min_cycle_time=3.0", "filter.speed_limit.tolerance=0.5"]
-CASES = {"sma_walker": [], "paper_delay": GAIT, "paper_lag": GAIT}
+# case -> (scenario, its overrides)
+CASES = {"sma_walker": ("sma_walker", []), "bias spring": ("sma_walker", BIAS_SPRING),
+         "paper_delay": ("paper_delay", GAIT), "paper_lag": ("paper_lag", GAIT)}
 BEGIN, END = "<!-- speed limits: written by benchmarks/speed_limits.py -->", "<!-- end of the speed limits -->"
 
 
 def command(name: str) -> list[str]:
-    sets = [a for s in CASES[name] + SEARCH for a in ("--set", s)]
-    return ["cosim", "speed-limit", f"scenarios/{name}.yaml", *sets]
+    scenario, overrides = CASES[name]
+    sets = [a for s in overrides + SEARCH for a in ("--set", s)]
+    return ["cosim", "speed-limit", f"scenarios/{scenario}.yaml", *sets]
 
 
 def run(name: str, out: Path, workers: int) -> dict:
-    folder = out / name
+    folder = out / name.replace(" ", "_")
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "cosim", *command(name)[1:], "--out", str(folder),
                            "--workers", str(workers)], cwd=ROOT, capture_output=True, text=True)
@@ -77,9 +82,11 @@ def page(rows: list[dict], commit: str) -> str:
              provenance_line("python benchmarks/speed_limits.py", f"commit {commit}"), "",
              "`cosim speed-limit` bisects the cycle time between 3 s and the scenario's 12 s to within 0.5 s, "
              "each cycle time judged by the filter's fast path over the 4 x 4 (xed, xsd) grid ([the "
-             "filter](../filter.md)). The three share the SMA walker's robot and gait (flat feet, 6 cm steps, "
+             "filter](../filter.md)). The four share the SMA walker's robot and gait (flat feet, 6 cm steps, "
              "20 % double support, 2.5 steps from rest): the SMA walker's own stiff SMA joint "
-             "(`scenarios/sma_walker.yaml`), and the paper's delay and lag models with that gait set on them. "
+             "(`scenarios/sma_walker.yaml`), the paper's bias-spring SMA joint at the paper's actuation settings "
+             "(as on [the two SMA joints' page](sma_joints.md)), and the paper's delay and lag models with that "
+             "gait set on them. "
              "The fast path is a screen: a speed limit it finds is worth what its verdicts are, and [the judges "
              "against each other](agreement.md) gives, per model, the walks it passes that the full co-simulation "
              "rejects. `--set filter.real_trajectory=plant` makes the "
@@ -104,11 +111,11 @@ def main(argv=None) -> None:
     commit = git_commit()
     rows = []
     for name in CASES:
-        saved = args.out / name / "row.json"
+        saved = args.out / name.replace(" ", "_") / "row.json"
         if args.page_only:
             row = json.loads(saved.read_text())
         else:
-            (args.out / name).mkdir(parents=True, exist_ok=True)
+            saved.parent.mkdir(parents=True, exist_ok=True)
             row = run(name, args.out, args.workers)
             row["commit"] = commit
             saved.write_text(json.dumps(row))

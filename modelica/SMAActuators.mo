@@ -235,6 +235,8 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     output Real xi_out(min = 0, max = 1) = xi "martensite fraction";
     output Real sigma_out(unit = "Pa") = sigma "wire stress (Eq 15)";
     output Real V_out(unit = "V", min = 0) = V "drive voltage across each wire";
+    output Real current_out(unit = "A", min = 0) = current "total current of the n wires";
+    output Real power_out(unit = "W", min = 0) = V * current "electrical power the drive delivers to the n wires";
   equation
     der(theta) = omega;
     // Eq 12: I_e theta'' + c_r theta' + tau_g + tau_s = tau_w
@@ -344,6 +346,7 @@ package SMAActuators "Joint actuators of the SMA-driven biped (Tarkesh Esfahani 
     output Real T_b(unit = "K", min = 0) = wire_b.T "temperature of wire_b";
     output Real sigma_a(unit = "Pa") = wire_a.sigma "stress of wire_a (Eq 15)";
     output Real sigma_b(unit = "Pa") = wire_b.sigma "stress of wire_b (Eq 15)";
+    output Real current_out(unit = "A", min = 0) = wire_a.current + wire_b.current "total current of both bundles";
     output Real power_out(unit = "W", min = 0) = wire_a.V * wire_a.current + wire_b.V * wire_b.current "electrical power the drive delivers to both bundles";
   equation
     // the joint's own mode through K_t (its inertia on the stiffness, hundreds of rad/s) is far

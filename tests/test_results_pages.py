@@ -139,7 +139,8 @@ def test_the_speed_limits_page_the_best_pattern_at_each_limit_is_stable():
         if name not in speed_limits.CASES or limit == "none":
             continue
         xed, xsd = (float(v) / 100 for v in re.match(r"\(([-\d.e]+), ([-\d.e]+)\)", best).groups())
-        scenario = load(ROOT / "scenarios" / f"{name}.yaml", speed_limits.CASES[name] + [f"gait.cycle_time={limit}"])
+        file, overrides = speed_limits.CASES[name]
+        scenario = load(ROOT / "scenarios" / f"{file}.yaml", overrides + [f"gait.cycle_time={limit}"])
         result = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, xed, xsd)
         assert result.status.value == "stable", (name, result.reason)
         assert result.margin_real_m * 1000 == pytest.approx(float(row[4]), abs=0.01)

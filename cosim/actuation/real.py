@@ -9,11 +9,14 @@ Eq 12.  What the real joint angles make of the robot's motion is ``model/real_mo
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuInstance, FmuRunError
+from ..model.energy import CURRENT, POWER  # what the drive draws (the SMA siblings report them)
 from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
 from .spec import PREVIEW_ROLES, ActuatorSpec, preview_inputs
 
@@ -25,12 +28,29 @@ LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a co
 SUBSTEP = 1e-3
 
 
+@dataclass(frozen=True)
+class RealJoint:
+    """One joint's run through its actuator alone, at the pattern's samples."""
+
+    theta: np.ndarray                 # rad: the real joint angle
+    power: np.ndarray | None          # W into the drive's wires, where the standalone model reports it
+    current: np.ndarray | None        # A the drive draws, where it reports it
+
+
 def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
                      theta_ref: np.ndarray, tau_load: np.ndarray, step: float, warmup: float,
                      planned: np.ndarray | None = None) -> np.ndarray:
     """Real angle of one joint at ``time`` (the pattern's samples), its actuator under its load
     ``tau_load`` (Eq 12's τ_g), with the sizing's start values ``sized``; ``planned``: the joint
     torque the pattern needs, for a drive that previews it (default: ``tau_load``)."""
+    return joint_run(spec, sized, inertia, time, theta_ref, tau_load, step, warmup, planned).theta
+
+
+def joint_run(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time: np.ndarray,
+              theta_ref: np.ndarray, tau_load: np.ndarray, step: float, warmup: float,
+              planned: np.ndarray | None = None) -> RealJoint:
+    """``joint_trajectory`` with what the drive draws: the standalone model's electrical power and
+    current at ``time`` where it reports them (None otherwise, and for a coupled FMU)."""
     model = spec.standalone or spec.interface
     t_comm = np.arange(0.0, time[-1] + step / 2, step)
     ref = np.interp(t_comm, time, theta_ref)
@@ -45,16 +65,20 @@ def joint_trajectory(spec: ActuatorSpec, sized: dict[str, float], inertia: float
     # before the walk (a warm-up, an initialisation) the previews hold the start's values: a held
     # steady state has no future to lead
     ahead_start = {"theta_ref_ahead": float(theta_ref[0]), "tau_ref_ahead": float(needed[0])}
+    drawn = {}
     if spec.standalone is not None:
-        theta = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead,
-                            ahead_start)
+        theta, drawn = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead,
+                                   ahead_start)
     else:
         theta = _coupled(spec, start, inertia, ref, load, step, ahead, ahead_start)
     bad = np.flatnonzero(~np.isfinite(theta))
     if len(bad):  # a NaN or an infinity from the FMU: say which, not where the spline chokes on it
         raise FmuRunError(f"{model.path} (instance real): the joint angle of {spec.joint} is not finite "
                           f"({theta[bad[0]]}) at t = {t_comm[bad[0]]:.6g} s")
-    return CubicSpline(t_comm, theta)(time)
+    # the power is read at the communication points, where the drive switches: sampled, not
+    # splined, so a switched heating pulse keeps its area
+    at = (lambda name: np.interp(time, t_comm, drawn[name]) if name in drawn else None)
+    return RealJoint(CubicSpline(t_comm, theta)(time), at(POWER), at(CURRENT))
 
 
 def _is_parameter(model, name: str) -> bool:
@@ -64,16 +88,18 @@ def _is_parameter(model, name: str) -> bool:
 
 def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
                 step: float, warmup: float, theta0: float, ahead: dict[str, np.ndarray],
-                ahead_start: dict[str, float]) -> np.ndarray:
-    """The standalone model (Eq 12 inside the FMU), warmed in the start pose first."""
+                ahead_start: dict[str, float]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The standalone model (Eq 12 inside the FMU), warmed in the start pose first: the joint
+    angle at each communication point, and the drive's power and current where it reports them."""
     if _is_parameter(model, "I_e"):
         start["I_e"] = inertia
     if model.variables["theta"].start is not None:  # a state (not a delayed output): the joint starts in its pose
         start["theta"] = theta0
     previews = preview_inputs(model)
     inputs = ["theta_ref", "tau_load"] + previews
-    inst = FmuInstance(model, "real", inputs, ["theta"], start, kind=spec.kind, max_step=min(step, SUBSTEP))
-    theta = np.zeros_like(ref)
+    drawn = [n for n in (POWER, CURRENT) if n in model.variables and model.variables[n].causality == "output"]
+    inst = FmuInstance(model, "real", inputs, ["theta"] + drawn, start, kind=spec.kind, max_step=min(step, SUBSTEP))
+    out = np.zeros((len(ref), 1 + len(drawn)))
     try:
         inst.reset()
         # held in the start pose while the wire warms, the previews at the start's values
@@ -82,16 +108,16 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
         rows = np.column_stack([ref, load] + [ahead[r] for r in previews])
         batch = InstanceBatch.of_one(inst)
         if batch is not None:  # the loop below, made from C (fmi/batch.py)
-            theta[:] = batch.series(rows, step)[:, 0]
+            out[:] = batch.series(rows, step)
         else:
             for k, row in enumerate(rows):
                 inst.input_values[:] = row
                 inst.set_inputs()
-                theta[k] = inst.outputs()[0]
+                out[k] = inst.outputs()
                 inst.step(step, push_inputs=False)
     finally:
         inst.close()
-    return theta
+    return out[:, 0], {name: out[:, 1 + i] for i, name in enumerate(drawn)}
 
 
 def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,

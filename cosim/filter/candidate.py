@@ -24,16 +24,17 @@ from pathlib import Path
 import numpy as np
 
 from ..actuation.load import eq12_inertia, eq12_load_torque
-from ..actuation.real import joint_trajectory
+from ..actuation.real import joint_run
 from ..actuation.sizing import SizingError, size_actuators, sized_parameters, sustained_torque
 from ..actuation.spec import ActuatorSpec, actuator_specs
 from ..errors import UserError
 from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS, LEGS
+from ..model.energy import CURRENT, POWER, joint_energy
 from ..model.kinematics import UnreachableError
 from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, supporting_foot_tilt, windowed_margin
-from ..model.zmp import NonFiniteSample
+from ..model.zmp import NonFiniteSample, second_derivative
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
 from ..model.trajectory import PatternError
@@ -82,8 +83,9 @@ class CandidateResult:
     max_slip_m: float = NAN          # the largest slide of the feet over one double support (fast path)
     max_torque_Nm: dict[str, float] = field(default_factory=_per_joint)
     response_time_s: dict[str, float] = field(default_factory=_per_joint)
-    # what the walk cost (cosim.model.energy), measured in the full co-simulation: each joint's
-    # electrical energy per step and peak current (the SMA FMUs report them), its mechanical work
+    # what the walk cost (cosim.model.energy), by the real stage that ran (the full co-simulation,
+    # or the actuators alone on the fast path): each joint's electrical energy per step and peak
+    # current (the SMA FMUs report them), its mechanical work
     energy_J_per_step: dict[str, float] = field(default_factory=_per_joint)
     peak_current_A: dict[str, float] = field(default_factory=_per_joint)
     work_J_per_step: dict[str, float] = field(default_factory=_per_joint)
@@ -213,11 +215,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
             sim = cosimulate(s, pattern, ctx.specs, Path(tmp), parameters, table)
         run = sim.run
         detail.run = run
-        nan = (lambda v: NAN if v is None else v)
-        for j, e in sim.energy.items():
-            result.energy_J_per_step[j] = nan(e.electrical_J_per_step)
-            result.peak_current_A[j] = nan(e.peak_current_A)
-            result.work_J_per_step[j] = nan(e.mechanical_J_per_step)
+        _record_energy(sim.energy, result)
         if not run.result.completed:
             result.lasted_fraction = min(1.0, run.result.time / float(pattern.time[-1]))
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
@@ -232,13 +230,25 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     h = f["torque_time_step"]
     dt = float(pattern.time[1] - pattern.time[0])
     real = {}
+    # what the drives draw, in the plant trace's names (one instance per joint here), for
+    # model.energy's one account of it
+    drawn: dict[str, np.ndarray] = {"time": pattern.time}
     for j in JOINTS:
         # Eq 12 against the load the sizing assumed (the sustained torque, contact spikes
         # averaged out)
         sustained = np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
         load = eq12_load_torque(sustained, inertia[j], pattern.columns[j], dt)
-        real[j] = joint_trajectory(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
-                                   pattern.columns[j], load, f["standalone_step"], WARMUP, planned=sustained)
+        run = joint_run(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
+                        pattern.columns[j], load, f["standalone_step"], WARMUP, planned=sustained)
+        real[j] = run.theta
+        # the actuator's torque on its real joint is Eq 12's I_e θ̈ + τ_g (its damping term is
+        # the joint's own loss)
+        drawn[f"tau_{j}"] = inertia[j] * second_derivative(run.theta, dt) + load
+        drawn[f"{j}_rate"] = np.gradient(run.theta, dt)
+        for name, series in ((POWER, run.power), (CURRENT, run.current)):
+            if series is not None:
+                drawn[f"{j}.{name}"] = series
+    _record_energy(joint_energy(drawn, {j: j for j in JOINTS}, s.gait.cycle_time), result)
     e = s.scenario["evaluation"]
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])
@@ -265,6 +275,16 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     if motion.max_slip > SLIP_LIMIT:  # the walk's one verdict (model.verdict): a foot that slides has slipped
         raise _Stop(Status.UNSTABLE_REAL, f"the real chain slides the feet {motion.max_slip * 1000:.1f} mm over a double "
                                           f"support (limit {SLIP_LIMIT * 1000:g} mm)")
+
+
+def _record_energy(energy: dict, result: CandidateResult) -> None:
+    """Each joint's electrical energy per step, peak current and mechanical work per step
+    (model.energy) into the surface row; NaN where the actuator reports none."""
+    nan = (lambda v: NAN if v is None else v)
+    for j, e in energy.items():
+        result.energy_J_per_step[j] = nan(e.electrical_J_per_step)
+        result.peak_current_A[j] = nan(e.peak_current_A)
+        result.work_J_per_step[j] = nan(e.mechanical_J_per_step)
 
 
 # ---------------------------------------------------------------- one candidate

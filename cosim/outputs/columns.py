@@ -59,11 +59,13 @@ RULES: list[tuple[str, str, str, str]] = [
     ("max_slip_m", "m", "largest slide of the feet over one double support (fast path)", "filter"),
     (f"max_torque_{_J}_Nm", "N.m", "largest torque of joint {j} in ideal tracking", "filter"),
     (f"response_time_{_J}_s", "s", "Eq 17's response time of joint {j}'s sized wire", "sizing"),
-    (f"energy_{_J}_J_per_step", "J", "electrical energy into joint {j}'s wires per step (one Tc), full co-simulation "
-     "(NaN on the fast path, or for an FMU that reports no power_out)", "cosim.model.energy"),
-    (f"peak_current_{_J}_A", "A", "largest current joint {j}'s drive draws, full co-simulation", "cosim.model.energy"),
-    (f"work_{_J}_J_per_step", "J", "positive mechanical work of joint {j}'s actuator per step, full co-simulation",
+    (f"energy_{_J}_J_per_step", "J", "electrical energy into joint {j}'s wires per step (one Tc), by the real stage "
+     "that ran: the full co-simulation, or on the fast path the standalone actuator (NaN for an FMU that reports no "
+     "power_out)", "cosim.model.energy"),
+    (f"peak_current_{_J}_A", "A", "largest current joint {j}'s drive draws, by the real stage that ran",
      "cosim.model.energy"),
+    (f"work_{_J}_J_per_step", "J", "positive mechanical work of joint {j}'s actuator per step, by the real stage that "
+     "ran (on the fast path from Eq 12's torque I_e θ̈ + τ_g at the real joint's rate)", "cosim.model.energy"),
     # trials.csv and pareto.csv of cosim design (the sampled keys' columns take their key's unit)
     ("number", "1", "the trial's number in the study", "design"),
     ("state", "1", "Optuna's state of the trial (complete, fail, running)", "design"),
