@@ -6,6 +6,7 @@ wire's elastic compliance through the worm, and the same equations written again
 
 from __future__ import annotations
 
+import ctypes
 import math
 import sys
 from pathlib import Path
@@ -179,6 +180,66 @@ def test_the_worm_joint_matches_solve_ivp_over_a_move_a_hold_and_a_reversal(worm
     # the walk it took: to the target within the band, held, reversed
     assert worm_reference[600, 0] == pytest.approx(0.15 - 0.0005, abs=0.0025)
     assert worm_reference[-1, 0] == pytest.approx(-0.15 - 0.0005, abs=0.0025)
+
+
+def test_the_worm_fmus_equations_match_solve_ivp_to_1e6_of_the_range(worm_reference):
+    # the FMU's own equations, integrated as accurately as the reference: its Model Exchange
+    # interface (fmpy's FMU2Model, its derivatives and outputs) under solve_ivp (DOP853, 1e-10),
+    # against tests/sma_reference.py's equations under the same.  This separates the equations
+    # from the integrator: the RK4 of the Co-Simulation interface converges at first order through
+    # the gates and the stick-slip switch (the test above), this one agrees to the tolerance
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    md = read_model_description(str(STANDALONE))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    unzipped = extract(str(STANDALONE))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="worm-me")
+    inputs = [refs[n] for n in ("theta_ref", "theta_ref_ahead", "tau_ref_ahead", "tau_load")]
+    outputs = [refs[n] for n in ("theta", "T_a", "T_b")]
+    states = len(md.derivatives)
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        start = pair()
+        fmu.setReal([refs[n] for n in start], list(start.values()))
+        fmu.enterInitializationMode()
+        fmu.setReal(inputs, [STEPS[0][0], STEPS[0][0], STEPS[0][1], STEPS[0][1]])
+        fmu.exitInitializationMode()
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        buf = (ctypes.c_double * states)()
+        fmu.getContinuousStates(buf, states)
+        x = np.array(buf[:])
+
+        def at(t, state):
+            fmu.setTime(t)
+            fmu.setContinuousStates((ctypes.c_double * states)(*state), states)
+
+        def rhs(t, state):
+            at(t, state)
+            dx = (ctypes.c_double * states)()
+            fmu.getDerivatives(dx, states)
+            return np.array(dx[:])
+
+        rows, clock = [], 0.0
+        for ref, load, duration in STEPS:
+            fmu.setReal(inputs, [ref, ref, load, load])
+            times = clock + np.arange(1, int(round(duration / 0.01)) + 1) * 0.01
+            sol = solve_ivp(rhs, (clock, clock + duration), x, method="DOP853", rtol=1e-10, atol=1e-10,
+                            t_eval=times, max_step=1e-3)
+            assert sol.success
+            for t, state in zip(sol.t, sol.y.T):
+                at(t, state)
+                rows.append(fmu.getReal(outputs))
+            x, clock = sol.y[:, -1], clock + duration
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    trace = np.array(rows)
+    error = (np.abs(trace - worm_reference).max(axis=0) / np.ptp(worm_reference, axis=0)).max()
+    assert error < 1e-6, error
 
 
 def test_the_worm_sizing_carries_the_torque_through_the_worm_and_covers_the_range():
