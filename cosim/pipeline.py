@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .actuation.sizing import JointSizing, size_actuators, sized_parameters
+from .actuation.sizing import JointSizing, size_actuators, sized_parameters, sizes_wires
 from .actuation.spec import actuator_specs
 from .errors import UserError
 from .master.runs import Run, pattern_torques, simulate_pattern, steps_per_sample
@@ -149,7 +149,7 @@ def simulate(scenario, out: Path, xed: float | None = None, xsd: float | None = 
 def _sizing(s: Setup, pattern: Pattern, specs) -> tuple[dict[str, JointSizing], dict | None, dict | None]:
     """The wire actuators sized from the pattern's ideal-tracking torques (when any joint has
     one), and those torques (the drives' torque preview)."""
-    if s.scenario["actuation"]["sizing"] != "auto" or not any(spec.wire_parameters for spec in specs.values()):
+    if not sizes_wires(s.scenario["actuation"], specs):
         return {}, None, None
     result, torques = pattern_torques(s, pattern)
     if not result.completed:

@@ -90,6 +90,42 @@ def test_plant_mode_candidate_equals_a_cosim_simulate_run(tmp_path):
         assert (row.status == "stable") == sim["stable"]
 
 
+def test_a_plant_candidate_with_no_wire_to_size_runs_the_co_simulation_alone(monkeypatch, tmp_path):
+    # DC joints: nothing to size and no wire drive to preview the torque, so the plant stage is the
+    # candidate's one PyBullet run, as `cosim simulate` runs it (an ideal-tracking run first would
+    # fail this test), and the walk's own torques are its largest; the same walk and margin
+    import cosim.filter.candidate as candidate
+
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml",
+                    ["gait.cycle_time=6", "gait.step_length=0.06", "gait.double_support_fraction=0.2",
+                     "gait.feet=flat", "gait.cycles=1.5", "filter.real_trajectory=plant", "plant.gif=false"])
+
+    def no_ideal_tracking(*_):
+        raise AssertionError("an ideal-tracking run before the co-simulation")
+
+    monkeypatch.setattr(candidate, "pattern_torques", no_ideal_tracking)
+    row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.02, 0.01)
+    assert row.status in (Status.STABLE, Status.UNSTABLE_REAL), row.reason
+    assert row.timing["torques_s"] == 0.0
+    sim = simulate(scenario, tmp_path / "sim", 0.02, 0.01)["simulation"]
+    assert row.margin_real_m == pytest.approx(sim["margin_m"], abs=1e-12)
+    table = pd.read_csv(tmp_path / "sim" / "simulation.csv")
+    for j in JOINTS:
+        assert 0 < row.max_torque_Nm[j] <= table[f"tau_{j}"].abs().max() * (1 + 1e-9), j  # the CSV keeps 10 digits
+
+
+def test_a_fall_of_such_a_candidate_is_the_gaits_where_ideal_tracking_falls_too():
+    # the paper's heel-to-toe support calls the paper's best at Tc 12 stable, and ideal tracking
+    # falls (docs/judges.md): with DC joints the co-simulation runs first and falls, and the
+    # ideal-tracking run made after it says the gait fell, as when that run came first
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml", ["gait.cycle_time=12", "evaluation.support_polygon=feet",
+                                                          "filter.real_trajectory=plant", "plant.gif=false"])
+    row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, scenario.xed, scenario.xsd)
+    assert row.status is Status.TRACKING_FAILED and row.reason.startswith("ideal tracking: fallen"), row.reason
+    assert row.timing["actuators_s"] > 0 and row.timing["torques_s"] > 0  # both ran
+    assert 0 < row.lasted_fraction < 1
+
+
 # ---------------------------------------------------------------- verdicts
 
 def test_a_far_too_short_cycle_time_ends_with_the_too_fast_verdict(tmp_path):

@@ -346,6 +346,13 @@ def _default_material() -> Material:
 
 # ---------------------------------------------------------------- a scenario's actuators
 
+def sizes_wires(actuation: dict, specs: dict[str, ActuatorSpec]) -> bool:
+    """Whether the scenario sizes any wire (``actuation.sizing: auto`` and a joint whose FMU models
+    one).  Only then does a co-simulation need the pattern's ideal-tracking torques first: Eq 18's
+    M_max, and the wire drives' torque preview."""
+    return actuation["sizing"] == "auto" and bool(wire_joints(specs))
+
+
 def size_actuators(setup, table: dict[str, np.ndarray], specs: dict[str, ActuatorSpec]) -> dict[str, "JointSizing | WormSizing"]:
     """The sizing of every joint whose FMU models a wire (``actuation.sizing: auto``), from the
     ideal-tracking torque table (time, ``tau_<joint>``, ``<joint>_ref``)."""

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..actuation.load import eq12_inertia, eq12_load_torque
 from ..actuation.real import joint_run
-from ..actuation.sizing import SizingError, size_actuators, sized_parameters, sustained_torque
+from ..actuation.sizing import SizingError, size_actuators, sized_parameters, sizes_wires, sustained_torque
 from ..actuation.spec import ActuatorSpec, actuator_specs
 from ..errors import UserError
 from ..fmi.instance import FmuRunError
@@ -216,6 +216,12 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         run = sim.run
         detail.run = run
         _record_energy(sim.energy, result)
+        if table is None:  # no ideal-tracking run before it: the largest torques the walk took
+            detail.torques = run.table
+            walked = np.asarray(run.table["time"]) >= s.run_up
+            if walked.any():
+                result.max_torque_Nm = {j: float(np.max(np.abs(np.asarray(run.table[f"tau_{j}"])[walked])))
+                                        for j in JOINTS}
         if not run.result.completed:
             result.lasted_fraction = min(1.0, run.result.time / float(pattern.time[-1]))
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
@@ -319,10 +325,29 @@ def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, keep_det
 
 def _evaluate(ctx: Context, result: CandidateResult) -> CandidateDetail:
     clock = _Clock(result.timing)
+    s = ctx.setup
     with clock("pattern_s"):
-        pattern = pattern_stage(ctx.setup, result)
+        pattern = pattern_stage(s, result)
+    if s.scenario["filter"]["real_trajectory"] == "plant" and not sizes_wires(s.scenario["actuation"], ctx.specs):
+        # nothing to size and no wire drive to preview the torque: the co-simulation is the first
+        # run, as `cosim simulate` runs it, and its own torques are the joints' (real_stage)
+        detail = CandidateDetail(pattern=pattern, torques=None, sizing={})
+        try:
+            with clock("actuators_s"):
+                real_stage(ctx, pattern, None, {}, detail, result)
+        except _Stop as stop:
+            if stop.status is not Status.FALLEN:
+                raise
+            # a fall is the gait's where ideal tracking falls too (tracking_failed, as when that
+            # run comes first): the run that tells which, made only for a walk that fell
+            walked = dict(result.max_torque_Nm)
+            with clock("torques_s"):
+                torque_stage(s, pattern, result)
+            result.max_torque_Nm = walked  # the walk's own, as for a walk that did not fall
+            raise
+        return detail
     with clock("torques_s"):
-        table = torque_stage(ctx.setup, pattern, result)
+        table = torque_stage(s, pattern, result)
     with clock("sizing_s"):
         sizing, parameters = sizing_stage(ctx, table, result)
     detail = CandidateDetail(pattern=pattern, torques=table, sizing=sizing)

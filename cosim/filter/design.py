@@ -10,7 +10,9 @@ A trial is one configuration: the scenario with the values the sampler chose for
 3. with ``design.screen: fast``, the filter's fast path (``fast``);
 4. the full co-simulation (``plant``): first the pattern's ideal tracking, whose torques size
    the actuators (a fall there is ``ideal``: no actuator can walk that gait), then the actuators
-   in the loop, judged by the walk's one verdict (``cosim.model.verdict``), and for
+   in the loop; for actuators with no wire to size, the actuators in the loop first, and ideal
+   tracking only after a fall, to tell ``ideal`` from ``plant`` (``filter.candidate``).  Judged
+   by the walk's one verdict (``cosim.model.verdict``), and for
    wire actuators every traced temperature at or below the limit and every stress at or below
    the rated one.  Only a trial that passes it is *feasible* and enters the Pareto front.
 

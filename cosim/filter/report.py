@@ -108,5 +108,8 @@ def _write_best(folder: Path, s, best: CandidateResult, d: CandidateDetail, summ
 
         files.write_csv(folder / "simulation.csv", pd.DataFrame(d.run.table),
                         fmu_columns_of(actuator_specs(s.scenario["actuators"])))
-    files.write_figure(folder / "torques.png", figures.torques_figure(torques, JOINTS, title + " (ideal tracking)"))
+    # the ideal-tracking torques, or the walk's own where the co-simulation ran without them
+    # (candidate._evaluate: no wire to size)
+    measured = "(co-simulation)" if d.run is not None and torques is d.run.table else "(ideal tracking)"
+    files.write_figure(folder / "torques.png", figures.torques_figure(torques, JOINTS, f"{title} {measured}"))
     write_pattern_outputs(folder, s, pattern, xed, xsd, {"filter": summary["best"]})

@@ -57,7 +57,8 @@ RULES: list[tuple[str, str, str, str]] = [
     ("margin_real_m", "m", "the real motion's windowed ZMP margin (a 50 ms running median) after the run-up, as the walk's one verdict takes it", "filter"),
     ("min_sole_height_m", "m", "lowest sole corner of the real motion", "filter"),
     ("max_slip_m", "m", "largest slide of the feet over one double support (fast path)", "filter"),
-    (f"max_torque_{_J}_Nm", "N.m", "largest torque of joint {j} in ideal tracking", "filter"),
+    (f"max_torque_{_J}_Nm", "N.m", "largest torque of joint {j} in ideal tracking after the run-up (with --plant and "
+     "no wire to size, in the co-simulation, which then runs without an ideal-tracking run first)", "filter"),
     (f"response_time_{_J}_s", "s", "Eq 17's response time of joint {j}'s sized wire", "sizing"),
     (f"energy_{_J}_J_per_step", "J", "electrical energy into joint {j}'s wires per step (one Tc), by the real stage "
      "that ran: the full co-simulation, or on the fast path the standalone actuator (NaN for an FMU that reports no "
