@@ -6,14 +6,15 @@ grid whose plan is stable, and keeps the best windowed margin.  The search (``co
 runs in chunks of trials, each chunk a ``--resume`` of the study, until a walk's margin is within
 1 mm of the grid's best or it has co-simulated as many candidates as the grid did.  Its count is
 the number of trials that reached the full co-simulation up to and including that walk.  Several
-seeds, as a search is random, for each of the two samplers (multivariate TPE and NSGA-II); goal:
-at most a third of the grid's count.
+seeds, as a search is random, for each sampler: multivariate TPE after Optuna's default 10
+random trials, TPE after 4 (``design.startup_trials``: twice the space's two keys), and
+NSGA-II; goal: at most a third of the grid's count.
 
 Prints the counts and writes ``docs/results/design_vs_grid.md`` (the command, the commit, the date
 and the machine in its header).  Asserts nothing (a benchmark).
 
     python benchmarks/design_vs_grid.py [--scenario paper_dc] [--tc 6] [--ds 0.06] [--dsf 0.2] [--feet flat]
-                                        [--resolution 0.005] [--seeds 1 2 3] [--samplers tpe nsga2] [--chunk 3]
+                                        [--resolution 0.005] [--seeds 1 2 3] [--samplers tpe tpe:4 nsga2] [--chunk 3]
                                         [--out out/design_vs_grid]
 """
 
@@ -63,17 +64,19 @@ def grid(scenario: str, over: list[str], out: Path) -> dict:
 def search(scenario: str, over: list[str], half: float, sampler: str, seed: int, target: float, cap: int, chunk: int,
            out: Path) -> dict:
     """Chunks of trials until a walk reaches the target margin or the co-simulations reach the cap."""
-    folder = out / f"search_{sampler}_seed{seed}"
+    label = sampler.replace(":", "_startup")
+    folder = out / f"search_{label}_seed{seed}"
     shutil.rmtree(folder, ignore_errors=True)
     space = {"control.xed": {"low": 0.0, "high": half}, "control.xsd": {"low": 0.0, "high": half}}
+    name, _, startup = sampler.partition(":")  # "tpe:4": TPE after 4 random trials (design.startup_trials)
     sets = over + [f"design.space={json.dumps(space)}", f"design.seed={seed}", "design.screen=plan",
-                   f"design.sampler={sampler}"]
+                   f"design.sampler={name}"] + ([f"design.startup_trials={int(startup)}"] if startup else [])
     start = time.perf_counter()
     trials = pd.DataFrame()
     resume: list[str] = []
     while True:
         cosim(["design", scenario, "--out", str(folder), "--trials", str(chunk), "--workers", "1", "--quiet",
-               *resume, *[x for o in sets for x in ("--set", o)]], out / f"search_{sampler}_seed{seed}.log")
+               *resume, *[x for o in sets for x in ("--set", o)]], out / f"search_{label}_seed{seed}.log")
         resume = ["--resume"]
         trials = pd.read_csv(folder / "trials.csv").sort_values("number")
         judged = trials[trials.stage.isin(["plant", "feasible"])].reset_index(drop=True)
@@ -96,7 +99,8 @@ def page(args, g: dict, runs: list[dict], commit: str) -> str:
              f"at {args.resolution * 100:g} cm (`cosim run --plant`); the search is `cosim design` over xed and xsd "
              f"in [0, Ds/2] with the plan as its screen, one worker, in chunks of {args.chunk} trials. A search's count "
              "is the full co-simulations it ran up to its first walk within 1 mm of the grid's best margin. Goal: at "
-             "most a third of the grid's count.", "",
+             "most a third of the grid's count. Samplers: `tpe` is multivariate TPE after Optuna's default 10 random "
+             "trials, `tpe:N` the same after N (`--set design.startup_trials=N`), `nsga2` NSGA-II.", "",
              f"- grid: {g['points']} points, {g['cosimulated']} co-simulated (the others planned unstable or "
              f"unreachable), {g['stable']} stable; best margin {g['best_m'] * 1000:.2f} mm at (xed, xsd) = "
              f"({g['best_at'][0] * 100:.2g}, {g['best_at'][1] * 100:.2g}) cm; {g['wall_s']:.0f} s with 2 workers",
@@ -129,7 +133,8 @@ def main() -> None:
     ap.add_argument("--cycles", type=float, default=2.0)
     ap.add_argument("--resolution", type=float, default=0.005)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
-    ap.add_argument("--samplers", nargs="+", default=["tpe", "nsga2"], choices=["tpe", "nsga2"])
+    ap.add_argument("--samplers", nargs="+", default=["tpe", "tpe:4", "nsga2"],
+                    help="tpe, nsga2, or tpe:N (TPE after N random trials, design.startup_trials)")
     ap.add_argument("--chunk", type=int, default=3)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "design_vs_grid")
     ap.add_argument("--page", type=Path, default=PAGE)

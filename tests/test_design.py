@@ -227,3 +227,15 @@ def test_energy_per_metre_is_the_wires_power_integrated_over_the_distance():
     assert math.isnan(_energy_per_metre({"time": t}, 0.5, specs))
     assert reports_power(specs)
     assert not reports_power(actuator_specs(load(ROOT / "scenarios" / "paper_lag.yaml")["actuators"]))
+
+
+def test_the_startup_trials_reach_tpe_and_a_bad_count_is_one_line(tmp_path):
+    # design.startup_trials: TPE's random start (Optuna's own default where it is unset); 0 is
+    # refused with the key named, before any study exists
+    from cosim.filter.design import _sampler
+
+    assert _sampler("tpe", 1, 4)._n_startup_trials == 4
+    assert _sampler("tpe", 1)._n_startup_trials == 10  # Optuna's default
+    r = cosim("design", ROOT / "scenarios" / "paper_dc.yaml", "--out", tmp_path / "o", "--trials", 1,
+              "--set", "design.startup_trials=0")
+    assert r.returncode == 2 and "design.startup_trials" in r.stderr and not (tmp_path / "o").exists()

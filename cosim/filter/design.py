@@ -307,12 +307,15 @@ def _storage(out: Path):
     return optuna.storages.RDBStorage(storage_url(out), heartbeat_interval=HEARTBEAT, grace_period=3 * HEARTBEAT)
 
 
-def _sampler(name: str, seed: int | None):
+def _sampler(name: str, seed: int | None, startup: int | None = None):
     import optuna
 
     if name == "nsga2":
         return optuna.samplers.NSGAIISampler(seed=seed)
-    return optuna.samplers.TPESampler(seed=seed, multivariate=True)
+    # startup: the random trials before TPE models the study (design.startup_trials; Optuna's own
+    # default where the scenario leaves it unset)
+    extra = {} if startup is None else {"n_startup_trials": int(startup)}
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True, **extra)
 
 
 def _objectives(energy: bool) -> list[str]:
@@ -414,7 +417,8 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     _quiet(optuna)
     name = f"{scenario['name']}-design"
     study = optuna.create_study(study_name=name, storage=_storage(out), load_if_exists=resume,
-                                directions=[DIRECTIONS[k] for k in names], sampler=_sampler(d["sampler"], d["seed"]))
+                                directions=[DIRECTIONS[k] for k in names],
+                                sampler=_sampler(d["sampler"], d["seed"], d["startup_trials"]))
     if resume and list(study.metric_names or names) != names:
         raise DesignError(f"--resume: the study in {out} has objectives {study.metric_names}, not {names}")
     study.set_metric_names(names)
@@ -432,13 +436,13 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     # startup trials again)
     seeds = [None if d["seed"] is None else d["seed"] + 7919 * done_before + i for i in range(workers)]
     if executor == "dask":
-        _on_dask(scheduler, out, args[1:], shares, [(d["sampler"], seed) for seed in seeds], limit, study,
+        _on_dask(scheduler, out, args[1:], shares, [(d["sampler"], seed, d["startup_trials"]) for seed in seeds], limit, study,
                  done_before, total, progress)
     else:
         context = mp.get_context("fork")
         # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
         # with this process all the same)
-        procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i]), limit))
+        procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i], d["startup_trials"]), limit))
                  for i in range(workers)]
         for p in procs:
             p.start()
