@@ -66,12 +66,17 @@ def provenance_line(command: str, at: str) -> str:
             "Do not edit by hand: run the command again.")
 
 
+# what the benchmarks write: a change there is a result, not a change of the code being measured
+GENERATED = (":(exclude)docs/results", ":(exclude)README.md")
+
+
 def git_commit() -> str:
-    """The commit of the code being measured, "+changes" if the work tree differs from it."""
+    """The commit of the code being measured, "+changes" if the work tree differs from it
+    (outside the results pages and the README, which the benchmarks themselves write)."""
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *GENERATED],
+                               cwd=ROOT, capture_output=True, text=True).stdout.strip()
         return out.stdout.strip() + ("+changes" if dirty else "") if out.returncode == 0 else "unknown"
     except OSError:
         return "unknown"

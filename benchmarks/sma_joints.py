@@ -11,10 +11,13 @@ joints, the mechanical work they did, and the wires' hottest temperature and hig
 the fast path's verdict on the same pattern with its own account of the electrical energy.
 
 Writes ``docs/results/sma_joints.md`` (its header names this command, the commit, the date and the
-machine).  The rows are journaled in ``--out``/rows.jsonl as they finish: a second run computes only
-what is missing.  Asserts nothing (a benchmark).
+machine) and the README's block that sets the two joints side by side.  The rows are journaled
+in ``--out``/rows.jsonl as they finish: a second run computes only what is missing (a row of
+other code is measured again; ``--page-only`` writes the page and the block from the journal's
+rows as they are, naming their commits).  Asserts nothing (a benchmark).
 
     python benchmarks/sma_joints.py [--workers 2] [--out out/sma_joints] [--page docs/results/sma_joints.md]
+                                    [--page-only]
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from compare import provenance_line, git_commit as _git_commit
+from compare import machine, provenance_line, git_commit as _git_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "sma_walker.yaml"
@@ -169,19 +172,50 @@ def page(rows: list[dict], commit: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+BEGIN, END = "<!-- sma joints: written by benchmarks/sma_joints.py -->", "<!-- end of the sma joints -->"
+SIDE_BY_SIDE = {"worm 60 MPa": "stiff: antagonistic wires on a self-locking worm (`scenarios/sma_walker.yaml`)",
+                "bias spring": "the paper's: a wire against a bias spring, the paper's actuation settings"}
+
+
+def readme_block(rows: list[dict], commits: str) -> str:
+    """The two joint designs side by side, the shipped walker's case and the paper's joint."""
+    by_case = {r["case"]: r for r in rows}
+    lines = [BEGIN, "", "| SMA joint | stands 10 s? | walks the pattern? | verdict | electrical per step | peak current "
+             "| mechanical per step |", "|---|---|---|---|---|---|---|"]
+    for case, what in SIDE_BY_SIDE.items():
+        r = by_case.get(case)
+        if r is None:
+            continue
+        stood = "yes" if r["stands"] else f"no, falls at {r['stand_end_s']:.2f} s"
+        walks = f"no, falls at {r['end_time_s']:.1f} s" if r["fallen"] else "yes"
+        lines.append(f"| {what} | {stood} | {walks} | {'stable' if r['stable'] else 'unstable'} | "
+                     f"{r['electrical_J_per_step'] / 1e3:.1f} kJ | {r['peak_current_A']:.1f} A | "
+                     f"{r['mechanical_J_per_step']:.2f} J |")
+    lines += ["", f"Written by `python benchmarks/sma_joints.py` at commit {commits}, {machine()}; every case, the "
+              "sized bundles and the fast path's account: [docs/results/sma_joints.md](docs/results/sma_joints.md).",
+              "", END]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "sma_joints")
     ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "sma_joints.md")
+    ap.add_argument("--readme", type=Path, default=ROOT / "README.md", help="the README whose block is rewritten")
+    ap.add_argument("--page-only", action="store_true", help="write the page and the block from the journal")
     args = ap.parse_args(argv)
     commit = _git_commit()
     args.out.mkdir(parents=True, exist_ok=True)
     journal = args.out / "rows.jsonl"
     rows = [json.loads(x) for x in journal.read_text().splitlines()] if journal.is_file() else []
-    rows = [r for r in rows if r["commit"] == commit]  # a result of other code is measured again
-    done = {r["case"] for r in rows}
-    todo = [(c, o) for c, _, o in CASES if c not in done]
+    if args.page_only:
+        rows = list({r["case"]: r for r in rows}.values())  # the newest row of each case
+        todo = []
+    else:
+        rows = [r for r in rows if r["commit"] == commit]  # a result of other code is measured again
+        done = {r["case"] for r in rows}
+        todo = [(c, o) for c, _, o in CASES if c not in done]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = {pool.submit(measure, c, o): c for c, o in todo}
         for f in as_completed(futures):
@@ -190,9 +224,14 @@ def main(argv=None) -> None:
             with journal.open("a") as fh:
                 fh.write(json.dumps(row) + "\n")
             print(f"{row['case']}: {'fell at %.1f s' % row['end_time_s'] if row['fallen'] else 'walked'}", flush=True)
-    text = page(rows, commit)
+    commits = ", ".join(sorted({r["commit"] for r in rows})) or commit
+    text = page(rows, commits)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)
+    readme = args.readme.read_text()
+    if BEGIN in readme and END in readme:
+        head, rest = readme.split(BEGIN, 1)
+        args.readme.write_text(head + readme_block(rows, commits) + rest.split(END, 1)[1])
     print(text)
 
 
