@@ -6,15 +6,17 @@ grid whose plan is stable, and keeps the best windowed margin.  The search (``co
 runs in chunks of trials, each chunk a ``--resume`` of the study, until a walk's margin is within
 1 mm of the grid's best or it has co-simulated as many candidates as the grid did.  Its count is
 the number of trials that reached the full co-simulation up to and including that walk.  Several
-seeds, as a search is random, for each sampler: multivariate TPE after Optuna's default 10
-random trials, TPE after 4 (``design.startup_trials``: twice the space's two keys), and
-NSGA-II; goal: at most a third of the grid's count.
+seeds, as a search is random, for each sampler: multivariate TPE as ``cosim design`` makes it
+(random for twice the space's keys, here 4 trials), TPE after Optuna's default 10
+(``design.startup_trials=10``), and NSGA-II on the first three seeds (it rarely reaches the
+grid's best within the grid's count, and each search then runs to that count); goal: at most a
+third of the grid's count.
 
 Prints the counts and writes ``docs/results/design_vs_grid.md`` (the command, the commit, the date
 and the machine in its header).  Asserts nothing (a benchmark).
 
     python benchmarks/design_vs_grid.py [--scenario paper_dc] [--tc 6] [--ds 0.06] [--dsf 0.2] [--feet flat]
-                                        [--resolution 0.005] [--seeds 1 2 3] [--samplers tpe tpe:4 nsga2] [--chunk 3]
+                                        [--resolution 0.005] [--seeds 1 2 3 4 5] [--samplers tpe tpe:10 nsga2] [--chunk 3]
                                         [--out out/design_vs_grid]
 """
 
@@ -99,8 +101,9 @@ def page(args, g: dict, runs: list[dict], commit: str) -> str:
              f"at {args.resolution * 100:g} cm (`cosim run --plant`); the search is `cosim design` over xed and xsd "
              f"in [0, Ds/2] with the plan as its screen, one worker, in chunks of {args.chunk} trials. A search's count "
              "is the full co-simulations it ran up to its first walk within 1 mm of the grid's best margin. Goal: at "
-             "most a third of the grid's count. Samplers: `tpe` is multivariate TPE after Optuna's default 10 random "
-             "trials, `tpe:N` the same after N (`--set design.startup_trials=N`), `nsga2` NSGA-II.", "",
+             "most a third of the grid's count. Samplers: `tpe` is multivariate TPE as `cosim design` makes it, random "
+             "for its first twice-the-keys trials (4 here), `tpe:N` the same after N random trials (`--set "
+             "design.startup_trials=N`; 10 is Optuna's default), `nsga2` NSGA-II (on the first three seeds).", "",
              f"- grid: {g['points']} points, {g['cosimulated']} co-simulated (the others planned unstable or "
              f"unreachable), {g['stable']} stable; best margin {g['best_m'] * 1000:.2f} mm at (xed, xsd) = "
              f"({g['best_at'][0] * 100:.2g}, {g['best_at'][1] * 100:.2g}) cm; {g['wall_s']:.0f} s with 2 workers",
@@ -132,8 +135,8 @@ def main() -> None:
     ap.add_argument("--feet", default="flat")
     ap.add_argument("--cycles", type=float, default=2.0)
     ap.add_argument("--resolution", type=float, default=0.005)
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
-    ap.add_argument("--samplers", nargs="+", default=["tpe", "tpe:4", "nsga2"],
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--samplers", nargs="+", default=["tpe", "tpe:10", "nsga2"],
                     help="tpe, nsga2, or tpe:N (TPE after N random trials, design.startup_trials)")
     ap.add_argument("--chunk", type=int, default=3)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "design_vs_grid")
@@ -152,7 +155,8 @@ def main() -> None:
     with ThreadPoolExecutor(2) as pool:  # two searches at once, one worker each (the machine's 2 cores)
         runs = list(pool.map(lambda job: search(scenario, over, args.ds / 2, *job, target, g["cosimulated"],
                                                 args.chunk, out),
-                             [(sampler, seed) for sampler in args.samplers for seed in args.seeds]))
+                             [(sampler, seed) for sampler in args.samplers
+                              for seed in (args.seeds[:3] if sampler == "nsga2" else args.seeds)]))
     for r in runs:
         print(f"search: {r}", flush=True)
     args.page.write_text(page(args, g, runs, commit))

@@ -230,12 +230,19 @@ def test_energy_per_metre_is_the_wires_power_integrated_over_the_distance():
 
 
 def test_the_startup_trials_reach_tpe_and_a_bad_count_is_one_line(tmp_path):
-    # design.startup_trials: TPE's random start (Optuna's own default where it is unset); 0 is
+    # design.startup_trials: TPE's random start, twice the space's keys where it is unset; 0 is
     # refused with the key named, before any study exists
-    from cosim.filter.design import _sampler
+    from cosim.filter.design import _sampler, search_space, startup_trials
+    from cosim.scenario import load
 
+    space = '{"control.xed": {"low": 0, "high": 0.03}, "control.xsd": {"low": 0, "high": 0.03}}'
+    two = load(ROOT / "scenarios" / "paper_dc.yaml", [f"design.space={space}"])
+    assert startup_trials(two["design"], search_space(two)) == 4
+    default = load(ROOT / "scenarios" / "paper_dc.yaml")
+    assert startup_trials(default["design"], search_space(default)) == 2 * len(search_space(default))
+    given = load(ROOT / "scenarios" / "paper_dc.yaml", [f"design.space={space}", "design.startup_trials=7"])
+    assert startup_trials(given["design"], search_space(given)) == 7
     assert _sampler("tpe", 1, 4)._n_startup_trials == 4
-    assert _sampler("tpe", 1)._n_startup_trials == 10  # Optuna's default
     r = cosim("design", ROOT / "scenarios" / "paper_dc.yaml", "--out", tmp_path / "o", "--trials", 1,
               "--set", "design.startup_trials=0")
     assert r.returncode == 2 and "design.startup_trials" in r.stderr and not (tmp_path / "o").exists()

@@ -307,13 +307,23 @@ def _storage(out: Path):
     return optuna.storages.RDBStorage(storage_url(out), heartbeat_interval=HEARTBEAT, grace_period=3 * HEARTBEAT)
 
 
+STARTUP_PER_KEY = 2  # TPE's random trials per key of the space, where design.startup_trials is unset
+
+
+def startup_trials(design_section: dict, dims: list) -> int:
+    """TPE's random start: ``design.startup_trials``, or twice the space's keys where it is unset
+    (benchmarks/design_vs_grid.py: on two keys, 4 random trials reach the grid's best in fewer
+    co-simulations than Optuna's default 10; on the default space's six, 12 is about that 10)."""
+    given = design_section.get("startup_trials")
+    return int(given) if given is not None else STARTUP_PER_KEY * len(dims)
+
+
 def _sampler(name: str, seed: int | None, startup: int | None = None):
     import optuna
 
     if name == "nsga2":
         return optuna.samplers.NSGAIISampler(seed=seed)
-    # startup: the random trials before TPE models the study (design.startup_trials; Optuna's own
-    # default where the scenario leaves it unset)
+    # startup: the random trials before TPE models the study (None: Optuna's own default)
     extra = {} if startup is None else {"n_startup_trials": int(startup)}
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, **extra)
 
@@ -397,6 +407,7 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     out = Path(out)
     dims = search_space(scenario)
     d = scenario["design"]
+    startup = startup_trials(d, dims)
     trials = trials or d["trials"]
     workers = workers or os.cpu_count() or 1
     if workers < 1:
@@ -418,7 +429,7 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     name = f"{scenario['name']}-design"
     study = optuna.create_study(study_name=name, storage=_storage(out), load_if_exists=resume,
                                 directions=[DIRECTIONS[k] for k in names],
-                                sampler=_sampler(d["sampler"], d["seed"], d["startup_trials"]))
+                                sampler=_sampler(d["sampler"], d["seed"], startup))
     if resume and list(study.metric_names or names) != names:
         raise DesignError(f"--resume: the study in {out} has objectives {study.metric_names}, not {names}")
     study.set_metric_names(names)
@@ -436,13 +447,13 @@ def design(scenario: Scenario, out: Path, *, trials: int | None = None, timeout:
     # startup trials again)
     seeds = [None if d["seed"] is None else d["seed"] + 7919 * done_before + i for i in range(workers)]
     if executor == "dask":
-        _on_dask(scheduler, out, args[1:], shares, [(d["sampler"], seed, d["startup_trials"]) for seed in seeds], limit, study,
+        _on_dask(scheduler, out, args[1:], shares, [(d["sampler"], seed, startup) for seed in seeds], limit, study,
                  done_before, total, progress)
     else:
         context = mp.get_context("fork")
         # not daemonic: each worker forks the watched child of its trial (worker_start makes it die
         # with this process all the same)
-        procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i], d["startup_trials"]), limit))
+        procs = [context.Process(target=_worker, args=args + (shares[i], (d["sampler"], seeds[i], startup), limit))
                  for i in range(workers)]
         for p in procs:
             p.start()
