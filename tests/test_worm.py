@@ -197,7 +197,7 @@ def test_the_worm_fmus_equations_match_solve_ivp_to_1e6_of_the_range(worm_refere
     fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
                     instanceName="worm-me")
     inputs = [refs[n] for n in ("theta_ref", "theta_ref_ahead", "tau_ref_ahead", "tau_load")]
-    outputs = [refs[n] for n in ("theta", "T_a", "T_b")]
+    outputs = [refs[n] for n in ("theta", "T_a", "T_b", "sigma_a", "sigma_b")]
     states = len(md.derivatives)
     fmu.instantiate()
     try:
@@ -238,7 +238,8 @@ def test_the_worm_fmus_equations_match_solve_ivp_to_1e6_of_the_range(worm_refere
         fmu.terminate()
         fmu.freeInstance()
     trace = np.array(rows)
-    error = (np.abs(trace - worm_reference).max(axis=0) / np.ptp(worm_reference, axis=0)).max()
+    assert_within_limits(trace, pair(), parameters())
+    error = (np.abs(trace[:, :3] - worm_reference).max(axis=0) / np.ptp(worm_reference, axis=0)).max()
     assert error < 1e-6, error
 
 
