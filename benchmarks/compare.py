@@ -66,6 +66,15 @@ def provenance_line(command: str, at: str) -> str:
             "Do not edit by hand: run the command again.")
 
 
+def replace_block(text: str, begin: str, end: str, block: str) -> str | None:
+    """``text`` (the README) with the part from the marker ``begin`` to ``end`` replaced by
+    ``block`` (which carries both markers); None if either marker is missing."""
+    if begin not in text or end not in text:
+        return None
+    head, rest = text.split(begin, 1)
+    return head + block + rest.split(end, 1)[1]
+
+
 # what the benchmarks write: a change there is a result, not a change of the code being measured
 GENERATED = (":(exclude)docs/results", ":(exclude)README.md")
 

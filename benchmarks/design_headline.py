@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from compare import git_commit, machine  # the benchmarks' one description of the code and machine
+from compare import git_commit, machine, replace_block  # the benchmarks' one description of the code and machine
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ["paper_delay", "paper_lag", "paper_dc", "sma_walker"]
@@ -145,15 +145,14 @@ def table(out: Path, records: dict) -> tuple[list[str], list[str]]:
 
 def readme(text: str, rows: list[str], commit: str) -> str:
     """The README with its headline block (between the markers) rewritten."""
-    if START not in text or END not in text:
-        raise SystemExit(f"the README has no design headline markers ({START} ... {END})")
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
     # (the README carries no dates: the page's header has this run's)
     block = [START, "", *rows, "", f"Written by `python benchmarks/design_headline.py` at commit {commit}, {machine()}; "
              "the date and the commands that reproduce each walk: [docs/results/design.md](docs/results/design.md).",
              "", END]
-    return head + "\n".join(block) + tail
+    written = replace_block(text, START, END, "\n".join(block))
+    if written is None:
+        raise SystemExit(f"the README has no design headline markers ({START} ... {END})")
+    return written
 
 
 def page(out: Path, records: dict, commit: str) -> str:

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from compare import machine, provenance_line, git_commit as _git_commit
+from compare import machine, provenance_line, replace_block, git_commit as _git_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "sma_walker.yaml"
@@ -228,10 +228,9 @@ def main(argv=None) -> None:
     text = page(rows, commits)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)
-    readme = args.readme.read_text()
-    if BEGIN in readme and END in readme:
-        head, rest = readme.split(BEGIN, 1)
-        args.readme.write_text(head + readme_block(rows, commits) + rest.split(END, 1)[1])
+    readme = replace_block(args.readme.read_text(), BEGIN, END, readme_block(rows, commits))
+    if readme is not None:
+        args.readme.write_text(readme)
     print(text)
 
 

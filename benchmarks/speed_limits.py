@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from compare import provenance_line, git_commit, machine
+from compare import provenance_line, replace_block, git_commit, machine
 from sma_joints import BIAS_SPRING
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,14 +121,14 @@ def main(argv=None) -> None:
             saved.write_text(json.dumps(row))
         print(row, flush=True)
         rows.append(row)
-    commits = sorted({r.get("commit", commit) for r in rows})
-    args.page.write_text(page(rows, ", ".join(commits)))
+    commits = ", ".join(sorted({r.get("commit", commit) for r in rows}))
+    text = page(rows, commits)
+    args.page.write_text(text)
     readme = ROOT / "README.md"
-    text = readme.read_text()
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        readme.write_text(head + readme_block(rows, ", ".join(commits)) + rest.split(END, 1)[1])
-    print(page(rows, ", ".join(commits)))
+    written = replace_block(readme.read_text(), BEGIN, END, readme_block(rows, commits))
+    if written is not None:
+        readme.write_text(written)
+    print(text)
 
 
 if __name__ == "__main__":
