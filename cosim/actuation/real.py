@@ -56,7 +56,7 @@ def joint_run(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time:
     ref = np.interp(t_comm, time, theta_ref)
     load = np.interp(t_comm, time, tau_load)
     start = spec.real_parameters(sized, model)
-    if _is_parameter(model, "cs_max_step"):
+    if model.has("cs_max_step", "parameter"):
         start.setdefault("cs_max_step", min(step, SUBSTEP))
     # a drive with preview inputs sees the pattern its preview_time ahead (held at the end)
     later = t_comm + spec.preview_time(sized, model)
@@ -81,23 +81,18 @@ def joint_run(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time:
     return RealJoint(CubicSpline(t_comm, theta)(time), at(POWER), at(CURRENT))
 
 
-def _is_parameter(model, name: str) -> bool:
-    var = model.variables.get(name)
-    return var is not None and var.causality == "parameter"
-
-
 def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
                 step: float, warmup: float, theta0: float, ahead: dict[str, np.ndarray],
                 ahead_start: dict[str, float]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The standalone model (Eq 12 inside the FMU), warmed in the start pose first: the joint
     angle at each communication point, and the drive's power and current where it reports them."""
-    if _is_parameter(model, "I_e"):
+    if model.has("I_e", "parameter"):
         start["I_e"] = inertia
     if model.variables["theta"].start is not None:  # a state (not a delayed output): the joint starts in its pose
         start["theta"] = theta0
     previews = preview_inputs(model)
     inputs = ["theta_ref", "tau_load"] + previews
-    drawn = [n for n in (POWER, CURRENT) if n in model.variables and model.variables[n].causality == "output"]
+    drawn = [n for n in (POWER, CURRENT) if model.has(n, "output")]
     inst = FmuInstance(model, "real", inputs, ["theta"] + drawn, start, kind=spec.kind, max_step=min(step, SUBSTEP))
     out = np.zeros((len(ref), 1 + len(drawn)))
     try:

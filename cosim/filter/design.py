@@ -193,8 +193,7 @@ def reports_power(specs) -> bool:
     ``cosim.model.energy`` integrates): then energy per metre is an objective."""
     from ..model.energy import POWER
 
-    return any(POWER in spec.interface.variables and spec.interface.variables[POWER].causality == "output"
-               for spec in specs.values())
+    return any(spec.interface.has(POWER, "output") for spec in specs.values())
 
 
 def _energy_per_metre(table: dict, walked: float, specs) -> float:

@@ -110,6 +110,11 @@ class FmuInterface:
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality == causality]
 
+    def has(self, name: str, causality: str) -> bool:
+        """Whether the FMU declares ``name`` with that causality (an optional output or parameter)."""
+        var = self.variables.get(name)
+        return var is not None and var.causality == causality
+
     def recorded(self) -> list[str]:
         """What a run reads back and records of this FMU: its real-valued outputs, then its
         calculated parameters (Eq 17's time constant, say), which are fixed once it is initialised.
