@@ -96,6 +96,37 @@ def fastest(name: str, folder: Path) -> dict:
     return row
 
 
+BANDS = (3.0, 4.0, 6.0, 10.0, 20.0)  # s: the cycle-time bands the falls are counted in
+
+
+def falls(name: str, folder: Path) -> list[str]:
+    """The study's falls (ideal tracking or the co-simulation) by cycle-time band: how many, the
+    median seconds they stood (what grades them for the sampler) and the median share of their
+    pattern (the grading before, docs/design.md); the pattern's length is the trial's own plan."""
+    from cosim.filter.design import overrides_of, search_space
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    trials = pd.read_csv(folder / "study" / "trials.csv")
+    if "lasted_s" not in trials:
+        return []
+    fell = trials[trials.stage.isin(["plant", "ideal"]) & trials.lasted_s.notna()].copy()
+    if fell.empty:
+        return []
+    dims = search_space(load(ROOT / "scenarios" / f"{name}.yaml"))
+    shares = []
+    for _, trial in fell.iterrows():
+        s = load(ROOT / "scenarios" / f"{name}.yaml", overrides_of(dims, {d.key: trial[d.key] for d in dims}))
+        shares.append(trial.lasted_s / float(pattern_of(setup(s), s.xed, s.xsd).time[-1]))
+    fell["share"] = shares
+    fell["band"] = pd.cut(fell["gait.cycle_time"], BANDS, include_lowest=True)
+    out = []
+    for band, group in fell.groupby("band", observed=True):
+        out.append(f"Tc {band.left:g}-{band.right:g} s: {len(group)}, stood {group.lasted_s.median():.1f} s, "
+                   f"{group.share.median() * 100:.0f} % of the pattern")
+    return out
+
+
 def grid_result(folder: Path) -> str:
     summary = json.loads((folder / "grid" / "summary.json").read_text())
     g = summary["scenario"]["gait"]
@@ -175,6 +206,12 @@ def page(out: Path, records: dict, commit: str) -> str:
         extra = (f", {f['fell_rolling']} of them on rolling feet, planned margins up to {f['fell_max_planned_mm']:.2f} mm"
                  if f["fell_ideal"] else "")
         lines.append(f"- {name}: {f['fell_ideal']} of {f['planned_stable']} planned-stable trials{extra}")
+    lines += ["", "Each study's falls (in ideal tracking or the co-simulation) by cycle time: how many, the median "
+              "seconds they stood (what grades a fall for the sampler, `docs/design.md`) and the median share of "
+              "their own pattern:", ""]
+    for name in records:
+        bands = falls(name, out / name)
+        lines.append(f"- {name}: " + ("; ".join(bands) if bands else "none"))
     lines += ["", "The commands that reproduce each fastest walk (`cosim simulate` prints its verdict):", "",
               *commands, "", "Each study's trials, front and figure are in `" + str(out.relative_to(ROOT) if out.is_relative_to(ROOT) else out)
               + "/<scenario>/study` (`optuna-dashboard <that>/study.db` shows it).", ""]

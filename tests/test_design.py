@@ -190,21 +190,37 @@ def test_dask_needs_a_scheduler(tmp_path):
 
 
 def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
-    """Feasible is 0; otherwise each stage short of a walk adds one, and within a stage a later
-    fall or a smaller negative margin is nearer (the sampler learns from the ordering)."""
-    from cosim.filter.design import Outcome
+    """Feasible is 0; otherwise each stage short of a walk adds one, and within a stage a longer
+    stand before a fall or a smaller negative margin is nearer (the sampler learns from the ordering)."""
+    from cosim.filter.design import FALL_TIME_SCALE, Outcome
 
     def v(stage, **kw):
         return Outcome(stage, **kw).violation()
 
     assert v("feasible", margin_m=0.004) == 0.0
     worst_to_best = [v("invalid"), v("unreachable"), v("plan", margin_m=-0.3), v("plan", margin_m=-0.002),
-                     v("ideal", lasted_fraction=0.1), v("ideal", lasted_fraction=0.9), v("fast", margin_m=-0.2), v("fast", margin_m=-0.001), v("plant", lasted_fraction=0.0),
-                     v("plant", lasted_fraction=0.6), v("plant", lasted_fraction=1.0), v("plant", margin_m=-0.08),
+                     v("ideal", lasted_s=1.0), v("ideal", lasted_s=40.0), v("fast", margin_m=-0.2),
+                     v("fast", margin_m=-0.001), v("plant", lasted_s=0.0), v("plant", lasted_s=4.0),
+                     v("plant", lasted_s=12.0), v("plant", lasted_s=1e6), v("plant", margin_m=-0.08),
                      v("plant", margin_m=-0.003), v("plant", margin_m=-0.0)]
     assert all(a > b for a, b in zip(worst_to_best, worst_to_best[1:])) and worst_to_best[-1] > 0
     assert v("plant", margin_m=-0.001) == pytest.approx(0.01 + 0.49 * 0.001 / 0.05)
+    assert v("plant", lasted_s=0.0) == 1.0 and v("plant", lasted_s=FALL_TIME_SCALE) == pytest.approx(1 - 0.49 / 2)
     assert v("plan") == v("plan", margin_m=-1.0)  # no margin at all counts as the worst of its stage
+
+
+def test_a_fall_is_graded_by_the_seconds_it_stood_not_the_share_of_its_pattern():
+    """The paper_delay study's falls (docs/design.md): a gait at Tc 3 s falls 4.1 s into its
+    12.6 s pattern (a third of it), one at Tc 13 s falls 11.8 s into its 54.6 s (a fifth).  The
+    slow one stood longer and is nearer a walk; the share would have ranked the fast one first."""
+    from cosim.filter.design import Outcome
+
+    fast, slow = Outcome("plant", lasted_s=4.1), Outcome("plant", lasted_s=11.8)
+    assert slow.violation() < fast.violation()
+    assert 4.1 / 12.6 > 11.8 / 54.6  # (what the share of the pattern would have said)
+    # the grade depends on the seconds alone: the same stand grades the same at any cycle time
+    assert Outcome("plant", lasted_s=6.0, speed_m_s=0.03).violation() == Outcome("plant", lasted_s=6.0,
+                                                                                speed_m_s=0.003).violation()
 
 
 def test_energy_per_metre_is_the_wires_power_integrated_over_the_distance():

@@ -123,7 +123,8 @@ def test_a_fall_of_such_a_candidate_is_the_gaits_where_ideal_tracking_falls_too(
     row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, scenario.xed, scenario.xsd)
     assert row.status is Status.TRACKING_FAILED and row.reason.startswith("ideal tracking: fallen"), row.reason
     assert row.timing["actuators_s"] > 0 and row.timing["torques_s"] > 0  # both ran
-    assert 0 < row.lasted_fraction < 1
+    fell_at = float(row.reason.split("fallen at t = ")[1].split(" s")[0])  # the fall the reason reports
+    assert row.lasted_s == pytest.approx(fell_at, abs=5e-4) and 0 < row.lasted_s < 4.2 * 12  # (the pattern's 50.4 s)
 
 
 # ---------------------------------------------------------------- verdicts

@@ -91,9 +91,9 @@ class CandidateResult:
     work_J_per_step: dict[str, float] = field(default_factory=_per_joint)
     timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     detail: "CandidateDetail | None" = None  # what the best candidate's folder needs (not journaled)
-    # a walk that fell (ideal tracking or the plant): the share of the pattern's time it lasted
-    # (cosim design grades its trials by it; not a surface column)
-    lasted_fraction: float = NAN
+    # a walk that fell (ideal tracking or the plant): how long it stood, in seconds from the
+    # pattern's start (cosim design grades its trials by it; not a surface column)
+    lasted_s: float = NAN
 
     def row(self) -> dict:
         """The surface row (and the journal's line, with the timing)."""
@@ -189,7 +189,7 @@ def pattern_stage(s: Setup, result: CandidateResult):
 def torque_stage(s: Setup, pattern, result: CandidateResult) -> dict[str, np.ndarray]:
     run, table = pattern_torques(s, pattern)
     if not run.completed:
-        result.lasted_fraction = min(1.0, run.time / float(pattern.time[-1]))
+        result.lasted_s = min(float(run.time), float(pattern.time[-1]))
         raise _Stop(Status.TRACKING_FAILED, f"ideal tracking: {run.explain()}")
     first = int(s.run_up / s.scenario["filter"]["torque_time_step"])
     result.max_torque_Nm = {j: float(np.max(np.abs(table[f"tau_{j}"][first:]))) for j in JOINTS}
@@ -223,7 +223,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
                 result.max_torque_Nm = {j: float(np.max(np.abs(np.asarray(run.table[f"tau_{j}"])[walked])))
                                         for j in JOINTS}
         if not run.result.completed:
-            result.lasted_fraction = min(1.0, run.result.time / float(pattern.time[-1]))
+            result.lasted_s = min(float(run.result.time), float(pattern.time[-1]))
             status = Status.FMU_ERROR if run.result.status.value == "fmu error" else Status.FALLEN
             raise _Stop(status, run.result.explain())
         result.margin_real_m = sim.verdict.margin_m

@@ -58,6 +58,7 @@ DEFAULT_SPACE = {
 }
 SAMPLERS = ("tpe", "nsga2")
 MARGIN_SCALE = 0.05  # m: the margin that grades an infeasible trial within its stage (Outcome.violation)
+FALL_TIME_SCALE = 10.0  # s: the seconds stood that grade a fall halfway within its stage (Outcome.violation)
 
 
 class DesignError(ScenarioError):
@@ -150,7 +151,7 @@ class Outcome:
     margin_m: float = float("nan")
     energy_J_per_m: float = float("nan")
     planned_margin_m: float = float("nan")
-    lasted_fraction: float = float("nan")  # a walk that fell: the share of the pattern's time it lasted
+    lasted_s: float = float("nan")  # a walk that fell: the simulated time it stood, s
     timing: dict = field(default_factory=dict)
 
     @property
@@ -163,14 +164,22 @@ class Outcome:
         invalid 5: a gait that falls in ideal tracking cannot be walked by any actuator, so it is
         further from a walk than any gait that reached the actuators); the fraction grades it
         within its stage, so that the sampler is drawn from the trials that came nearest: a fall
-        scores 0.51 to 1 (1 at once, 0.51 at the end of the pattern); a walk that leaves the
-        support, or a wire past its limit, 0.01 to 0.5 by its margin over MARGIN_SCALE; a planned
-        (or fast-path) margin, 0.01 to 1 by the same scale."""
+        by the seconds it stood, t, as 1 - 0.49 t / (t + FALL_TIME_SCALE) (1 at once, towards
+        0.51 for a long stand); a walk that leaves the support, or a wire past its limit, 0.01 to
+        0.5 by its margin over MARGIN_SCALE; a planned (or fast-path) margin, 0.01 to 1 by the
+        same scale.
+
+        Seconds, not the share of the pattern: a falling delay walk falls at about the same phase
+        of its gait whatever its cycle time, so the share favours the shortest patterns (the
+        fastest gaits, furthest from what a slow actuator can walk), while the seconds stood
+        grow with the cycle time (docs/design.md).  TPE ranks infeasible trials by this number,
+        so only its order counts: FALL_TIME_SCALE sets no preference of its own."""
         if self.feasible:
             return 0.0
         short = float(len(STAGES) - 2 - STAGES.index(self.stage))
-        if self.stage in ("plant", "ideal") and math.isfinite(self.lasted_fraction):
-            return short + 1.0 - 0.49 * self.lasted_fraction
+        if self.stage in ("plant", "ideal") and math.isfinite(self.lasted_s):
+            stood = max(0.0, self.lasted_s)
+            return short + 1.0 - 0.49 * stood / (stood + FALL_TIME_SCALE)
         margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE
         top = 0.5 if self.stage == "plant" else 1.0
         return short + 0.01 + (top - 0.01) * min(1.0, max(0.0, -margin) / MARGIN_SCALE)
@@ -241,7 +250,7 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
         if fast.status is not Status.STABLE:
             return Outcome(_stage_of(fast, "fast"), f"{fast.status.value}: {fast.reason}", speed_m_s=speed,
                            margin_m=fast.margin_real_m, planned_margin_m=planned,
-                           lasted_fraction=fast.lasted_fraction, timing=timing)
+                           lasted_s=fast.lasted_s, timing=timing)
     start = time.perf_counter()
     plant = load(source, overrides + ["filter.real_trajectory=plant", "plant.gif=false"])
     result = evaluate_candidate(absolute_fmus(plant.data), plant.source, xed, xsd, keep_detail=True)
@@ -249,7 +258,7 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
     if result.status is not Status.STABLE:
         return Outcome(_stage_of(result, "plant"), f"{result.status.value}: {result.reason}", speed_m_s=speed,
                        margin_m=result.margin_real_m, planned_margin_m=planned,
-                       lasted_fraction=result.lasted_fraction, timing=timing)
+                       lasted_s=result.lasted_s, timing=timing)
     table = result.detail.run.table
     violated = _limits_violated(table, plant)
     if violated:
@@ -275,9 +284,9 @@ def _watched_trial(source: str, overrides: list[str], screen: str, timeout: floa
 
     watched = call_watched(evaluate_trial, (source, overrides, screen), timeout)
     if watched.error is not None:
-        return Outcome("plant", f"{type(watched.error).__name__}: {watched.error}".splitlines()[0], lasted_fraction=0.0)
+        return Outcome("plant", f"{type(watched.error).__name__}: {watched.error}".splitlines()[0], lasted_s=0.0)
     if watched.status is not None:  # (a crash or a hang counts as a fall at once)
-        return Outcome("plant", f"{watched.status.value}: {watched.reason}", lasted_fraction=0.0)
+        return Outcome("plant", f"{watched.status.value}: {watched.reason}", lasted_s=0.0)
     return watched.value
 
 
@@ -340,7 +349,7 @@ def _objective(source: str, dims: list[Dimension], screen: str, timeout: float, 
             outcome = _watched_trial(source, over, screen, timeout) if isolate else evaluate_trial(source, over, screen)
         except Exception as exc:  # noqa: BLE001  (recorded as the trial's reason; the study goes on)
             outcome = Outcome("invalid", f"{type(exc).__name__}: {exc}".splitlines()[0])
-        for attr in ("stage", "reason", "speed_m_s", "margin_m", "energy_J_per_m", "planned_margin_m", "lasted_fraction",
+        for attr in ("stage", "reason", "speed_m_s", "margin_m", "energy_J_per_m", "planned_margin_m", "lasted_s",
                      "timing"):
             trial.set_user_attr(attr, getattr(outcome, attr))
         # Optuna's constraint (<= 0: feasible): how many stages short of a walk it stopped
@@ -572,7 +581,7 @@ def _frames(study, dims: list[Dimension], names: list[str]):
         row = {"number": t.number, "state": t.state.name.lower(), "stage": t.user_attrs.get("stage", ""),
                "reason": t.user_attrs.get("reason", "")}
         row.update({d.key: t.params.get(d.key) for d in dims})
-        for k in names + ["planned_margin_m"]:  # the outcome's own numbers, not the sampler's stand-ins
+        for k in names + ["planned_margin_m", "lasted_s"]:  # the outcome's own numbers, not the sampler's stand-ins
             value = t.user_attrs.get(k)
             row[k] = math.nan if value is None else value
         rows.append(row)

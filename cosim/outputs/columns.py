@@ -70,13 +70,15 @@ RULES: list[tuple[str, str, str, str]] = [
     # trials.csv and pareto.csv of cosim design (the sampled keys' columns take their key's unit)
     ("number", "1", "the trial's number in the study", "design"),
     ("state", "1", "Optuna's state of the trial (complete, fail, running)", "design"),
-    ("stage", "1", "how far the trial got: invalid, unreachable, plan, fast, plant, or feasible (it walks)", "design"),
+    ("stage", "1", "how far the trial got: invalid, unreachable, plan, ideal (fell in ideal tracking), fast, plant, or feasible (it walks)", "design"),
     ("speed_m_s", "m/s", "walking speed Ds / Tc (objective, up)", "design"),
     ("margin_m", "m", "the walk's windowed ZMP margin in the full co-simulation (objective, up); the planned margin "
      "where the plan stopped it", "design"),
     ("energy_J_per_m", "J/m", "electrical energy of the wires per metre walked (objective, down; wire actuators)",
      "design"),
     ("planned_margin_m", "m", "the trial's planned ZMP margin", "design"),
+    ("lasted_s", "s", "a trial that fell (in ideal tracking or the co-simulation): the simulated time it stood, which "
+     "grades it for the sampler", "design"),
     # actuators.csv (the sizing, one row per joint)
     ("joint", "1", "the joint", "sizing"),
     ("max_torque", "N.m", "largest torque the joint needs (the paper's M_max)", "sizing"),
