@@ -42,6 +42,12 @@ def test_resume_continues_the_study_and_repeats_nothing(study):
     assert not trials.duplicated(subset=keys).any()  # the resumed sampler did not start over
     loaded = optuna.load_study(study_name="design_dc-design", storage=f"sqlite:///{out / 'study.db'}")
     assert len(loaded.trials) == 6
+    # a walk's slide and turn reach the sampler's grade (Outcome.shortfall), within the verdict's limits
+    from cosim.model.verdict import SLIP_LIMIT, TILT_LIMIT
+
+    walks = [t.user_attrs for t in loaded.trials if t.user_attrs["stage"] == "feasible"]
+    assert walks or first.returncode == 3
+    assert all(0 <= w["slip_m"] <= SLIP_LIMIT and 0 <= w["tilt_rad"] <= TILT_LIMIT for w in walks), walks
     sidecar = {f["name"]: f for f in json.loads((out / "trials.columns.json").read_text())["schema"]["fields"]}
     assert sidecar["gait.cycle_time"]["unit"] == "s" and sidecar["speed_m_s"]["unit"] == "m/s"
     assert sidecar["control.xed"]["unit"] == "1" and "fraction of gait.step_length" in sidecar["control.xed"]["description"]
@@ -221,6 +227,34 @@ def test_a_fall_is_graded_by_the_seconds_it_stood_not_the_share_of_its_pattern()
     # the grade depends on the seconds alone: the same stand grades the same at any cycle time
     assert Outcome("plant", lasted_s=6.0, speed_m_s=0.03).violation() == Outcome("plant", lasted_s=6.0,
                                                                                 speed_m_s=0.003).violation()
+
+
+def test_a_walk_that_fails_its_verdict_is_graded_by_how_far_past_its_limits_it_went():
+    """The verdict's limits (cosim.model.verdict): a walk rejected for a slide keeps a positive
+    margin; it is graded by the slide past 10 mm (a 12 mm slide nearer a walk than a 22 mm one),
+    a tip by its turn past 5 degrees, and the worst of its criteria decides."""
+    import math
+
+    from cosim.filter.design import MARGIN_SCALE, TILT_SCALE, Outcome
+    from cosim.model.verdict import SLIP_LIMIT, TILT_LIMIT
+
+    def v(**kw):
+        return Outcome("plant", **kw).violation()
+
+    edge = v(margin_m=0.0008)
+    assert edge == pytest.approx(0.01)  # within every limit (a wire past its limit, say)
+    assert v(margin_m=0.0008, slip_m=0.0125) < v(margin_m=0.0008, slip_m=0.022)
+    assert v(margin_m=0.0008, slip_m=SLIP_LIMIT) == edge  # at the limit is within it
+    assert v(margin_m=0.0008, slip_m=0.022) == pytest.approx(0.01 + 0.49 * 0.012 / MARGIN_SCALE)
+    tip = TILT_LIMIT + 0.1
+    assert v(margin_m=0.002, tilt_rad=tip) == pytest.approx(0.01 + 0.49 * 0.1 / TILT_SCALE)
+    # the worst criterion decides: a 2 mm margin outside with a 13 mm slide is the slide's 3 mm
+    assert v(margin_m=-0.002, slip_m=0.013) == v(margin_m=0.001, slip_m=0.013)
+    assert v(margin_m=-0.004, slip_m=0.013) == v(margin_m=-0.004)
+    # the plant's soft contact's depth is not its verdict's: NaN there; on the fast path it counts
+    assert Outcome("fast", margin_m=0.001, sole_m=-0.003).violation() > Outcome("fast", margin_m=0.001,
+                                                                                sole_m=-0.0009).violation()
+    assert math.isnan(Outcome("plant").sole_m)
 
 
 def test_energy_per_metre_is_the_wires_power_integrated_over_the_distance():

@@ -94,6 +94,9 @@ class CandidateResult:
     # a walk that fell (ideal tracking or the plant): how long it stood, in seconds from the
     # pattern's start (cosim design grades its trials by it; not a surface column)
     lasted_s: float = NAN
+    # the largest turn of a supporting foot about the floor (rad; the verdict's tilt, by the real
+    # stage that ran; cosim design grades an unstable walk by it; not a surface column)
+    max_tilt_rad: float = NAN
 
     def row(self) -> dict:
         """The surface row (and the journal's line, with the timing)."""
@@ -228,6 +231,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
             raise _Stop(status, run.result.explain())
         result.margin_real_m = sim.verdict.margin_m
         result.max_slip_m = sim.verdict.max_slip_m
+        result.max_tilt_rad = sim.verdict.max_tilt_rad
         result.min_sole_height_m = float(np.min(sim.motion["lowest_sole_y"]))
         if not sim.verdict.stable:
             raise _Stop(Status.UNSTABLE_REAL, sim.verdict.reason)
@@ -275,6 +279,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     # same instant: the real chain walks the pattern late, and its feet with it
     upright = {f"foot_{leg}_theta": m[f"foot_{leg}_theta"] - m["trunk_theta"] for leg in LEGS}
     tilt = supporting_foot_tilt(upright, m, pattern.time >= s.run_up)
+    result.max_tilt_rad = tilt.max_rad
     if tilt.max_rad > TILT_LIMIT:
         raise _Stop(Status.UNSTABLE_REAL, f"a supporting foot of the real chain tips {math.degrees(tilt.max_rad):.1f} deg "
                                           f"about the floor at t = {tilt.time_s:.3f} s (limit {math.degrees(TILT_LIMIT):g} deg)")

@@ -59,6 +59,7 @@ DEFAULT_SPACE = {
 SAMPLERS = ("tpe", "nsga2")
 MARGIN_SCALE = 0.05  # m: the margin that grades an infeasible trial within its stage (Outcome.violation)
 FALL_TIME_SCALE = 10.0  # s: the seconds stood that grade a fall halfway within its stage (Outcome.violation)
+TILT_SCALE = 1.0  # rad: the turn past the verdict's limit that counts as MARGIN_SCALE (Outcome.shortfall)
 
 
 class DesignError(ScenarioError):
@@ -152,6 +153,9 @@ class Outcome:
     energy_J_per_m: float = float("nan")
     planned_margin_m: float = float("nan")
     lasted_s: float = float("nan")  # a walk that fell: the simulated time it stood, s
+    slip_m: float = float("nan")    # a walk that ended: the largest slide of a loaded foot, m
+    tilt_rad: float = float("nan")  # ... the largest turn of a supporting foot about the floor, rad
+    sole_m: float = float("nan")    # ... the lowest a sole went (fast path; < 0: into the floor), m
     timing: dict = field(default_factory=dict)
 
     @property
@@ -165,9 +169,9 @@ class Outcome:
         further from a walk than any gait that reached the actuators); the fraction grades it
         within its stage, so that the sampler is drawn from the trials that came nearest: a fall
         by the seconds it stood, t, as 1 - 0.49 t / (t + FALL_TIME_SCALE) (1 at once, towards
-        0.51 for a long stand); a walk that leaves the support, or a wire past its limit, 0.01 to
-        0.5 by its margin over MARGIN_SCALE; a planned (or fast-path) margin, 0.01 to 1 by the
-        same scale.
+        0.51 for a long stand); a walk that ends but fails the verdict, or a wire past its limit,
+        0.01 to 0.5 by its shortfall (``shortfall``: the furthest it went past any of the
+        verdict's limits, in MARGIN_SCALE); a planned margin, 0.01 to 1 by the same scale.
 
         Seconds, not the share of the pattern: a falling delay walk falls at about the same phase
         of its gait whatever its cycle time, so the share favours the shortest patterns (the
@@ -180,9 +184,26 @@ class Outcome:
         if self.stage in ("plant", "ideal") and math.isfinite(self.lasted_s):
             stood = max(0.0, self.lasted_s)
             return short + 1.0 - 0.49 * stood / (stood + FALL_TIME_SCALE)
-        margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE
         top = 0.5 if self.stage == "plant" else 1.0
-        return short + 0.01 + (top - 0.01) * min(1.0, max(0.0, -margin) / MARGIN_SCALE)
+        return short + 0.01 + (top - 0.01) * min(1.0, self.shortfall())
+
+    def shortfall(self) -> float:
+        """How far past the walk's verdict (``cosim.model.verdict``) a walk that ended went, in
+        MARGIN_SCALE: the largest of the ZMP outside the support, the slide past SLIP_LIMIT, the
+        sole under the floor past SOLE_TOLERANCE (the floor's lengths) and the turn past
+        TILT_LIMIT (over TILT_SCALE); 0 within all of them.  A walk rejected for a slide keeps its
+        positive margin, and without its slide would grade as a walk on the edge of its support:
+        a 12 mm slide is nearer a walk than a 22 mm one (the slower delay gaits slide less)."""
+        from ..model.real_motion import SOLE_TOLERANCE
+        from ..model.verdict import SLIP_LIMIT, TILT_LIMIT
+
+        margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE  # (none: the worst)
+        past = [max(0.0, -margin) / MARGIN_SCALE]
+        for value, limit, scale in ((self.slip_m, SLIP_LIMIT, MARGIN_SCALE), (-self.sole_m, SOLE_TOLERANCE, MARGIN_SCALE),
+                                    (self.tilt_rad, TILT_LIMIT, TILT_SCALE)):
+            if math.isfinite(value):
+                past.append(max(0.0, value - limit) / scale)
+        return max(past)
 
 
 def _limits_violated(table: dict, scenario: Scenario) -> str:
@@ -249,25 +270,33 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
         timing["fast_s"] = time.perf_counter() - start
         if fast.status is not Status.STABLE:
             return Outcome(_stage_of(fast, "fast"), f"{fast.status.value}: {fast.reason}", speed_m_s=speed,
-                           margin_m=fast.margin_real_m, planned_margin_m=planned,
-                           lasted_s=fast.lasted_s, timing=timing)
+                           margin_m=fast.margin_real_m, planned_margin_m=planned, lasted_s=fast.lasted_s,
+                           **_walked(fast, fast=True), timing=timing)
     start = time.perf_counter()
     plant = load(source, overrides + ["filter.real_trajectory=plant", "plant.gif=false"])
     result = evaluate_candidate(absolute_fmus(plant.data), plant.source, xed, xsd, keep_detail=True)
     timing["plant_s"] = time.perf_counter() - start
     if result.status is not Status.STABLE:
         return Outcome(_stage_of(result, "plant"), f"{result.status.value}: {result.reason}", speed_m_s=speed,
-                       margin_m=result.margin_real_m, planned_margin_m=planned,
-                       lasted_s=result.lasted_s, timing=timing)
+                       margin_m=result.margin_real_m, planned_margin_m=planned, lasted_s=result.lasted_s,
+                       **_walked(result), timing=timing)
     table = result.detail.run.table
     violated = _limits_violated(table, plant)
     if violated:
         return Outcome("plant", violated, speed_m_s=speed, margin_m=result.margin_real_m, planned_margin_m=planned,
-                       timing=timing)
+                       **_walked(result), timing=timing)
     walked = float(table["base_x"][-1] - table["base_x"][0])
     return Outcome("feasible", "", speed_m_s=speed, margin_m=result.margin_real_m,
                    energy_J_per_m=_energy_per_metre(table, walked, actuator_specs(plant["actuators"])),
-                   planned_margin_m=planned, timing=timing)
+                   planned_margin_m=planned, **_walked(result), timing=timing)
+
+
+def _walked(result, fast: bool = False) -> dict:
+    """What grades a walk that ended but failed its verdict (``Outcome.shortfall``).  The sole's
+    depth only on the fast path, whose verdict it is (the plant's soft contact lets a sole in by
+    its own amount, and the plant's verdict does not read it)."""
+    return {"slip_m": result.max_slip_m, "tilt_rad": result.max_tilt_rad,
+            "sole_m": result.min_sole_height_m if fast else float("nan")}
 
 
 def _stage_of(result, stage: str) -> str:
@@ -350,7 +379,7 @@ def _objective(source: str, dims: list[Dimension], screen: str, timeout: float, 
         except Exception as exc:  # noqa: BLE001  (recorded as the trial's reason; the study goes on)
             outcome = Outcome("invalid", f"{type(exc).__name__}: {exc}".splitlines()[0])
         for attr in ("stage", "reason", "speed_m_s", "margin_m", "energy_J_per_m", "planned_margin_m", "lasted_s",
-                     "timing"):
+                     "slip_m", "tilt_rad", "sole_m", "timing"):
             trial.set_user_attr(attr, getattr(outcome, attr))
         # Optuna's constraint (<= 0: feasible): how many stages short of a walk it stopped
         trial.set_constraint("walks", outcome.violation())
