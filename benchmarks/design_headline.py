@@ -119,10 +119,11 @@ def falls(name: str, folder: Path) -> list[str]:
         s = load(ROOT / "scenarios" / f"{name}.yaml", overrides_of(dims, {d.key: trial[d.key] for d in dims}))
         shares.append(trial.lasted_s / float(pattern_of(setup(s), s.xed, s.xsd).time[-1]))
     fell["share"] = shares
-    fell["band"] = pd.cut(fell["gait.cycle_time"], BANDS, include_lowest=True)
+    labels = [f"Tc {lo:g}-{hi:g} s" for lo, hi in zip(BANDS, BANDS[1:])]
+    fell["band"] = pd.cut(fell["gait.cycle_time"], BANDS, labels=labels, include_lowest=True)
     out = []
     for band, group in fell.groupby("band", observed=True):
-        out.append(f"Tc {band.left:g}-{band.right:g} s: {len(group)}, stood {group.lasted_s.median():.1f} s, "
+        out.append(f"{band}: {len(group)}, stood {group.lasted_s.median():.1f} s, "
                    f"{group.share.median() * 100:.0f} % of the pattern")
     return out
 
