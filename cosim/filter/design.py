@@ -292,9 +292,10 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
 
 
 def _walked(result, fast: bool = False) -> dict:
-    """What grades a walk that ended but failed its verdict (``Outcome.shortfall``).  The sole's
-    depth only on the fast path, whose verdict it is (the plant's soft contact lets a sole in by
-    its own amount, and the plant's verdict does not read it)."""
+    """A walk's slide, turn and sole depth, recorded with every trial that walked to its end, and
+    what grades one that failed its verdict (``Outcome.shortfall``).  The sole's depth only on the
+    fast path, whose verdict it is (the plant's soft contact lets a sole in by its own amount, and
+    the plant's verdict does not read it)."""
     return {"slip_m": result.max_slip_m, "tilt_rad": result.max_tilt_rad,
             "sole_m": result.min_sole_height_m if fast else float("nan")}
 
