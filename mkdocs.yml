@@ -34,6 +34,7 @@ nav:
   - Results:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
+      - How far a lagging joint gives under its load: results/joint_give.md
       - The two SMA joints: results/sma_joints.md
       - The speed limit of each actuator model: results/speed_limits.md
       - The fastest walk of each actuator model: results/design.md

@@ -2,7 +2,7 @@
 # The paper's case with the paper's own actuator model, which treats the SMA actuator's dynamics
 # as a delay. Every joint follows its reference after a pure transport delay
 # whose time is Eq 17 of its sized wire (TransportDelayJoint, Modelica's delay(); the filter's
-# fast path uses TransportDelayStandalone beside it).
+# fast path runs the same FMU, coupled to each joint's load).
 name: paper_delay
 robot:
   height: 0.40        # m

@@ -1,7 +1,7 @@
 # yaml-language-server: $schema=../cosim/data/scenario.schema.json
 # The paper's case with the paper's own actuator simplification: every joint follows its
 # reference through a first-order lag whose time constant is Eq 17 of its sized wire
-# (FirstOrderLagJoint; the filter's fast path uses FirstOrderLagStandalone beside it).
+# (FirstOrderLagJoint; the filter's fast path runs the same FMU, coupled to each joint's load).
 # `cosim speed-limit scenarios/paper_lag.yaml --out out/limit --set filter.speed_limit.min_cycle_time=3`
 # finds the shortest cycle time that keeps a pattern stable with these actuators.
 name: paper_lag

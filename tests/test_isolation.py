@@ -7,6 +7,7 @@ the instance and the last call, and the verdict is `failed` (exit 5)."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -23,9 +24,9 @@ DC = ROOT / "scenarios" / "paper_dc.yaml"
 GRID = ["--set", "filter.resolution=0.02", *PAPERS_SET]  # 4 x 4 candidates, 2 of which reach the actuators
 
 EXPECTED = {  # mode -> (status, words of the reason)
-    "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = 0.05"]),
-    "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance real", "last call doStep at t = 0.05"]),
-    "hang": ("fmu_timeout", ["no result after 10 s", "instance real", "last call doStep at t = 0.05"]),
+    "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = "]),
+    "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance real", "last call doStep at t = "]),
+    "hang": ("fmu_timeout", ["no result after 10 s", "instance real", "last call doStep at t = "]),
     "nan": ("fmu_error", ["joint angle of knee_r is not finite (nan)"]),
     "instantiate": ("fmu_error", ["instantiation failed", "instantiation refused"]),
     "step_error": ("fmu_error", ["the step failed", "doStep fails"]),
@@ -61,6 +62,8 @@ def test_a_hostile_fmu_ends_its_candidates_not_the_sweep(hostile, tmp_path, mode
         assert str(hostile[mode]) in reason or mode == "nan" and "DCMotorJoint.fmu" in reason, reason
         for w in words:
             assert w in reason, reason
+        if "last call doStep at t = " in reason:  # the step that reached 50 ms (the fast path's warm-up holds 2 s in one)
+            assert float(re.search(r"last call doStep at t = ([\d.e+-]+) s", reason).group(1)) >= 0.05, reason
     summary = json.loads((out / "summary.json").read_text())
     assert summary["verdict"] == "failed" and summary["counts"][status] == 2
 

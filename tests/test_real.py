@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cosim.actuation.real import joint_trajectory
 from cosim.actuation.sizing import eq17_response_time
@@ -18,14 +19,18 @@ PAPER = ROOT / "scenarios" / "paper.yaml"
 LAG = [f"actuators.{j}.fmu=fmus/FirstOrderLagJoint.fmu" for j in JOINTS]
 
 
-def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():
+def test_the_lags_standalone_idealisation_is_a_first_order_lag_of_the_reference():
+    """FirstOrderLagStandalone, the paper's idealisation (a joint that is exactly the lagged
+    reference), named as the joint's standalone_fmu."""
     from scipy.integrate import solve_ivp
 
     from cosim.actuation.real import joint_trajectory
 
     t = np.linspace(0, 6, 6001)
     reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
-    spec = actuator_specs(load(PAPER, LAG)["actuators"])["knee_r"]
+    spec = actuator_specs(load(PAPER, LAG + ["actuators.knee_r.standalone_fmu=fmus/FirstOrderLagStandalone.fmu"])
+                          ["actuators"])["knee_r"]
+    assert spec.standalone is not None and spec.standalone.model_name.endswith("FirstOrderLagStandalone")
     d = 127e-6
     real = joint_trajectory(spec, {"d": d}, 1e-3, t, reference, np.zeros_like(t), step=0.005, warmup=0.0)
     tau = eq17_response_time(d)
@@ -34,6 +39,26 @@ def test_the_lag_models_real_trajectory_is_a_first_order_lag_of_the_reference():
     # the FMU sees the reference sampled every 5 ms and held: agreement to that sampling
     assert np.max(np.abs(real - sol.y[0])) < 2e-3
     assert np.ptp(real) < 0.8 * np.ptp(reference)  # a 1.15 s lag on a 3 s cycle damps the swing
+
+
+@pytest.mark.parametrize("fmu", ["FirstOrderLagJoint", "TransportDelayJoint"])
+def test_the_fast_path_runs_the_lag_and_the_delay_as_the_plant_does_giving_under_load(fmu):
+    """The lag and the delay have no standalone sibling: the fast path runs the joint FMU the plant
+    runs, held in the start pose first (the lag's state starts in the pose, the delay's buffer holds
+    it), whose position loop gives under a steady load by tau / K_p (analytic: K_p (theta_lag -
+    theta) = tau at rest), and follows the pose exactly with none."""
+    kp = 50.0
+    spec = actuator_specs(load(PAPER, [f"actuators.{j}.fmu=fmus/{fmu}.fmu" for j in JOINTS]
+                               + [f"actuators.knee_r.parameters.K_p={kp}"])["actuators"])["knee_r"]
+    assert spec.standalone is None
+    t = np.linspace(0, 8, 8001)
+    reference = np.full_like(t, 0.6)
+    free = joint_trajectory(spec, {"d": 127e-6}, 0.02, t, reference, np.zeros_like(t), step=0.005, warmup=2.0)
+    loaded = joint_trajectory(spec, {"d": 127e-6}, 0.02, t, reference, np.full_like(t, 0.5), step=0.005, warmup=2.0)
+    # warmed in the pose for five of Eq 17's 1.15 s (longer than the 2 s warm-up), as the plant's
+    # fixture: the lag starts within e^-5 of the pose, not from its own start value (0: 0.6 rad off)
+    assert np.max(np.abs(free - 0.6)) <= 0.6 * np.exp(-5) * 1.01
+    assert loaded[-1] == pytest.approx(0.6 - 0.5 / kp, abs=1e-5)  # 0.59 rad: the loop gives 10 mrad
 
 
 def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
@@ -84,7 +109,6 @@ def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
     and follows solve_ivp of the same system (the reference held over each step, as the FMU sees
     it) within 0.5 mrad of a 0.3 rad swing (holding the lag's share of the torque over the step
     instead of reading its drift misses this by several times)."""
-    import dataclasses
 
     from scipy.integrate import solve_ivp
 
@@ -95,7 +119,7 @@ def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
     assert 0.019 < lag < 0.021
     spec = actuator_specs(load(PAPER, LAG + ["actuators.knee_r.parameters.K_p=100",
                                              "actuators.knee_r.parameters.K_d=0.05"])["actuators"])["knee_r"]
-    spec = dataclasses.replace(spec, standalone=None)  # as a foreign FMU: the coupled load
+    assert spec.standalone is None  # the lag runs as any joint-interface FMU: the coupled load
     t = np.linspace(0, 3, 3001)
     reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
     real = joint_trajectory(spec, {"d": d}, inertia, t, reference, 0.2 * np.ones_like(t), step=step, warmup=0.0)

@@ -200,13 +200,22 @@ def test_a_lagging_walk_from_rest_ends_standing_on_both_feet():
     """The paper's first-order lag at Tc 6 s: the lagging leg brings the last swing foot down
     slower and slower, so it never touches, and the walk ends with it a hair above the floor.  The
     robot ends standing on both feet: that foot supports (it did not, and the ZMP ahead of the
-    stance toe read 4.9 mm outside; the full co-simulation walks this candidate,
-    docs/results/agreement.md)."""
-    result, motion = _fast(_agreement_gait("lag", 6.0, 0.3), 0.03, 0.015)
-    assert result.margin_real_m > 0 and result.min_sole_height_m >= -1e-3, result
+    stance toe read 4.9 mm outside).  Whether this candidate walks is the judges' matter (the full
+    co-simulation's robot falls, docs/results/agreement.md); the end's support is the construction's."""
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+    from cosim.model.real_motion import LANDING
+    from cosim.model.setup import setup
+
+    scenario = _agreement_gait("lag", 6.0, 0.3)
+    result, motion = _fast(scenario, 0.03, 0.015)
+    assert result.min_sole_height_m >= -1e-3, result
     last = slice(-500, None)  # the last half second: standing
     assert motion["contact_r"][last].all() and motion["contact_l"][last].all()
-    assert motion["lowest_sole_y"][last].max() < 2e-3  # the band: within LANDING of the floor
+    body = setup(scenario).body
+    ankle = np.stack([motion["ankle_l_x"], motion["ankle_l_y"]])
+    pitch = motion["foot_l_theta"]
+    low = np.minimum(foot_point(ankle, pitch, heel_local(body))[1], foot_point(ankle, pitch, toe_local(body))[1])
+    assert 0 < low[-1] < LANDING  # the last swing foot a hair above the floor: the band, supporting
 
 
 def test_dc_motors_press_the_rear_foot_into_the_floor_and_the_robot_rests_on_both():

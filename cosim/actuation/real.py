@@ -26,6 +26,7 @@ LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a co
 # margins by at most 0.93 %, 2.5 ms by 3.9 % and 5 ms by 5.9 % (for 1.8 and 2.5 times less work,
 # before the FMUs' generated C evaluated common subexpressions once: now the stage costs little)
 SUBSTEP = 1e-3
+WARMUP_SETTLE = 5.0  # time constants: a coupled lag held in the start pose settles within e^-5 of it
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ def joint_run(spec: ActuatorSpec, sized: dict[str, float], inertia: float, time:
         theta, drawn = _standalone(spec, model, start, inertia, ref, load, step, warmup, float(theta_ref[0]), ahead,
                                    ahead_start)
     else:
-        theta = _coupled(spec, start, inertia, ref, load, step, ahead, ahead_start)
+        theta = _coupled(spec, start, inertia, ref, load, step, ahead, ahead_start, warmup)
     bad = np.flatnonzero(~np.isfinite(theta))
     if len(bad):  # a NaN or an infinity from the FMU: say which, not where the spline chokes on it
         raise FmuRunError(f"{model.path} (instance real): the joint angle of {spec.joint} is not finite "
@@ -116,7 +117,7 @@ def _standalone(spec: ActuatorSpec, model, start: dict, inertia: float, ref: np.
 
 
 def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, load: np.ndarray,
-             step: float, ahead: dict[str, np.ndarray], ahead_start: dict[str, float]) -> np.ndarray:
+             step: float, ahead: dict[str, np.ndarray], ahead_start: dict[str, float], warmup: float = 0.0) -> np.ndarray:
     """A joint-interface FMU coupled to Eq 12's one-joint load with the master's linearly
     implicit coupling (``plant/coupling.py``): at each communication point the torque τ0 and its
     K = ∂τ/∂θ, D = ∂τ/∂ω from the FMU, the FMU stepped and its torque's drift τ̇ over the step read,
@@ -125,13 +126,22 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
     v = spec.variables
     previews = [r for r in spec.roles if r in PREVIEW_ROLES]
     has_rate = "omega" in spec.roles  # omega may be left unmapped: the torque then has no dtau/domega
-    inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]], start,
+    lag = ["time_constant"] if spec.interface.has("time_constant", "calculatedParameter") else []
+    inst = FmuInstance(spec.interface, "real", [v[r] for r in spec.roles], [v["tau"]] + lag, start,
                        kind=spec.kind, max_step=min(step, SUBSTEP))
     n = 3 if has_rate else 2  # the joint interface's inputs come first: theta_ref, theta[, omega]
     theta = np.zeros_like(ref)
     try:
         inst.input_values[:] = [ref[0], ref[0], 0.0][:n] + [ahead_start[r] for r in previews]
         inst.reset()
+        # held in the start pose first, as the plant's fixture holds it (master.drives.WarmupFixture:
+        # the warm-up, or five of Eq 17's time constants if longer; none if the warm-up is 0), so a
+        # lag starts in the pose instead of from its own start value
+        if warmup > 0:
+            inst.step_held(int(round(warmup / step)), step, what="the warm-up")
+            more = WARMUP_SETTLE * float(inst.outputs()[1]) - warmup if lag else 0.0  # known once it has run
+            if more > 0:
+                inst.step_held(int(round(more / step)), step, what="the warm-up")
         q, w = float(ref[0]), 0.0
         # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
         damping = max(MIN_DAMPING, eq12_damping(-inst.derivative(0, 1), inertia))

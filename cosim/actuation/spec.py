@@ -25,11 +25,12 @@ SIGNALS = ROLES + PREVIEW_ROLES  # every signal the master can send a joint-inte
 WORM_WIRES = ("wire_a", "wire_b")  # the wire components of SMAActuators.SelfLockingWormDrive
 STANDALONE_ROLES = {"theta_ref": "input", "tau_load": "input", "theta": "output"}
 # joint-interface models of modelica/ and the standalone model (theta_ref, tau_load -> theta)
-# beside them that computes the same joint's real trajectory faster
+# beside them that computes the same joint's real trajectory faster.  Not the lag's nor the
+# delay's: their standalone models are the paper's idealisation, a joint that is exactly the lagged
+# or delayed reference whatever its load, where the joint FMU the plant runs holds that angle with
+# a position loop (K_p) that gives under the load; the fast path runs the joint FMU itself
 STANDALONE_SIBLING = {"SMAActuators.SMAJointActuator": "SMAJointStandalone.fmu",
-                      "SMAActuators.SMAWormJoint": "SMAWormStandalone.fmu",
-                      "SMAActuators.FirstOrderLagJoint": "FirstOrderLagStandalone.fmu",
-                      "SMAActuators.TransportDelayJoint": "TransportDelayStandalone.fmu"}
+                      "SMAActuators.SMAWormJoint": "SMAWormStandalone.fmu"}
 
 
 def preview_inputs(model: FmuInterface) -> list[str]:
