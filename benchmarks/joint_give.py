@@ -69,7 +69,7 @@ def main(argv=None) -> None:
 
     from cosim.model.body import JOINTS
     from cosim.model.real_motion import real_motion_from_joints
-    from cosim.model.verdict import windowed_margin
+    from cosim.model.verdict import WINDOW, running_median, windowed_margin
     from cosim.pipeline import cosimulate
     from cosim.scenario import load
 
@@ -86,7 +86,9 @@ def main(argv=None) -> None:
     t = pattern.time
     walked = t >= s.run_up
     plant = {j: np.interp(t, trace["time"], trace[j]) for j in JOINTS}
-    torque = {j: np.interp(t, trace["time"], trace[f"tau_{j}"]) for j in JOINTS}
+    # the torque the loop holds, its touchdown spikes (a few ms, which the joint's inertia takes and
+    # the loop does not) left out: the running median over the walk's one window (model.verdict)
+    torque = {j: running_median(t, np.interp(t, trace["time"], trace[f"tau_{j}"])) for j in JOINTS}
     stiffness = {j: float(ctx.specs[j].parameters["K_p"]) for j in JOINTS}
 
     def rms_deg(x):
@@ -122,8 +124,10 @@ def main(argv=None) -> None:
              "| joint | standalone − co-simulation | standalone − τ/K_p − co-simulation | joint FMU − co-simulation |",
              "|---|---|---|---|"]
     lines += [f"| {j} | {a:.3f} | {b:.3f} | {c:.3f} |" for j, a, b, c in rows]
-    lines += ["", "τ is the co-simulation's joint torque: the standalone model is the loop's reference, the "
-              "co-simulation's joint that reference less what the loop gives.", "",
+    lines += ["", f"τ is the co-simulation's joint torque (its running median over {WINDOW * 1000:g} ms: a touchdown's "
+              "spike of a few milliseconds is taken by the joint's inertia, not the loop): the standalone model is the "
+              "loop's reference, the co-simulation's joint that reference less what the loop gives. The joint FMU runs "
+              "under the load of ideal tracking (Eq 12's τ_g, the plan's), not the lagging walk's own.", "",
               "| run | verdict | windowed margin (mm) |", "|---|---|---|"]
     lines += [f"| {name} | {v} | {m * 1000:.3f} |" for name, v, m in verdicts]
     text = "\n".join(lines) + "\n"

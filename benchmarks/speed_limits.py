@@ -8,7 +8,7 @@ and on the paper's delay and its lag (``scenarios/paper_delay.yaml`` and
 Writes ``docs/results/speed_limits.md`` (its header names this command, the commit, the date and
 the machine) and the README's block between its two markers.  Asserts nothing (a benchmark).
 
-    python benchmarks/speed_limits.py [--workers 2] [--out out/speed_limits] [--page-only]
+    python benchmarks/speed_limits.py [--workers 2] [--out out/speed_limits] [--page-only] [--only paper_delay paper_lag]
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def table(rows: list[dict]) -> list[str]:
 
 def page(rows: list[dict], commit: str) -> str:
     lines = ["# The speed limit of each actuator model at one gait", "",
-             provenance_line("python benchmarks/speed_limits.py", f"commit {commit}"), "",
+             provenance_line("python benchmarks/speed_limits.py", ("commits " if "," in commit else "commit ") + commit), "",
              "`cosim speed-limit` bisects the cycle time between 3 s and the scenario's 12 s to within 0.5 s, "
              "each cycle time judged by the filter's fast path over the 4 x 4 (xed, xsd) grid ([the "
              "filter](../filter.md)). The four share the SMA walker's robot and gait (flat feet, 6 cm steps, "
@@ -97,7 +97,7 @@ def page(rows: list[dict], commit: str) -> str:
 
 def readme_block(rows: list[dict], commit: str) -> str:
     return "\n".join([BEGIN, "", *table(rows), "",
-                      f"Written by `python benchmarks/speed_limits.py` at commit {commit}, {machine()}; the date and "
+                      f"Written by `python benchmarks/speed_limits.py` at {'commits' if ',' in commit else 'commit'} {commit}, {machine()}; the date and "
                       "the search: [docs/results/speed_limits.md](docs/results/speed_limits.md).", "", END])
 
 
@@ -107,12 +107,14 @@ def main(argv=None) -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "speed_limits")
     ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "speed_limits.md")
     ap.add_argument("--page-only", action="store_true", help="write the page and the README block from --out")
+    ap.add_argument("--only", nargs="*", default=list(CASES), choices=list(CASES),
+                    help="search these again; the others' rows are read from --out (each row names its commit)")
     args = ap.parse_args(argv)
     commit = git_commit()
     rows = []
     for name in CASES:
         saved = args.out / name.replace(" ", "_") / "row.json"
-        if args.page_only:
+        if args.page_only or name not in args.only:
             row = json.loads(saved.read_text())
         else:
             saved.parent.mkdir(parents=True, exist_ok=True)
