@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -44,6 +45,8 @@ def command(name: str) -> list[str]:
 
 def run(name: str, out: Path, workers: int) -> dict:
     folder = out / name.replace(" ", "_")
+    if folder.exists():  # a search again replaces this benchmark's own earlier one (cosim refuses a used --out)
+        shutil.rmtree(folder)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "cosim", *command(name)[1:], "--out", str(folder),
                            "--workers", str(workers)], cwd=ROOT, capture_output=True, text=True)
