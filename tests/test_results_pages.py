@@ -73,6 +73,28 @@ def test_the_agreement_page_gives_the_fast_paths_verdicts_on_a_candidate():
     assert [r["status"] for r in judged] == [cell.split(" / ")[0] for cell in row[6:]]
 
 
+def test_the_joint_give_page_gives_the_fast_paths_verdict_both_ways():
+    """The page's candidate judged again by the fast path through the lag's standalone model and
+    through its joint FMU (joint_give.fast_run, the page's own function): the margins and verdicts
+    are the page's (the co-simulation's row is left to the benchmark)."""
+    import joint_give
+    from agreement import MODELS, gait_overrides
+    from cosim.model.body import JOINTS
+    from cosim.scenario import load
+
+    page = (ROOT / "docs" / "results" / "joint_give.md").read_text()
+    command = re.search(r"`python benchmarks/joint_give.py ([^`]*)`", page).group(1).split()
+    a = dict(zip(command[::2], command[1::2]))
+    yaml = ROOT / "scenarios" / f"{MODELS[a['--model']]}.yaml"
+    over = gait_overrides(float(a["--tc"]), float(a["--ds"]), float(a["--dsf"]), a["--feet"], 2)
+    standalone = [f"actuators.{j}.standalone_fmu={ROOT / joint_give.SIBLING[a['--model']]}" for j in JOINTS]
+    by_run = {r[0]: r for r in rows(ROOT / "docs" / "results" / "joint_give.md")}
+    for name, extra in (("standalone", standalone), ("joint FMU", [])):
+        *_, result, verdict = joint_give.fast_run(load(yaml, over + extra), float(a["--xed"]), float(a["--xsd"]))
+        row = by_run[f"fast path, {name}"]
+        assert verdict == row[1] and result.margin_real_m * 1000 == pytest.approx(float(row[2]), abs=0.01)
+
+
 def _design_rows() -> list[list[str]]:
     return [r for r in rows(ROOT / "docs" / "results" / "design.md") if r[0] in ("paper_delay", "paper_lag", "paper_dc",
                                                                                  "sma_walker")]
