@@ -353,7 +353,11 @@ class _Walker:
         elif self.airborne and self.band_from is None:
             self.band_from = k  # the swing foot has come down within LANDING of the floor
         closest = was_descending and not self.descending and before <= LANDING
-        if self.airborne and (lowest <= TOUCH or closest):
+        # a swing foot within LANDING of the floor while the stance foot alone does not hold the
+        # robot (its ZMP not over the stance sole): the robot tips onto it by that hair, as it
+        # tips onto a rear foot held as close (the plant's robot stands on both feet)
+        tipped = self.airborne and lowest <= LANDING and not self._stance_holds(k, s, hip, theta)
+        if self.airborne and (lowest <= TOUCH or closest or tipped):
             # on the floor, or as close as it comes (it rises again): the sole takes up the gap
             rear, front = self._landing(k, s, swing, low, hip, theta)
             if lowest <= TOUCH or self._lands(k, rear, front):
@@ -401,6 +405,11 @@ class _Walker:
             if low[0] <= RESTING:
                 xs += [x for _, x in ends] if abs(c.pitches[leg][k] + theta) <= FLAT_FOOT_PITCH else [low[1]]
         return lowest, (min(xs) if xs else math.inf), (max(xs) if xs else -math.inf)
+
+    def _stance_holds(self, k: int, stance: str, hip, theta: float) -> bool:
+        """Whether the stance foot alone holds the robot in a pose: the ZMP over its sole."""
+        _, lo, hi = self._resting_span(k, (stance,), hip, theta)
+        return lo <= self._zmp(k, hip, theta) <= hi
 
     def _rest_state(self, k: int, stance: str, rear: str, hip, theta: float) -> tuple[bool, bool]:
         """(on the floor, balanced) for a pose: no sole point below the floor, and the ZMP over the
