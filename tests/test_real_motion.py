@@ -218,6 +218,31 @@ def test_a_lagging_walk_from_rest_ends_standing_on_both_feet():
     assert 0 < low[-1] < LANDING  # the last swing foot a hair above the floor: the band, supporting
 
 
+def test_a_swing_foot_a_hair_above_the_floor_takes_the_robot_where_the_stance_foot_cannot():
+    """The lag at Tc 6 s, (xed, xsd) = (3, 0) cm: the last swing foot came down to within LANDING
+    and hung there for seconds while the robot stood on the other foot with its ZMP ahead of that
+    toe (the windowed margin read -14.6 mm; the full co-simulation's robot stands on both feet).
+    A foot within LANDING while the stance foot alone does not hold the robot lands: no sample of
+    single support has the swing foot within LANDING and the ZMP off the stance sole."""
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+    from cosim.model.real_motion import LANDING
+    from cosim.model.setup import setup
+
+    scenario = _agreement_gait("lag", 6.0, 0.2)
+    _, motion = _fast(scenario, 0.03, 0.0)
+    body = setup(scenario).body
+    ev = motion["evaluated"] > 0
+    outside = (motion["zmp_x"] < motion["support_min_x"]) | (motion["zmp_x"] > motion["support_max_x"])
+    for stance, swing in (("r", "l"), ("l", "r")):
+        alone = (motion[f"contact_{stance}"] > 0) & (motion[f"contact_{swing}"] == 0)
+        ankle = np.stack([motion[f"ankle_{swing}_x"], motion[f"ankle_{swing}_y"]])
+        pitch = motion[f"foot_{swing}_theta"]
+        low = np.minimum(foot_point(ankle, pitch, heel_local(body))[1], foot_point(ankle, pitch, toe_local(body))[1])
+        hung = alone & ev & (low <= LANDING) & outside
+        # a sample or two where the foot enters the band (Eq 6's ZMP of the pose a sample late)
+        assert hung.sum() <= 2, (stance, motion["time"][hung][:5])
+
+
 def test_dc_motors_press_the_rear_foot_into_the_floor_and_the_robot_rests_on_both():
     """The DC motors on flat feet at Tc 12 s: the rebuilt chain pressed the rear foot's toe 1.3 mm
     into the floor while the front foot stood flat (and the fast path rejected the candidate); the

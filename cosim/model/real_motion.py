@@ -16,7 +16,9 @@ pitch, and the ground decides them, sample by sample:
   fixed on the floor from then on.  A plan's foot lands with no speed, so a real chain a hair
   out of shape can hold it just above the floor; a swing foot that comes down to within
   ``LANDING`` (2 mm) and rises again lands where it came closest, the gap taken up at once (a
-  jump between two contact phases, which Eq 6's derivatives never straddle).
+  jump between two contact phases, which Eq 6's derivatives never straddle); so does one within
+  ``LANDING`` while the stance foot alone does not hold the robot (the ZMP not over its sole):
+  the robot tips onto it by that hair, as the plant's robot comes to stand on both feet.
 * **Double support**: both feet pivot on the floor, the rear one about its toe (about its heel
   once the chain turns the heel down onto the floor) and the front one about the point it
   landed on.  Both pivots on
