@@ -61,6 +61,7 @@ def run(name: str, out: Path, workers: int) -> dict:
         best = s.get("best")
         if best:
             row.update(xed_m=best.get("xed_m"), xsd_m=best.get("xsd_m"), margin_real_m=best.get("margin_real_m"))
+    folder.mkdir(parents=True, exist_ok=True)  # a search that stops at once may not have made it
     (folder / "row.json").write_text(json.dumps(row))
     return row
 
