@@ -121,7 +121,6 @@ def main(argv=None) -> None:
         if args.page_only or name not in args.only:
             row = json.loads(saved.read_text())
         else:
-            saved.parent.mkdir(parents=True, exist_ok=True)
             row = run(name, args.out, args.workers)
             row["commit"] = commit
             saved.write_text(json.dumps(row))

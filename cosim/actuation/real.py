@@ -26,7 +26,16 @@ LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a co
 # margins by at most 0.93 %, 2.5 ms by 3.9 % and 5 ms by 5.9 % (for 1.8 and 2.5 times less work,
 # before the FMUs' generated C evaluated common subexpressions once: now the stage costs little)
 SUBSTEP = 1e-3
-WARMUP_SETTLE = 5.0  # time constants: a coupled lag held in the start pose settles within e^-5 of it
+WARMUP_SETTLE = 5.0  # time constants: a lag held in the start pose settles within e^-5 of it
+
+
+def warmup_seconds(warmup: float, time_constant: float, settle: float = WARMUP_SETTLE) -> float:
+    """How long the actuators are held in the start pose before the walk: the warm-up, or
+    ``settle`` times the longest time constant (Eq 17) an actuator reports if longer, so a lag
+    starts within e^-settle of the pose instead of from its own start value; none if the warm-up
+    is 0.  The plant's fixture (``master.drives.WarmupFixture``) and the fast path's coupled joint
+    hold alike."""
+    return max(warmup, settle * time_constant) if warmup > 0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -134,14 +143,10 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
     try:
         inst.input_values[:] = [ref[0], ref[0], 0.0][:n] + [ahead_start[r] for r in previews]
         inst.reset()
-        # held in the start pose first, as the plant's fixture holds it (master.drives.WarmupFixture:
-        # the warm-up, or five of Eq 17's time constants if longer; none if the warm-up is 0), so a
-        # lag starts in the pose instead of from its own start value
-        if warmup > 0:
-            inst.step_held(int(round(warmup / step)), step, what="the warm-up")
-            more = WARMUP_SETTLE * float(inst.outputs()[1]) - warmup if lag else 0.0  # known once it has run
-            if more > 0:
-                inst.step_held(int(round(more / step)), step, what="the warm-up")
+        # held in the start pose first, as the plant's fixture holds it
+        held = warmup_seconds(warmup, float(inst.outputs()[1]) if lag else 0.0)
+        if held > 0:
+            inst.step_held(int(round(held / step)), step, what="the warm-up")
         q, w = float(ref[0]), 0.0
         # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
         damping = max(MIN_DAMPING, eq12_damping(-inst.derivative(0, 1), inertia))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..actuation.real import WARMUP_SETTLE, warmup_seconds
 from ..actuation.spec import PREVIEW_ROLES, SIGNALS
 from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuRunError
@@ -223,10 +224,9 @@ class WarmupFixture:
     pose instead of from its own start value)."""
 
     seconds: float
-    settle: float = 5.0
+    settle: float = WARMUP_SETTLE
 
     def apply(self, drive) -> None:
         if not isinstance(drive, FmuDrive):
             return
-        seconds = max(self.seconds, self.settle * drive.longest_time_constant()) if self.seconds > 0 else 0.0
-        drive.hold(int(round(seconds / drive.h)))
+        drive.hold(int(round(warmup_seconds(self.seconds, drive.longest_time_constant(), self.settle) / drive.h)))

@@ -355,12 +355,12 @@ class _Walker:
         elif self.airborne and self.band_from is None:
             self.band_from = k  # the swing foot has come down within LANDING of the floor
         closest = was_descending and not self.descending and before <= LANDING
-        # a swing foot within LANDING of the floor while the stance foot alone does not hold the
-        # robot (its ZMP not over the stance sole): the robot tips onto it by that hair, as it
-        # tips onto a rear foot held as close (the plant's robot stands on both feet)
-        tipped = self.airborne and lowest <= LANDING and not self._stance_holds(k, s, hip, theta)
-        if self.airborne and (lowest <= TOUCH or closest or tipped):
-            # on the floor, or as close as it comes (it rises again): the sole takes up the gap
+        if self.airborne and (lowest <= TOUCH or closest
+                              or (lowest <= LANDING and not self._stance_holds(k, s, hip, theta))):
+            # on the floor, or as close as it comes (it rises again), or within LANDING while the
+            # stance foot alone does not hold the robot (its ZMP not over the stance sole: the robot
+            # tips onto the swing foot by that hair, as onto a rear foot held as close; the plant's
+            # stands on both feet): the sole takes up the gap
             rear, front = self._landing(k, s, swing, low, hip, theta)
             if lowest <= TOUCH or self._lands(k, rear, front):
                 self._touch_down(k, rear, front)
