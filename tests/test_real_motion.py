@@ -239,7 +239,7 @@ def test_a_swing_foot_a_hair_above_the_floor_takes_the_robot_where_the_stance_fo
         pitch = motion[f"foot_{swing}_theta"]
         low = np.minimum(foot_point(ankle, pitch, heel_local(body))[1], foot_point(ankle, pitch, toe_local(body))[1])
         hung = alone & ev & (low <= LANDING) & outside
-        # a sample or two where the foot enters the band (Eq 6's ZMP of the pose a sample late)
+        # a sample or two where the foot enters the band (the landing is decided at the sample it comes within it)
         assert hung.sum() <= 2, (stance, motion["time"][hung][:5])
 
 
