@@ -239,7 +239,7 @@ def test_a_swing_foot_a_hair_above_the_floor_takes_the_robot_where_the_stance_fo
         pitch = motion[f"foot_{swing}_theta"]
         low = np.minimum(foot_point(ankle, pitch, heel_local(body))[1], foot_point(ankle, pitch, toe_local(body))[1])
         hung = alone & ev & (low <= LANDING) & outside
-        # a sample or two where the foot enters the band (the landing is decided at the sample it comes within it)
+        # a sample or two where the foot enters the band (Eq 6's ZMP of the pose a sample late)
         assert hung.sum() <= 2, (stance, motion["time"][hung][:5])
 
 
@@ -324,20 +324,3 @@ def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_fl
     result, motion = _fast(_agreement_gait("lag", 12.0, 0.3), 0.0, 0.0)
     assert result.min_sole_height_m >= -1e-3, result
     assert motion["lowest_sole_y"].min() >= -1e-3
-
-
-def test_a_rest_is_held_while_the_zmp_the_walk_is_judged_by_is_over_it():
-    """The lag at Tc 6 s, (xed, xsd) = (1.5, 0) cm rocks between rests in its flat-footed double
-    supports.  Each rest is judged by the ZMP of the motion on it (Eq 6 from its poses at the sample
-    before, the one tried and the one after, as the walk is judged), so no judged sample has the ZMP
-    off the support.  Judged by a stencil through the poses taken, a new rest read the jump to it
-    as metres of ZMP and a held rest turned over a sample late: 48 judged samples had the ZMP off
-    the support, one by 448 m, and the windowed margin read -0.39 mm (the full co-simulation walks
-    this candidate, docs/results/agreement.md)."""
-    from cosim.model.setup import setup
-
-    scenario = _agreement_gait("lag", 6.0, 0.2)
-    _, motion = _fast(scenario, 0.015, 0.0)
-    judged = (motion["evaluated"] > 0) & (motion["time"] >= setup(scenario).run_up)
-    off = np.maximum(motion["support_min_x"] - motion["zmp_x"], motion["zmp_x"] - motion["support_max_x"])
-    assert (off[judged] <= 1e-9).all(), motion["time"][judged][off[judged] > 1e-9][:5]

@@ -36,10 +36,8 @@ pitch, and the ground decides them, sample by sample:
 
 * **Rest**: in a flat-footed double support (the stance foot flat, the rear one not yet lifted)
   a real chain, out of shape by a hair, cannot keep both soles on the floor, and the ZMP decides
-  where the robot rests.  Each rest is judged by the ZMP of the motion the robot would make on it
-  (Eq 6 from its poses on the same pivots at the sample before, the one tried and the one after,
-  as the walk itself is judged; not by a stencil across the hair it tips by to reach it, a jump).
-  While that ZMP lies over the soles on the floor, the stance foot stands flat.  Otherwise the
+  where the robot rests.  While the ZMP (Eq 6, from the poses of the samples before
+  and the one tried) lies over the soles on the floor, the stance foot stands flat.  Otherwise the
   robot rests on another edge of its soles that leaves none under the floor and has the ZMP over
   it: one end of each foot, or the rear foot flat (it rocks back onto the rear foot while its
   centre of mass is behind the front heel); the rest it is on holds while its ZMP stays over it
@@ -312,7 +310,7 @@ class _Walker:
         rested = None
         on_floor = not self.airborne and self.rear_floor_x is not None  # the rear foot has not left it
         # whether the stance foot, flat, holds the robot (its ZMP over the soles on the floor)
-        holds = on_floor and lowest >= -TOUCH and self._rest_state(k, s, swing, hip, theta, None)[1]
+        holds = on_floor and lowest >= -TOUCH and self._rest_state(k, s, swing, hip, theta)[1]
         if on_floor and (self.resting is not None or lowest < -TOUCH or (lowest <= LANDING and not holds)):
             # the chain presses the rear foot into the floor while the front one stands flat, or
             # holds it a hair above the floor while the ZMP is not over the soles on the floor, or
@@ -358,7 +356,7 @@ class _Walker:
             self.band_from = k  # the swing foot has come down within LANDING of the floor
         closest = was_descending and not self.descending and before <= LANDING
         if self.airborne and (lowest <= TOUCH or closest
-                              or (lowest <= LANDING and not self._stance_holds(k, s, swing, pair, hip, theta))):
+                              or (lowest <= LANDING and not self._stance_holds(k, s, hip, theta))):
             # on the floor, or as close as it comes (it rises again), or within LANDING while the
             # stance foot alone does not hold the robot (its ZMP not over the stance sole: the robot
             # tips onto the swing foot by that hair, as onto a rear foot held as close; the plant's
@@ -371,56 +369,23 @@ class _Walker:
         self.hip[:, k], self.theta[k] = hip, theta
         self.contact[s][k] = FLAT
 
-    def _zmp(self, k: int, pose_at) -> float:
-        """The ZMP (Eq 6) at sample k of the motion the robot makes on one set of pivots:
-        ``pose_at(j)`` its pose (hip, theta) there at sample j, with the pivots where they stand
-        now.  From the poses at k - 1, k and k + 1 (the chain's shape is known at every sample), as
-        ``motion_columns`` takes it within a phase: a rest is judged by the ZMP the walk will be
-        judged by, and a rest not yet taken by the motion it would make, not by a stencil across
-        the hair the robot tips by to reach it (a jump, which reads metres).  The centre of mass
-        at the first and the last sample, or where the pivots fix no pose at a neighbour."""
+    def _zmp(self, k: int, hip, theta: float) -> float:
+        """The ZMP (Eq 6) the robot would have were it in this pose at sample k: at k - 1, from
+        the poses at k - 2, k - 1 and this one (a sample late, the first a stencil can give); its
+        centre of mass where a change of rest lies within that stencil (no acceleration to use)."""
         c = self.chain
-        hip, theta = pose_at(k)
-        poses = [pose_at(j) for j in (k - 1, k + 1)] if 0 < k < len(self.time) - 1 else [None]
-        if None in poses:
+        if k < 2 or (self.junctions and self.junctions[-1] >= k - 1) or (self.breaks and self.breaks[-1] >= k - 1):
             return hip[0] + c.com_x(k, theta)
-        (hp, tp), (hn, tn) = poses
-        segs = [c.segments_at(k - 1, hp, tp), c.segments_at(k, hip, theta), c.segments_at(k + 1, hn, tn)]
-        x, y, o = (np.stack([p[i] for p in segs], axis=-1) for i in range(3))
-        dt = self.time[k + 1] - self.time[k]
+        poses = [c.segments_at(j, self.hip[:, j], self.theta[j]) for j in (k - 2, k - 1)]
+        poses.append(c.segments_at(k, hip, theta))
+        x, y, o = (np.stack([p[i] for p in poses], axis=-1) for i in range(3))
+        dt = self.time[k] - self.time[k - 1]
 
         def dd(v):
             return (v[:, 2:3] - 2 * v[:, 1:2] + v[:, 0:1]) / (dt * dt)
 
-        return float(zmp_x(c.masses, c.inertias, x[:, 1:2], y[:, 1:2], dd(x), dd(y), dd(o))[0])
-
-    def _pose_on(self, k: int, stance: str, rear: str, resting) -> tuple[tuple[float, float], float]:
-        """(hip, theta) at sample k on a rest, its pivots where they stand now: the stance foot flat
-        (``resting`` None), the rear foot flat (``REAR_FLAT``), or an (stance end, rear end) pair
-        (``_rests``)."""
-        c = self.chain
-        if resting is None:
-            theta = -c.pitches[stance][k]
-            ankle = c.point(stance, "ankle", k, theta)
-            return (self.anchor[0] - ankle[0], self.anchor[1] - ankle[1]), theta
-        if resting == REAR_FLAT:
-            return self._rear_flat(k, rear)
-        return self._end_pair(k, stance, rear, *resting)
-
-    def _end_pair(self, k: int, stance: str, rear: str, end: str, other: str):
-        """(hip, theta) resting on the stance foot's ``end`` at its floor position (where the flat
-        foot puts it) and the rear foot's ``other`` end on the floor; None where the two ends stand
-        at the same x (no line through them fixes the trunk)."""
-        c = self.chain
-        local = heel_local(c.body) if end == "heel" else toe_local(c.body)
-        floor_x = self.anchor[0] + local[0]  # the flat foot's end (local y: the sole's depth below the ankle)
-        dx = c.xs[rear][other][k] - c.xs[stance][end][k]
-        dy = c.ys[rear][other][k] - c.ys[stance][end][k]
-        if dx == 0:
-            return None
-        theta = -math.atan(dy / dx)
-        pe = c.point(stance, end, k, theta)
-        return (floor_x - pe[0], -pe[1]), theta
+        return float(zmp_x(c.masses, c.inertias, x[:, 1:2], y[:, 1:2], dd(x), dd(y), dd(o))[0]) + \
+            (hip[0] + c.com_x(k, theta)) - (self.hip[0, k - 1] + c.com_x(k - 1, self.theta[k - 1]))
 
     def _rear_flat(self, k: int, rear: str):
         """(hip, theta) with the rear foot flat, its pivot where it stands (``rear_anchor_x``)."""
@@ -443,35 +408,37 @@ class _Walker:
                 xs += [x for _, x in ends] if abs(c.pitches[leg][k] + theta) <= FLAT_FOOT_PITCH else [low[1]]
         return lowest, (min(xs) if xs else math.inf), (max(xs) if xs else -math.inf)
 
-    def _stance_holds(self, k: int, stance: str, swing: str, resting, hip, theta: float) -> bool:
-        """Whether the stance foot alone holds the robot in a pose on a rest: the ZMP over its sole."""
+    def _stance_holds(self, k: int, stance: str, hip, theta: float) -> bool:
+        """Whether the stance foot alone holds the robot in a pose: the ZMP over its sole."""
         _, lo, hi = self._resting_span(k, (stance,), hip, theta)
-        return lo <= self._zmp(k, self._on(stance, swing, resting, k, (hip, theta))) <= hi
+        return lo <= self._zmp(k, hip, theta) <= hi
 
-    def _rest_state(self, k: int, stance: str, rear: str, hip, theta: float, resting) -> tuple[bool, bool]:
-        """(on the floor, balanced) for a pose on a rest (``_pose_on``): no sole point below the
-        floor, and the ZMP over the soles resting on it (for the stance foot flat, ``resting``
-        None: whether it holds the robot)."""
+    def _rest_state(self, k: int, stance: str, rear: str, hip, theta: float) -> tuple[bool, bool]:
+        """(on the floor, balanced) for a pose: no sole point below the floor, and the ZMP over the
+        soles resting on it (for the stance foot flat: whether it holds the robot)."""
         lowest, lo, hi = self._resting_span(k, (stance, rear), hip, theta)
         if lowest < -RESTING:
             return False, False
-        return True, lo <= self._zmp(k, self._on(stance, rear, resting, k, (hip, theta))) <= hi
-
-    def _on(self, stance: str, rear: str, resting, k: int, pose):
-        """``_zmp``'s poses on a rest: ``pose`` at sample k, ``_pose_on`` at the others."""
-        return lambda j: pose if j == k else self._pose_on(j, stance, rear, resting)
+        return True, lo <= self._zmp(k, hip, theta) <= hi
 
     def _rests(self, k: int, stance: str, rear: str) -> list:
         """The poses (hip, theta, resting) resting on the floor other than the stance foot flat:
         one end of the stance foot at its floor position (where the flat foot puts it) and one end
         of the rear foot on the floor (``resting`` = (stance end, rear end)), or the rear foot flat
         where it stands (``REAR_FLAT``)."""
+        c = self.chain
         out = []
         for end in ("heel", "toe"):
+            local = heel_local(c.body) if end == "heel" else toe_local(c.body)
+            floor_x = self.anchor[0] + local[0]  # the flat foot's end (local y: the sole's depth below the ankle)
             for other in ("heel", "toe"):
-                pose = self._end_pair(k, stance, rear, end, other)
-                if pose is not None:
-                    out.append((*pose, (end, other)))
+                dx = c.xs[rear][other][k] - c.xs[stance][end][k]
+                dy = c.ys[rear][other][k] - c.ys[stance][end][k]
+                if dx == 0:
+                    continue
+                theta = -math.atan(dy / dx)
+                pe = c.point(stance, end, k, theta)
+                out.append(((floor_x - pe[0], -pe[1]), theta, (end, other)))
         out.append((*self._rear_flat(k, rear), REAR_FLAT))
         return out
 
@@ -484,7 +451,7 @@ class _Walker:
         (``pressed``) the line turning least, otherwise None (the robot tips: the ZMP says so)."""
         best = fallback = None
         for hip, theta, resting in self._rests(k, stance, rear):
-            floor, balanced = self._rest_state(k, stance, rear, hip, theta, resting)
+            floor, balanced = self._rest_state(k, stance, rear, hip, theta)
             if not floor:
                 continue
             turn = abs(theta - flat_theta)
