@@ -324,3 +324,23 @@ def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_fl
     result, motion = _fast(_agreement_gait("lag", 12.0, 0.3), 0.0, 0.0)
     assert result.min_sole_height_m >= -1e-3, result
     assert motion["lowest_sole_y"].min() >= -1e-3
+
+
+@pytest.mark.xfail(strict=True, reason="a known fault of the rest rule, measured and not yet fixed (docs/judges.md, "
+                                       "'Known faults of this rule'): a rest is held until the ZMP of the sample "
+                                       "before has passed its edge, and a new rest is judged across the jump to it")
+def test_a_rest_is_held_while_the_zmp_the_walk_is_judged_by_is_over_it():
+    """The lag at Tc 6 s, (xed, xsd) = (1.5, 0) cm rocks between rests in its flat-footed double
+    supports; the full co-simulation walks it (docs/results/agreement.md).  A construction that
+    judged each rest by the ZMP the walk is judged by would have no judged sample with the ZMP off
+    the support.  This one has some, some by metres: the rule judges a new rest by a stencil across
+    the jump to it and holds a rest a sample too long.  Judging rests by the motion on them (3a519ed)
+    passes this test and was reverted (docs/notes/judges-measurements.md): strict, so that a fix
+    that passes it says so."""
+    from cosim.model.setup import setup
+
+    scenario = _agreement_gait("lag", 6.0, 0.2)
+    _, motion = _fast(scenario, 0.015, 0.0)
+    judged = (motion["evaluated"] > 0) & (motion["time"] >= setup(scenario).run_up)
+    off = np.maximum(motion["support_min_x"] - motion["zmp_x"], motion["zmp_x"] - motion["support_max_x"])
+    assert (off[judged] <= 1e-9).all(), motion["time"][judged][off[judged] > 1e-9][:5]
