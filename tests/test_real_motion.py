@@ -326,7 +326,7 @@ def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_fl
     assert motion["lowest_sole_y"].min() >= -1e-3
 
 
-@pytest.mark.xfail(strict=True, reason="a known fault of the rest rule, measured and not yet fixed (docs/judges.md, "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a known fault of the rest rule, measured and not yet fixed (docs/judges.md, "
                                        "'Known faults of this rule'): a rest is held until the ZMP of the sample "
                                        "before has passed its edge, and a new rest is judged across the jump to it")
 def test_a_rest_is_held_while_the_zmp_the_walk_is_judged_by_is_over_it():
@@ -342,5 +342,5 @@ def test_a_rest_is_held_while_the_zmp_the_walk_is_judged_by_is_over_it():
     scenario = _agreement_gait("lag", 6.0, 0.2)
     _, motion = _fast(scenario, 0.015, 0.0)
     judged = (motion["evaluated"] > 0) & (motion["time"] >= setup(scenario).run_up)
-    off = np.maximum(motion["support_min_x"] - motion["zmp_x"], motion["zmp_x"] - motion["support_max_x"])
-    assert (off[judged] <= 1e-9).all(), motion["time"][judged][off[judged] > 1e-9][:5]
+    margin = motion["margin"][judged]  # the ZMP's signed distance inside the support (zmp.stability_margin)
+    assert (margin >= -1e-9).all(), motion["time"][judged][margin < -1e-9][:5]
