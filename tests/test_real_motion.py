@@ -326,9 +326,10 @@ def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_fl
     assert motion["lowest_sole_y"].min() >= -1e-3
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a known fault of the rest rule, measured and not yet fixed (docs/judges.md, "
-                                       "'Known faults of this rule'): a rest is held until the ZMP of the sample "
-                                       "before has passed its edge, and a new rest is judged across the jump to it")
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="a known fault of the rest rule, measured and not yet fixed (docs/judges.md, 'Known faults "
+                          "of this rule'): a rest is held until the ZMP of the sample before has passed its edge, and "
+                          "a new rest is judged across the jump to it")
 def test_a_rest_is_held_while_the_zmp_the_walk_is_judged_by_is_over_it():
     """The lag at Tc 6 s, (xed, xsd) = (1.5, 0) cm rocks between rests in its flat-footed double
     supports; the full co-simulation walks it (docs/results/agreement.md).  A construction that
