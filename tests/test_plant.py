@@ -198,3 +198,40 @@ def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path)
     assert np.ptp(run.table["foot_l_x"][stance]) < 2e-3
 
 
+
+
+@pytest.mark.parametrize("contact_model", [
+    pytest.param("pybullet", marks=pytest.mark.xfail(
+        strict=True, raises=AssertionError,
+        reason="a known fault of the plant, measured and not yet fixed (docs/judges.md, 'A foot on its heel edge, and "
+               "the plant's feet'): its contact spheres sit a radius (0.78 mm) inside each end of the sole")),
+    "paper"])
+def test_a_flat_foot_pushes_the_floor_at_the_body_models_heel_and_toe(tmp_path, contact_model):
+    """The plant's feet should be the body model's: a robot standing on both feet flat (the walk
+    from rest's first pose, held by the position motors) is pushed by the floor from each sole's
+    heel to its toe, the ends every judge's support polygon counts for a flat foot, whichever
+    contact model carries it.  Eq 7-11's points span heel to toe; PyBullet's spheres push 0.78 mm
+    inside each end, so the plant's margin on a walk rocking over a heel reads +0.78 mm with its
+    ZMP on the pivot (the fix, measured on the agreement matrix: docs/notes/judges-measurements.md)."""
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+    from cosim.model.setup import pattern_of, setup
+    from cosim.scenario import load
+
+    s = setup(load(ROOT / "scenarios" / "flat.yaml", []))
+    ref = Reference.from_pattern(pattern_of(s, 0.02, 0.01), 1e-3)
+    plant = BipedPlant(s.body, PlantSettings(contact=contact_model), tmp_path / "biped.urdf")
+    state = plant.reset(ref.q[0], np.zeros(6), ref.base[0], np.zeros(3))
+    for _ in range(300):  # settle onto the floor, holding the standing pose
+        state = plant.step(position=ref.q[0], velocity=np.zeros(6))
+    reading = plant.contact()
+    plant.close()
+    assert not state.fallen
+    pitch = np.array([state.base[2]])
+    legs = segment_orientations(pitch, {j: state.q[i:i + 1] for i, j in enumerate(JOINTS)})
+    pos = segment_positions(s.body, state.base[:2].reshape(2, 1), pitch, legs)
+    for i, leg in enumerate(("r", "l")):
+        assert abs(legs[leg]["foot"][0]) < np.radians(0.2)  # standing flat
+        heel = foot_point(pos[f"ankle_{leg}"], legs[leg]["foot"], heel_local(s.body))[0][0]
+        toe = foot_point(pos[f"ankle_{leg}"], legs[leg]["foot"], toe_local(s.body))[0][0]
+        assert reading.extent[i, 0] == pytest.approx(heel, abs=5e-5)
+        assert reading.extent[i, 1] == pytest.approx(toe, abs=5e-5)
