@@ -198,8 +198,6 @@ def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path)
     assert np.ptp(run.table["foot_l_x"][stance]) < 2e-3
 
 
-
-
 @pytest.mark.parametrize("contact_model", [
     pytest.param("pybullet", marks=pytest.mark.xfail(
         strict=True, raises=AssertionError,
