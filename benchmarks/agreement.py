@@ -58,6 +58,7 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
     from cosim.model.kinematics import UnreachableError
     from cosim.model.setup import pattern_of, setup
     from cosim.model.trajectory import PatternError
+    from cosim.model.verdict import margin_holds
     from cosim.scenario import load
 
     tc, ds, dsf, feet = gait
@@ -77,7 +78,8 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
     except (UserError, UnreachableError, PatternError) as exc:
         row("plan", False, float("nan"), "unreachable", str(exc).splitlines()[0], time.perf_counter() - start)
         return rows
-    row("plan", margin > 0, margin, "stable" if margin > 0 else "unstable_pattern", "", time.perf_counter() - start)
+    holds = margin_holds(margin)  # the one verdict's margin rule (cosim.model.verdict)
+    row("plan", holds, margin, "stable" if holds else "unstable_pattern", "", time.perf_counter() - start)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="cosim-agree-") as tmp:
         try:
@@ -88,7 +90,7 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
                 summ["status"], summ["verdict_reason"], time.perf_counter() - start)
         except UserError as exc:
             row("ideal", False, float("nan"), "error", str(exc).splitlines()[0], time.perf_counter() - start)
-    if not margin > 0:
+    if not holds:
         return rows  # the filter passes only planned-stable candidates on to the actuators
     return rows + judge_actuators(gait, xed, xsd, cycles, models, ("fast", "plant"))
 
@@ -180,6 +182,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
                   f"{i.loc[k, 'margin_m'] * 1000:.2f} |" for k in fu]
     else:
         lines += ["None in this matrix."]
+    lines += ["", "## The margin rule", ""] + margin_rule_table(rows, models)
     lines += ["", "## Where the fast path and the co-simulation disagree", "",
               "Each disagreement's margins (the walk's windowed margin, mm; a status other than `stable` or "
               "`unstable_real` has none worth reading). A margin within micrometres of zero is a walk that "
@@ -191,6 +194,45 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     lines += candidate_table(rows, models)
     return "\n".join(lines) + "\n"
 
+
+
+STRICTER = (1e-3, 2e-3, 5e-3)  # m: the margin rules the page also counts the rows by
+
+
+def stricter(rows: pd.DataFrame, min_margin: float) -> pd.DataFrame:
+    """The rows judged with a stricter margin rule: stable only with a margin of at least
+    ``min_margin``.  Exact for any rule at least the verdict's MIN_MARGIN (a row stable by the
+    verdict passed every other check; one unstable stays unstable), and the plan's stricter
+    rule drops the candidates it no longer passes on to the actuators."""
+    out = rows.copy()
+    out["stable"] = out["stable"].astype(bool) & (out["margin_m"].fillna(-np.inf) >= min_margin)
+    plan = out[out.judge == "plan"].set_index(KEY)["stable"]
+    passed = {k for k, v in plan.items() if v}
+    actuator = ~out.judge.isin(["plan", "ideal"])
+    keep = ~actuator | pd.Series([tuple(r) in passed for r in out[KEY].itertuples(index=False)], index=out.index)
+    return out[keep]
+
+
+def margin_rule_table(rows: pd.DataFrame, models) -> list[str]:
+    """Agreement and false stables under the verdict's margin rule and stricter ones."""
+    from cosim.model.verdict import MIN_MARGIN
+
+    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
+    out = [f"Every judge calls a margin stable from `MIN_MARGIN` = {MIN_MARGIN * 1000:g} mm on "
+           "([the judges](../judges.md#a-zmp-on-an-edge)): a ZMP nearer the edge is a foot turning about it. "
+           "The same rows counted under stricter rules (exact: a stricter rule only turns stable rows unstable, "
+           "and the plan passes fewer candidates on); agree / false stable, of the candidates judged:", "",
+           "| margin rule (mm) | " + " | ".join(f"{a} against {b}" for a, b in pairs) + " |",
+           "|" + "---|" * (len(pairs) + 1)]
+    for rule in (MIN_MARGIN, *STRICTER):
+        judged = stricter(rows, rule)
+        cells = []
+        for a, b in pairs:
+            c = confusion(judged, a, b)
+            agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
+            cells.append(f"{agree:.0%} / {c['false_stable']} of {c['n']}")
+        out.append(f"| {rule * 1000:g}{' (the verdict)' if rule == MIN_MARGIN else ''} | " + " | ".join(cells) + " |")
+    return out
 
 
 def disagreement_table(rows: pd.DataFrame, models) -> list[str]:

@@ -33,6 +33,8 @@ from pathlib import Path
 import pandas as pd
 from compare import git_commit, machine, replace_block  # the benchmarks' one description of the code and machine
 
+from cosim.model.verdict import MIN_MARGIN
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ["paper_delay", "paper_lag", "paper_dc", "sma_walker"]
 PAGE = ROOT / "docs" / "results" / "design.md"
@@ -79,9 +81,9 @@ def fastest(name: str, folder: Path) -> dict:
     walks = trials[trials.stage == "feasible"]  # the fastest of them is on the Pareto front
     stages = trials.stage.value_counts()
     # the plan's false stable: planned stable, yet ideal tracking (the torque run) fell
-    fell = trials.reason.fillna("").str.startswith("tracking_failed") & (trials.planned_margin_m > 0)
+    fell = trials.reason.fillna("").str.startswith("tracking_failed") & (trials.planned_margin_m >= MIN_MARGIN)
     row = {"trials": len(trials), "stages": ", ".join(f"{n} {s}" for s, n in stages.items()),
-           "planned_stable": int((trials.planned_margin_m > 0).sum()), "fell_ideal": int(fell.sum()),
+           "planned_stable": int((trials.planned_margin_m >= MIN_MARGIN).sum()), "fell_ideal": int(fell.sum()),
            "fell_rolling": int((fell & (trials.get("gait.feet") == "rolling")).sum()),
            "fell_max_planned_mm": float(trials.planned_margin_m[fell].max() * 1000) if fell.any() else float("nan")}
     if walks.empty:
@@ -200,7 +202,7 @@ def page(out: Path, records: dict, commit: str) -> str:
              ]
     rows, commands = table(out, records)
     lines += rows
-    lines += ["", "The plan's false stable in each study: trials whose plan was stable (margin > 0) and whose "
+    lines += ["", "The plan's false stable in each study: trials whose plan was stable (margin at least the verdict's MIN_MARGIN) and whose "
               "ideal tracking fell (the torque run of the filter's candidate, `tracking_failed`):", ""]
     for name in records:
         f = fastest(name, out / name)

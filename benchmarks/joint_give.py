@@ -40,6 +40,7 @@ def fast_run(scenario, xed: float, xsd: float):
     before the real motion ends it)."""
     from cosim.filter import absolute_fmus
     from cosim.filter import candidate as c
+    from cosim.model.verdict import margin_holds, margin_reason
 
     ctx = c.context_for(absolute_fmus(scenario.data), scenario.source)
     result = c.CandidateResult(xed_m=xed, xsd_m=xsd)
@@ -49,7 +50,8 @@ def fast_run(scenario, xed: float, xsd: float):
     detail = c.CandidateDetail(pattern=pattern, torques=table, sizing={})
     try:
         c.real_stage(ctx, pattern, table, parameters, detail, result)
-        verdict = "stable" if result.margin_real_m > 0 else "unstable: the real motion's ZMP leaves the support polygon"
+        holds = margin_holds(result.margin_real_m)
+        verdict = "stable" if holds else "unstable: " + margin_reason("the real motion's ZMP", result.margin_real_m)
     except c._Stop as stop:  # noqa: SLF001 (the stage's own verdict, as evaluate_candidate reads it)
         verdict = f"unstable: {stop.reason}"
     return ctx, pattern, table, parameters, detail, result, verdict
@@ -69,7 +71,7 @@ def main(argv=None) -> None:
 
     from cosim.model.body import JOINTS
     from cosim.model.real_motion import real_motion_from_joints
-    from cosim.model.verdict import WINDOW, running_median, windowed_margin
+    from cosim.model.verdict import WINDOW, margin_holds, running_median, windowed_margin
     from cosim.pipeline import cosimulate
     from cosim.scenario import load
 
@@ -111,7 +113,7 @@ def main(argv=None) -> None:
     for name, run in runs.items():
         verdicts.append((f"fast path, {name}", run[6], run[5].margin_real_m))
     verdicts.append(("fast path's construction from the co-simulation's joint angles",
-                     "stable" if rebuilt_margin > 0 else "unstable (windowed margin)", rebuilt_margin))
+                     "stable" if margin_holds(rebuilt_margin) else "unstable (windowed margin)", rebuilt_margin))
 
     command = "python benchmarks/joint_give.py" + "".join(
         f" --{k} {v:g}" if isinstance(v, float) else f" --{k} {v}" for k, v in

@@ -17,6 +17,7 @@ from compare import provenance_line, git_commit as _git_commit
 
 from cosim.pipeline import run_simulation
 from cosim.model.setup import pattern_of, setup
+from cosim.model.verdict import margin_holds
 from cosim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +64,7 @@ def main(argv=None) -> None:
         for rule, start in CONVENTIONS:
             margin, when = planned(tc, rule, start)
             lines.append(f"| {tc:g} | {rule} | {start} | {margin * 1000:.2f} at {when:.3f} | "
-                         f"{'stable' if margin > 0 else 'UNSTABLE'} | {ideal(tc, rule, start)} |")
+                         f"{'stable' if margin_holds(margin) else 'UNSTABLE'} | {ideal(tc, rule, start)} |")
             print(lines[-1], flush=True)
     text = "\n".join(lines) + "\n"
     args.page.parent.mkdir(parents=True, exist_ok=True)

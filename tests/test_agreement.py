@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import agreement  # noqa: E402
+from cosim.model.verdict import MIN_MARGIN  # noqa: E402
 
 
 def test_one_candidate_judged_by_every_judge_and_counted_on_the_page():
@@ -25,7 +26,7 @@ def test_one_candidate_judged_by_every_judge_and_counted_on_the_page():
     s = setup(load(ROOT / "scenarios" / "paper_delay.yaml", agreement.gait_overrides(*gait, 1)))
     margin = pattern_of(s, 0.01, 0.01).min_margin()[0]
     plan = rows[rows.judge == "plan"].iloc[0]
-    assert plan.margin_m == pytest.approx(margin) and plan.stable == (margin > 0)
+    assert plan.margin_m == pytest.approx(margin) and plan.stable == (margin >= MIN_MARGIN)
     ideal = rows[rows.judge == "ideal"].iloc[0]
     assert ideal.status == "ok" and bool(ideal.stable)  # flat feet from rest: ideal tracking walks it
     for screen, truth in (("plan", "ideal"), ("delay_fast", "delay_plant")):

@@ -198,19 +198,14 @@ def test_paper_contact_walks_a_step_and_its_cop_matches_the_zmp(paper, tmp_path)
     assert np.ptp(run.table["foot_l_x"][stance]) < 2e-3
 
 
-@pytest.mark.parametrize("contact_model", [
-    pytest.param("pybullet", marks=pytest.mark.xfail(
-        strict=True, raises=AssertionError,
-        reason="a known fault of the plant, measured and not yet fixed (docs/judges.md, 'A foot on its heel edge, and "
-               "the plant's feet'): its contact spheres sit a radius (0.78 mm) inside each end of the sole")),
-    "paper"])
+@pytest.mark.parametrize("contact_model", ["pybullet", "paper"])
 def test_a_flat_foot_pushes_the_floor_at_the_body_models_heel_and_toe(tmp_path, contact_model):
-    """The plant's feet should be the body model's: a robot standing on both feet flat (the walk
-    from rest's first pose, held by the position motors) is pushed by the floor from each sole's
-    heel to its toe, the ends every judge's support polygon counts for a flat foot, whichever
-    contact model carries it.  Eq 7-11's points span heel to toe; PyBullet's spheres push 0.78 mm
-    inside each end, so the plant's margin on a walk rocking over a heel reads +0.78 mm with its
-    ZMP on the pivot (the fix, measured on the agreement matrix: docs/notes/judges-measurements.md)."""
+    """The plant's feet are the body model's: a robot standing on both feet flat (the walk from
+    rest's first pose, held by the position motors) is pushed by the floor from each sole's heel
+    to its toe, the ends every judge's support polygon counts for a flat foot, whichever contact
+    model carries it.  (PyBullet's spheres once sat a radius inside each end and pushed 0.78 mm
+    inside, so the plant's margin on a walk rocking over a heel read +0.78 mm with its ZMP on the
+    pivot: docs/notes/judges-measurements.md.)"""
     from cosim.model.kinematics import foot_point, heel_local, toe_local
     from cosim.model.setup import pattern_of, setup
     from cosim.scenario import load

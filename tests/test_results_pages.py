@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from cosim.model.verdict import MIN_MARGIN
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -30,7 +32,7 @@ def test_the_paper_verdicts_page_gives_the_planned_verdicts_at_tc_3(rule, start)
     margin, when = paper_verdicts.planned(3.0, rule, start)
     page_margin, page_when = (float(x) for x in re.match(r"(-?[\d.]+) at ([\d.]+)", row[3]).groups())
     assert margin * 1000 == pytest.approx(page_margin, abs=0.01) and when == pytest.approx(page_when, abs=1e-3)
-    assert row[4] == ("stable" if margin > 0 else "UNSTABLE")
+    assert row[4] == ("stable" if margin >= MIN_MARGIN else "UNSTABLE")
 
 
 def test_the_paper_verdicts_page_gives_ideal_trackings_fall_at_tc_3():

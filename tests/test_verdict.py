@@ -6,8 +6,8 @@ import pytest
 
 from cosim.model.body import JOINTS, LEGS
 from cosim.model.kinematics import segment_orientations
-from cosim.model.verdict import (SLIP_LIMIT, TILT_LIMIT, WINDOW, running_median, supporting_foot_tilt, walk_verdict,
-                                  windowed_margin)
+from cosim.model.verdict import (MIN_MARGIN, SLIP_LIMIT, TILT_LIMIT, WINDOW, margin_holds, running_median,
+                                  supporting_foot_tilt, walk_verdict, windowed_margin)
 from cosim.model.zmp import NonFiniteSample
 
 RATE = 1000.0
@@ -46,7 +46,32 @@ def test_an_impact_spike_does_not_decide_but_a_lasting_excursion_does():
     lasting = (table["time"] >= 1.0) & (table["time"] < 1.0 + 2 * WINDOW)
     motion["zmp_x"][lasting] = 0.2
     v = walk_verdict(table, motion, True, "", 0.1)
-    assert not v.stable and v.margin_m == pytest.approx(-0.15) and "leaves the support polygon by 150.0 mm" in v.reason
+    assert not v.stable and v.margin_m == pytest.approx(-0.15) and "leaves the support polygon by 150.00 mm" in v.reason
+
+
+@pytest.mark.parametrize("edge", [-0.05, 0.05])  # the heel a walk rocks back onto, the toe it tips over
+@pytest.mark.parametrize("offset", [-0.3e-3, -2e-6, 0.0, 2e-6, 0.3e-3])
+def test_a_zmp_resting_on_an_edge_is_unstable_whichever_side_of_it_by_a_hair(edge, offset):
+    """A ZMP on the edge a foot turns about, by the few tenths of a millimetre either judge
+    makes of it (the plant past the pivot, the fast path's rest micrometres inside), is a foot
+    rocking: unstable, at the heel and (mirrored) at the toe alike; the same walk with its ZMP
+    MIN_MARGIN inside that edge is stable."""
+    table, motion = _walk()
+    inward = -np.sign(edge)
+    rocking = (table["time"] >= 1.0) & (table["time"] < 1.0 + 4 * WINDOW)
+    motion["zmp_x"][rocking] = edge + inward * offset
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert not v.stable and v.margin_m == pytest.approx(offset, abs=1e-12)
+    assert ("leaves the support polygon" if offset < 0 else "comes within") in v.reason
+    motion["zmp_x"][rocking] = edge + inward * MIN_MARGIN
+    v = walk_verdict(table, motion, True, "", 0.1)
+    assert v.stable and v.margin_m == pytest.approx(MIN_MARGIN, abs=1e-12)
+
+
+def test_the_margin_rule_is_one_threshold_and_nan_never_holds():
+    assert margin_holds(MIN_MARGIN) and margin_holds(0.05)
+    assert not margin_holds(np.nextafter(MIN_MARGIN, 0.0)) and not margin_holds(0.0) and not margin_holds(-0.01)
+    assert not margin_holds(float("nan")) and not margin_holds(float("-inf"))
 
 
 def test_a_fall_is_unstable_whatever_the_margin():

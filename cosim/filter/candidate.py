@@ -33,7 +33,7 @@ from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS, LEGS
 from ..model.energy import CURRENT, POWER, joint_energy
 from ..model.kinematics import UnreachableError
-from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, supporting_foot_tilt, windowed_margin
+from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, margin_holds, margin_reason, supporting_foot_tilt, windowed_margin
 from ..model.zmp import NonFiniteSample, second_derivative
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
@@ -184,8 +184,8 @@ def pattern_stage(s: Setup, result: CandidateResult):
     except (UnreachableError, PatternError) as exc:
         raise _Stop(Status.UNREACHABLE, str(exc)) from None
     result.margin_planned_m = pattern.min_margin()[0]  # as `cosim pattern` reports it
-    if not result.margin_planned_m > 0:
-        raise _Stop(Status.UNSTABLE_PATTERN, "the planned ZMP leaves the support polygon")
+    if not margin_holds(result.margin_planned_m):
+        raise _Stop(Status.UNSTABLE_PATTERN, margin_reason("the planned ZMP", result.margin_planned_m))
     return pattern
 
 
@@ -320,11 +320,11 @@ def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, keep_det
     except Exception as exc:  # noqa: BLE001  (an FMU or a library failing in a way not foreseen)
         return CandidateResult(xed_m=float(xed), xsd_m=float(xsd), status=Status.ERROR,
                                reason=f"{type(exc).__name__}: {exc}".splitlines()[0], timing={})
-    if result.margin_real_m > 0:
+    if margin_holds(result.margin_real_m):
         result.status = Status.STABLE
         result.detail = detail if keep_detail else None
     else:
-        result.status, result.reason = Status.UNSTABLE_REAL, "the real motion's ZMP leaves the support polygon"
+        result.status, result.reason = Status.UNSTABLE_REAL, margin_reason("the real motion's ZMP", result.margin_real_m)
     return result
 
 

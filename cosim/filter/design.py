@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..model.verdict import margin_holds, margin_reason
 from ..scenario import Scenario, ScenarioError, load
 
 LOG = logging.getLogger(__name__)
@@ -195,10 +196,10 @@ class Outcome:
         positive margin, and without its slide would grade as a walk on the edge of its support:
         a 12 mm slide is nearer a walk than a 22 mm one (the slower delay gaits slide less)."""
         from ..model.real_motion import SOLE_TOLERANCE
-        from ..model.verdict import SLIP_LIMIT, TILT_LIMIT
+        from ..model.verdict import MIN_MARGIN, SLIP_LIMIT, TILT_LIMIT
 
         margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE  # (none: the worst)
-        past = [max(0.0, -margin) / MARGIN_SCALE]
+        past = [max(0.0, MIN_MARGIN - margin) / MARGIN_SCALE]
         for value, limit, scale in ((self.slip_m, SLIP_LIMIT, MARGIN_SCALE), (-self.sole_m, SOLE_TOLERANCE, MARGIN_SCALE),
                                     (self.tilt_rad, TILT_LIMIT, TILT_SCALE)):
             if math.isfinite(value):
@@ -261,8 +262,8 @@ def evaluate_trial(source: str, overrides: list[str], screen: str) -> Outcome:
     except (UnreachableError, PatternError) as exc:
         return Outcome("unreachable", str(exc).splitlines()[0], speed_m_s=speed, timing=timing)
     timing["plan_s"] = time.perf_counter() - start
-    if not planned > 0:
-        return Outcome("plan", f"the planned ZMP leaves the support polygon ({planned * 1000:.2f} mm)",
+    if not margin_holds(planned):
+        return Outcome("plan", margin_reason("the planned ZMP", planned),
                        speed_m_s=speed, margin_m=planned, planned_margin_m=planned, timing=timing)
     if screen == "fast":
         start = time.perf_counter()

@@ -9,10 +9,21 @@ A walk is stable when all of these hold, from the end of the run-up (``motion.ru
   more than ``TILT_LIMIT`` (a foot whose ZMP leaves its sole tips about an edge: the motion the ZMP
   criterion is there to exclude);
 * no foot slid on the floor by more than ``SLIP_LIMIT`` while carrying load;
-* the **windowed margin** is positive: the margin of the ZMP's running median over ``WINDOW``
-  (centred) against the support polygon.  An impact (a touchdown in a stiff soft contact) moves the
+* the **windowed margin** is at least ``MIN_MARGIN``: the margin of the ZMP's running median
+  over ``WINDOW`` (centred) against the support polygon.  An impact (a touchdown in a stiff soft contact) moves the
   kinematic ZMP for a few milliseconds; a median over 50 ms cannot follow a spike shorter than half
   of it, so impacts do not decide the verdict, a ZMP that stays outside does.
+
+**A ZMP on an edge is not inside.**  A foot whose ZMP reaches one of its edges turns about that
+edge (the heel a walk rocks back onto, the toe it tips over): the premise of the ZMP criterion,
+a stance foot that does not turn, fails there, and the ZMP stays on the edge for as long as the
+foot rocks.  The sign of such a margin is below what either judge resolves: the plant puts its
+windowed ZMP up to 0.36 mm past the pivot (its 50 ms median straddling a support change, a
+grazing toe, the pitched contact sphere) and the fast path's rest rule puts it micrometres inside
+by construction (docs/judges.md).  So every judge (the plan, the fast path, the plant) asks the
+same of its margin, ``margin_holds``: the ZMP at least ``MIN_MARGIN`` inside, a walk that rocks on
+an edge being unstable in all three.  The tilt limit is for what the margin cannot see: a foot
+that turns with no ZMP to say so (a rigid construction's chain out of shape).
 
 The raw minimum margin is reported beside it, for comparison.  Pure functions over the trace's
 columns.
@@ -33,6 +44,16 @@ from .zmp import check_finite
 WINDOW = 0.05          # s: the ZMP's running median
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
 SLIP_LIMIT = 0.01      # m: a loaded foot slid this far on the floor has slipped
+MIN_MARGIN = 0.5e-3    # m: the ZMP this far inside the support or more is inside it; nearer, it is on an
+# edge the foot turns about.  Above the largest margin measured on a walk resting on an edge (the
+# plant's -0.36 mm, the fast path's +32 um); below the 1 mm that the support rule's FLAT_FOOT_PITCH
+# and the sole's SOLE_TOLERANCE already leave to the contact
+
+
+def margin_holds(margin: float) -> bool:
+    """The one verdict's rule for a ZMP margin (m), planned, rebuilt or simulated: at least
+    ``MIN_MARGIN`` inside the support polygon.  NaN never holds."""
+    return bool(margin >= MIN_MARGIN)
 
 
 @dataclass(frozen=True)
@@ -135,6 +156,17 @@ def foot_slip(table: dict) -> np.ndarray:
     return slip
 
 
+def _where(margin: float) -> str:
+    if margin < 0:
+        return f"leaves the support polygon by {-margin * 1000:.2f} mm"
+    return f"comes within {margin * 1000:.2f} mm of the support's edge (it must stay {MIN_MARGIN * 1000:g} mm inside)"
+
+
+def margin_reason(what: str, margin: float) -> str:
+    """Why a ``margin`` (m) of ``what`` fails ``margin_holds``, in one phrase."""
+    return f"{what} {_where(margin)}" if np.isfinite(margin) else f"{what} has no support"
+
+
 def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start: float) -> WalkVerdict:
     """The verdict of a simulated walk: ``table`` is the plant's trace, ``motion`` its
     ``trace_motion``; ``completed`` and ``failure`` are the run's (a fall or an FMU error);
@@ -154,10 +186,9 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
     tilt = foot_tilt(table, motion)[keep]
     slip = foot_slip(table)[keep]
     reason = ""
-    if not margin > 0:
+    if not margin_holds(margin):
         reason = ("no foot is on the floor" if np.isneginf(margin) else
-                  f"the ZMP (a {WINDOW * 1000:g} ms running median) leaves the support polygon by "
-                  f"{-margin * 1000:.1f} mm") + f" at t = {when:.3f} s"
+                  f"the ZMP (a {WINDOW * 1000:g} ms running median) {_where(margin)}") + f" at t = {when:.3f} s"
     elif tilt.max() > TILT_LIMIT:
         k = int(np.argmax(tilt))
         reason = f"a loaded foot tips {np.degrees(tilt[k]):.1f} deg from its planned pitch at t = {tw[k]:.3f} s " \
@@ -169,4 +200,4 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
                        float(tilt.max()), float(slip.max()))
 
 
-__all__ = ["SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "Tilt", "WalkVerdict", "supporting_foot_tilt", "walk_verdict", "windowed_margin"]
+__all__ = ["MIN_MARGIN", "SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "Tilt", "WalkVerdict", "margin_holds", "margin_reason", "supporting_foot_tilt", "walk_verdict", "windowed_margin"]

@@ -11,6 +11,7 @@ import pandas as pd
 from ..model.gait import scaled_human_reference
 from ..model.pattern import Pattern
 from ..model.setup import Setup
+from ..model.verdict import margin_holds
 from . import figures
 from . import files as outputs
 from .provenance import provenance
@@ -29,7 +30,7 @@ def pattern_summary(s: Setup, pattern: Pattern, xed: float, xsd: float, human_re
         "xsd_m": xsd,
         "min_margin_m": margin,
         "min_margin_time_s": when,
-        "stable": bool(margin > 0),
+        "stable": margin_holds(margin),  # the one verdict's margin rule (cosim.model.verdict)
         "gait_parameters": vars(s.gait),
         "human_gait_measured": s.human.as_dict(),
         "rms_from_scaled_human_m": {k: rms(cols[k], human_ref[k]) for k in human_ref},

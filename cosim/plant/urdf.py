@@ -80,12 +80,14 @@ def biped_urdf(body: BodyModel, name: str = "cosim_biped") -> str:
         sole_center = (0.5 * (body.ankle_to_toe - body.heel_to_ankle), 0, -0.5 * body.ankle_height)
         # contact geometry: a small sphere under the heel and one under the toe (sphere-plane
         # contacts are exact and steady, where a box this small rocks between its edges in
-        # Bullet's solver; two suffice because the planar base cannot roll)
+        # Bullet's solver; two suffice because the planar base cannot roll).  Each sphere's centre
+        # is right above its sole corner, so a flat foot touches the floor at the body model's
+        # heel and toe: the ends every judge's support polygon counts (and Eq 7-11's points span)
         r = 0.05 * body.ankle_height
         spheres = "".join(
             f'<collision><origin xyz="{x:.9g} 0 {-body.ankle_height + r:.9g}" rpy="0 0 0"/>'
             f'<geometry><sphere radius="{r:.9g}"/></geometry></collision>'
-            for x in (-body.heel_to_ankle + r, body.ankle_to_toe - r))
+            for x in (-body.heel_to_ankle, body.ankle_to_toe))
         parts.append(f'<link name="foot_{leg}">{_inertial(foot.mass, foot.inertia, (fx, 0, fz))}'
                      f'{_box((body.foot_length, width, body.ankle_height), sole_center, color)}{spheres}</link>')
         parts.append(_joint(f"hip_{leg}", "continuous", "trunk", f"thigh_{leg}", (0, y, 0), JOINT_AXIS["hip"]))
