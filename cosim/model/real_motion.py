@@ -69,7 +69,7 @@ from .body import LEGS, SEGMENT_NAMES, BodyModel
 from .kinematics import (down, foot_point, heel_local, orientations_by_segment, segment_orientations,
                          segment_positions, toe_local)
 from .motion import DEFAULT_POLYGON, FLAT, FLAT_FOOT_PITCH, HEEL, SWING, TOE, motion_columns
-from .zmp import phase_starts, zmp_x
+from .zmp import STENCIL, phase_starts, zmp_x
 
 TOUCH = 1e-12  # m: a sole point this close to the floor is on it (round-off)
 FLAT_PITCH = 1e-12  # rad: a foot pitched less than this is flat (round-off)
@@ -505,18 +505,24 @@ def _kinks(junctions: list[int], hip: np.ndarray, theta: np.ndarray) -> list[int
     presses the rear one onto the floor, at a rate the new constraint stops at once.  Eq 6's
     second derivatives are taken within each phase, so a kink starts one; a junction the motion
     passes smoothly (the plan's own joints) does not.  The test: the pose's second difference
-    across the junction against the same two samples either side of it."""
+    across the junction against the same two samples either side of it.  Junctions nearer each
+    other than Eq 6's ``STENCIL`` are all kinks: a robot that changes its rest every sample or two
+    (two rests, each with its ZMP over the other, the pose jumping between them) has no smooth
+    neighbour to compare with, and a stencil across such a jump is an impulse, not an acceleration
+    (a chattering rest of the SMA walker read -3.7 m)."""
     q = np.vstack([hip, theta])
     n = q.shape[1]
     out = []
+    every = sorted(set(junctions))
 
     def d2(i: int) -> np.ndarray:
         return np.abs(q[:, i + 1] - 2 * q[:, i] + q[:, i - 1])
 
-    for j in junctions:
+    for i, j in enumerate(every):
         if not 3 <= j <= n - 4:
             continue
-        if np.any(np.maximum(d2(j - 1), d2(j)) > KINK * np.maximum(d2(j - 2), d2(j + 2)) + 1e-12):
+        crowded = (i > 0 and j - every[i - 1] < STENCIL) or (i + 1 < len(every) and every[i + 1] - j < STENCIL)
+        if crowded or np.any(np.maximum(d2(j - 1), d2(j)) > KINK * np.maximum(d2(j - 2), d2(j + 2)) + 1e-12):
             out.append(j)
     return out
 
