@@ -18,10 +18,12 @@ computes only what is missing.  Asserts nothing (a benchmark).
 
     python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
                                    [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
-                                   [--page-only] [--rejudge-fast]
+                                   [--page-only] [--rejudge-margin] [--rejudge-fast]
 
 ``--rejudge-fast`` judges the journaled planned-stable candidates again by the fast path alone (a
 change to it leaves the other judges' rows as they were); the page names each row's commit.
+``--rejudge-margin`` judges every journaled row's margin again by the verdict's margin rule
+(``cosim.model.verdict.margin_holds``), exactly, for a rule at least as strict as the rows' own.
 """
 
 from __future__ import annotations
@@ -131,9 +133,15 @@ def _commits(rows: pd.DataFrame) -> str:
         return f"commit {_git_commit()}"
     every = sorted(set(rows["commit"]))
     if len(every) == 1:
-        return f"commit {every[0]}"
-    by = rows.groupby("commit")["judge"].apply(lambda j: ", ".join(sorted(set(j))))
-    return "commits " + "; ".join(f"{c} ({judges})" for c, judges in by.items())
+        text = f"commit {every[0]}"
+    else:
+        by = rows.groupby("commit")["judge"].apply(lambda j: ", ".join(sorted(set(j))))
+        text = "commits " + "; ".join(f"{c} ({judges})" for c, judges in by.items())
+    if "margin_rule" in rows:  # rows judged again by a later margin rule (--rejudge-margin)
+        rules = sorted(set(rows["margin_rule"].dropna()))
+        if rules:
+            text += f", their margins judged by the margin rule of commit {', '.join(rules)} (`--rejudge-margin`)"
+    return text
 
 
 def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, cycles: float, models) -> str:
@@ -267,6 +275,36 @@ def candidate_table(rows: pd.DataFrame, models) -> list[str]:
     return out
 
 
+def _rewrite(journal: Path, rows: list[dict]) -> None:
+    """The journal rewritten whole, to a temporary file first (a run stopped half-way leaves the old one)."""
+    tmp = journal.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    tmp.replace(journal)
+
+
+def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
+    """Every journaled row's margin judged by the verdict's margin rule of ``commit``: a row stays
+    stable only if its margin holds (``margin_holds``), and a candidate whose plan no longer holds
+    loses its actuator rows (the filter would not pass it on).  Exact when the rule is at least as
+    strict as the one the rows were judged by (every earlier rule was a positive margin): a row
+    stable then passed every other check, and an unstable one stays unstable.  Each row keeps its
+    commit and records the rule's (``margin_rule``)."""
+    from cosim.model.verdict import margin_holds
+
+    plan_ok = {tuple(r[f] for f in KEY): margin_holds(r["margin_m"]) for r in done if r["judge"] == "plan"}
+    out = []
+    for r in done:
+        key = tuple(r[f] for f in KEY)
+        if r["judge"] not in ("plan", "ideal") and not plan_ok.get(key, False):
+            continue
+        r = dict(r, stable=bool(r["stable"]) and margin_holds(r["margin_m"]), margin_rule=commit)
+        if r["judge"] == "plan":
+            r["status"] = "stable" if r["stable"] else ("unreachable" if r["status"] == "unreachable" else "unstable_pattern")
+        out.append(r)
+    _rewrite(journal, out)
+    return out
+
+
 def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
     """The fast path's rows of every journaled planned-stable candidate, judged again; the journal
     rewritten whole (to a temporary file first: a run stopped half-way leaves the old one)."""
@@ -301,6 +339,9 @@ def main(argv=None) -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "agreement")
     ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "agreement.md")
     ap.add_argument("--page-only", action="store_true", help="write the page from what is journaled; judge nothing")
+    ap.add_argument("--rejudge-margin", action="store_true",
+                    help="judge every journaled row's margin again by the verdict's margin rule (margin_holds), "
+                         "rewriting the journal; exact when the rule is at least as strict as the rows' own")
     ap.add_argument("--rejudge-fast", action="store_true",
                     help="judge the journaled planned-stable candidates again by the fast path alone (after a change "
                          "to it; the plan, ideal-tracking and co-simulation rows are kept, each with its commit)")
@@ -319,6 +360,9 @@ def main(argv=None) -> None:
     if args.page_only:
         tasks = []
     commit = _git_commit()  # the code that judges them (each row records it)
+    if args.rejudge_margin:
+        done = _rejudge_margin(done, journal, commit)
+        tasks = []
     if args.rejudge_fast:
         done = _rejudge_fast(done, journal, args, commit)
         tasks = []
@@ -339,7 +383,8 @@ def main(argv=None) -> None:
     command = "python benchmarks/agreement.py" + (" --quick" if args.quick else "") + \
         (f" --tc {' '.join(f'{t:g}' for t in args.tc)}" if args.tc else "") + \
         (f" --resolution-steps {args.resolution_steps}" if args.resolution_steps != 2 else "") + \
-        (f" --cycles {args.cycles:g}" if args.cycles != 2 else "")
+        (f" --cycles {args.cycles:g}" if args.cycles != 2 else "") + \
+        (" --rejudge-margin" if args.rejudge_margin else "") + (" --rejudge-fast" if args.rejudge_fast else "")
     text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)
