@@ -21,10 +21,22 @@ def first_samples(pattern, n: int):
                          contact={k: v[:n] for k, v in pattern.contact.items()})
 
 
-def dc_walk(tmp_path, seconds: float | None = None, **plant):
-    """paper_dc.yaml's DC-motor walk (K_p 50 N·m/rad) at PyBullet's 0.25 ms step with the plant
-    settings ``plant`` (the scenario's where not given), over the whole pattern or its first
-    ``seconds``; returns the run and the pattern."""
+# a DC-motor walk the full co-simulation walks with a margin (the agreement matrix: flat feet from
+# rest, Tc 3 s, 6 cm steps, 20 % double support, (xed, xsd) = (1.5, 0) cm; 6 mm in the plant).  The
+# paper's own gait (rolling feet from mid-stride at Tc 3 s) stands on a knife's edge there: its
+# ideal tracking falls or walks by a change of the feet's contact of 0.78 mm (docs/judges.md)
+# the paper's robot on a gait its ideal tracking walks with a margin (the same, on paper.yaml's 3 s
+# cycle and 20 % double support): flat feet from rest, 6 cm steps, at (xed, xsd) = (1.5, 0) cm
+FROM_REST = ["gait.feet=flat", "gait.step_length=0.06", "gait.cycles=2.5"]
+FROM_REST_XED, FROM_REST_XSD = 0.015, 0.0
+DC_WALK = ["gait.cycle_time=3", "gait.step_length=0.06", "gait.double_support_fraction=0.2", "gait.feet=flat",
+           "gait.cycles=2", "control.xed=0.015", "control.xsd=0.0"]
+
+
+def dc_walk(tmp_path, seconds: float | None = None, gait: list[str] | None = None, **plant):
+    """paper_dc.yaml's DC motors (K_p 50 N·m/rad) walking ``gait`` (``DC_WALK`` by default) at
+    PyBullet's 0.25 ms step with the plant settings ``plant`` (the scenario's where not given), over
+    the whole pattern or its first ``seconds``; returns the run and the pattern."""
     from pathlib import Path
 
     from cosim.actuation.spec import actuator_specs
@@ -33,7 +45,7 @@ def dc_walk(tmp_path, seconds: float | None = None, **plant):
     from cosim.scenario import load
 
     scenario = load(Path(__file__).resolve().parents[1] / "scenarios" / "paper_dc.yaml",
-                    [f"plant.{k}={v}" for k, v in plant.items()] + PAPERS)
+                    [f"plant.{k}={v}" for k, v in plant.items()] + (DC_WALK if gait is None else gait))
     s = setup(scenario)
     pattern = pattern_of(s, s.scenario.xed, s.scenario.xsd)
     if seconds is not None:

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 from cosim.fmi.fmu import open_fmu
 from cosim.fmi.instance import FmuInstance
 from cosim.plant.coupling import LinearTorque, implicit_torque, joint_response
-from helpers import dc_walk, share_above
+from helpers import PAPERS, dc_walk, share_above
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = ROOT / "tests" / "data" / "one_link.urdf"  # one revolute joint, 1e-4 kg m^2 about its axis
@@ -305,19 +305,25 @@ def test_the_dc_walk_exchanges_every_millisecond_with_the_implicit_coupling(tmp_
     """The stiff-gain case: the DC motors (K_p 50 N·m/rad, K_d chosen for damping: each
     joint's swing mode at a damping ratio of 0.7, paper_dc.yaml) exchange with the master every
     1 ms while PyBullet steps at 0.25 ms (its contact needs that step, whatever the coupling).
-    Implicit: the robot walks the whole pattern, every joint within 2 % of its range in the
-    pattern of the walk that exchanges at every physics step, with no oscillation (under 1 % of
-    each joint's variance above 10 Hz).  Explicit, the torque held over the same 1 ms: the foot's
-    1e-5 kg·m² under K_p 50 is past the held torque's stability limit and the robot falls within
-    the first second."""
+    Implicit: the robot walks the whole pattern (helpers.DC_WALK, from rest), every joint within 2 %
+    of its range in the pattern of the walk that exchanges at every physics step, with no
+    oscillation (under 1 % of each joint's variance above 10 Hz).  Explicit, the torque held over
+    the same 1 ms: the foot's 1e-5 kg·m² under K_p 50 is past the held torque's stability limit,
+    and released at the paper's mid-stride rates (up to 1.2 rad/s) the robot falls within the first
+    second, where the implicit coupling walks it.  (From rest the held torque's growth is not
+    excited within the walk: measured, it walks DC_WALK's 9.6 s.)"""
     from cosim.model.body import JOINTS
 
     walk, pattern = dc_walk(tmp_path, None, communication_step=0.001, coupling="implicit")
     assert walk.result.completed, walk.result.describe()
     fine, _ = dc_walk(tmp_path, 2.0, communication_step=0.00025, coupling="implicit")
     assert fine.result.completed, fine.result.describe()
-    held, _ = dc_walk(tmp_path, 1.0, communication_step=0.001, coupling="explicit")
-    assert held.result.fallen and held.result.time < 1.0, held.result.describe()
+    for coupling in ("implicit", "explicit"):
+        run, _ = dc_walk(tmp_path, 1.0, gait=PAPERS, communication_step=0.001, coupling=coupling)
+        if coupling == "implicit":
+            assert run.result.completed, run.result.describe()
+        else:
+            assert run.result.fallen and run.result.time < 1.0, run.result.describe()
     first = walk.table["time"] <= 2.0 + 1e-9
     base = walk.table["base_x"]
     assert base[-1] - base[0] > 0.9 * (pattern.columns["hip_x"][-1] - pattern.columns["hip_x"][0])

@@ -197,8 +197,10 @@ def test_dask_needs_a_scheduler(tmp_path):
 
 def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
     """Feasible is 0; otherwise each stage short of a walk adds one, and within a stage a longer
-    stand before a fall or a smaller negative margin is nearer (the sampler learns from the ordering)."""
+    stand before a fall or a margin nearer the verdict's MIN_MARGIN is nearer (the sampler learns
+    from the ordering)."""
     from cosim.filter.design import FALL_TIME_SCALE, Outcome
+    from cosim.model.verdict import MIN_MARGIN
 
     def v(stage, **kw):
         return Outcome(stage, **kw).violation()
@@ -208,9 +210,9 @@ def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
                      v("ideal", lasted_s=1.0), v("ideal", lasted_s=40.0), v("fast", margin_m=-0.2),
                      v("fast", margin_m=-0.001), v("plant", lasted_s=0.0), v("plant", lasted_s=4.0),
                      v("plant", lasted_s=12.0), v("plant", lasted_s=1e6), v("plant", margin_m=-0.08),
-                     v("plant", margin_m=-0.003), v("plant", margin_m=-0.0)]
+                     v("plant", margin_m=-0.003), v("plant", margin_m=-0.0), v("plant", margin_m=0.5 * MIN_MARGIN)]
     assert all(a > b for a, b in zip(worst_to_best, worst_to_best[1:])) and worst_to_best[-1] > 0
-    assert v("plant", margin_m=-0.001) == pytest.approx(0.01 + 0.49 * 0.001 / 0.05)
+    assert v("plant", margin_m=-0.001) == pytest.approx(0.01 + 0.49 * (0.001 + MIN_MARGIN) / 0.05)
     assert v("plant", lasted_s=0.0) == 1.0 and v("plant", lasted_s=FALL_TIME_SCALE) == pytest.approx(1 - 0.49 / 2)
     assert v("plan") == v("plan", margin_m=-1.0)  # no margin at all counts as the worst of its stage
 

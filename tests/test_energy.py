@@ -101,7 +101,8 @@ def test_the_fast_path_reports_the_wires_energy_and_the_plants_own_account():
 
     walker = load(WALKER)
     result = evaluate_candidate(absolute_fmus(walker.data), walker.source, 0.03, 0.01)
-    assert result.status.value == "stable", result.reason
+    # the real stage ran to its verdict (the wires' energy is its, whatever the verdict says)
+    assert result.status.value in ("stable", "unstable_real") and np.isfinite(result.margin_real_m), result.reason
     for j in JOINTS:
         assert result.energy_J_per_step[j] > 0 and result.peak_current_A[j] > 0, j
         assert result.work_J_per_step[j] >= 0

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import PAPERS
+from helpers import FROM_REST, FROM_REST_XED, FROM_REST_XSD, PAPERS
 
 from cosim.filter import (Status, absolute_fmus, best_of, evaluate_candidate, grid_values, speed_limit, sweep,
                           with_cycle_time)
@@ -78,10 +78,10 @@ def test_recorded_planned_margin_equals_a_cosim_pattern_run(coarse_rows, tmp_pat
 
 
 def test_plant_mode_candidate_equals_a_cosim_simulate_run(tmp_path):
-    overrides = COARSE + ["filter.real_trajectory=plant", "plant.gif=false"]
+    overrides = FROM_REST + ["filter.real_trajectory=plant", "plant.gif=false"]
     scenario = load(PAPER, overrides)
-    row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
-    sim = simulate(scenario, tmp_path / "sim", 0.025, 0.01)["simulation"]
+    row = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, FROM_REST_XED, FROM_REST_XSD)
+    sim = simulate(scenario, tmp_path / "sim", FROM_REST_XED, FROM_REST_XSD)["simulation"]
     assert row.status in ("fallen", "stable", "unstable_real")
     if row.status == "fallen":
         assert sim["fallen"] and f"at t = {sim['end_time_s']:.3f} s" in row.reason
@@ -208,8 +208,8 @@ def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
 def test_any_actuator_fmu_takes_part_in_the_filter():
     rows = {}
     for name, fmu in (("dc", "fmus/DCMotorJoint.fmu"), ("lag", "fmus/FirstOrderLagJoint.fmu")):
-        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + PAPERS)
-        rows[name] = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, 0.025, 0.01)
+        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + FROM_REST)
+        rows[name] = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, FROM_REST_XED, FROM_REST_XSD)
     for row in rows.values():
         assert row.status in ("stable", "unstable_real") and np.isfinite(row.margin_real_m)
     assert math.isnan(rows["dc"].response_time_s["knee_r"])       # a motor has no wire to size

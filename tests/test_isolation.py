@@ -15,13 +15,16 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from helpers import PAPERS_SET
+from helpers import DC_WALK
 
 from cosim.fmubuild.build import HOSTILE_MODES, build_hostile
 
 ROOT = Path(__file__).resolve().parents[1]
 DC = ROOT / "scenarios" / "paper_dc.yaml"
-GRID = ["--set", "filter.resolution=0.02", *PAPERS_SET]  # 4 x 4 candidates, 2 of which reach the actuators
+# a 3 x 3 grid of a DC walk from rest (helpers.DC_WALK's gait, 10 cm steps): 3 unreachable, 2
+# unstable in their plan and 4 that reach the actuators (measured with the healthy FMU)
+GRID = [a for o in [*DC_WALK[:5], "gait.step_length=0.10", "filter.resolution=0.0166666667"] for a in ("--set", o)]
+CANDIDATES, REACHING = 9, 4
 
 EXPECTED = {  # mode -> (status, words of the reason)
     "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = "]),
@@ -53,11 +56,11 @@ def test_a_hostile_fmu_ends_its_candidates_not_the_sweep(hostile, tmp_path, mode
     status, words = EXPECTED[mode]
     assert r.returncode == 5, r.stderr
     message = [line for line in r.stdout.splitlines() + r.stderr.splitlines() if line.startswith("FAILED")]
-    assert len(message) == 1 and f"2 {status}" in message[0], r.stdout + r.stderr
+    assert len(message) == 1 and f"{REACHING} {status}" in message[0], r.stdout + r.stderr
     surface = pd.read_csv(out / "surface.csv")
-    assert len(surface) == 16  # the sweep finished
+    assert len(surface) == CANDIDATES  # the sweep finished
     hit = surface[surface.status == status]
-    assert len(hit) == 2 and set(surface.status) <= {status, "unstable_pattern", "unreachable"}
+    assert len(hit) == REACHING and set(surface.status) <= {status, "unstable_pattern", "unreachable"}
     for reason in hit.reason:
         assert str(hostile[mode]) in reason or mode == "nan" and "DCMotorJoint.fmu" in reason, reason
         for w in words:
@@ -65,7 +68,7 @@ def test_a_hostile_fmu_ends_its_candidates_not_the_sweep(hostile, tmp_path, mode
         if "last call doStep at t = " in reason:  # the step that reached 50 ms (the fast path's warm-up holds 2 s in one)
             assert float(re.search(r"last call doStep at t = ([\d.e+-]+) s", reason).group(1)) >= 0.05, reason
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["verdict"] == "failed" and summary["counts"][status] == 2
+    assert summary["verdict"] == "failed" and summary["counts"][status] == REACHING
 
 
 def test_resume_records_the_crash_and_never_runs_it_again(hostile, tmp_path):

@@ -13,9 +13,17 @@ from cosim.master.runs import simulate_pattern
 from cosim.model.body import JOINTS
 from cosim.model.setup import requested_pattern
 from cosim.scenario import load
-from helpers import PAPERS, first_samples, share_above
+from helpers import DC_WALK, FROM_REST, FROM_REST_XED, FROM_REST_XSD, PAPERS, first_samples, share_above
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def from_rest():
+    from cosim.model.setup import pattern_of, setup
+
+    s = setup(load(ROOT / "scenarios" / "paper.yaml", FROM_REST))
+    return s, pattern_of(s, FROM_REST_XED, FROM_REST_XSD)
 
 
 def short_run(s, pattern, tmp_path, entries=None, seconds=0.3, coupling=None, **kw):
@@ -108,7 +116,7 @@ def test_one_fmu_serving_several_joints_through_the_mapping(paper, tmp_path):
 
 
 def test_dc_motor_actuators_in_lockstep_walk_the_planned_distance(tmp_path):
-    scenario = load(ROOT / "scenarios" / "paper_dc.yaml", PAPERS)
+    scenario = load(ROOT / "scenarios" / "paper_dc.yaml", DC_WALK)
     s, pattern, _, _ = requested_pattern(scenario)
     run = simulate_pattern(s, pattern, actuator_specs(scenario["actuators"]), time_step=scenario["plant"]["time_step"],
                            output_every=40,
@@ -192,37 +200,41 @@ def test_the_fixtures_warm_up_is_the_starts_whatever_the_pattern_does_later(pape
     np.testing.assert_array_equal(warmed["start's torque"], warmed["pattern"])
 
 
-def test_the_sma_robot_stands_on_its_own_with_the_drives_default_gains(paper, tmp_path):
-    """Released from the fixture in its start pose, the paper's robot stands on its sized SMA joints
-    for 8 s (the lockstep of paper.yaml: PyBullet at 0.25 ms, the FMUs every 1 ms), the drives'
-    feedback holding every joint within 0.1 rad of the pose and the trunk within 0.05 rad of
-    upright.  With the gains the drive had before (K_p 1, K_i 0.5 /s) the loop through the wires'
-    thermal lag hunts and the robot falls (benchmarks/standing.py: after 4.1 s).  Standing, the
-    SMA lockstep's traces carry no numerical oscillation (a spectrum check)."""
+def _stand(scenario: Path, overrides: list[str], xed: float, xsd: float, tmp_path: Path):
+    """The robot released in its pattern's start pose on its SMA joints sized for that pattern,
+    standing 8 s (PyBullet at 0.25 ms, the FMUs every 1 ms)."""
     from cosim.master.runs import sized_actuators
+    from cosim.model.setup import pattern_of, setup
 
-    s, full = paper
+    s = setup(load(scenario, overrides))
+    full = pattern_of(s, xed, xsd)
     sized = sized_actuators(s, full)
-    specs, table, parameters = sized.specs, sized.torques, sized.parameters
     pattern = first_samples(full, 21)  # the pattern's first 20 ms: the run is the stand
-    runs = {}
-    for name, gains in (("default", {}), ("before", {"K_p": 1.0, "K_i": 0.5})):
-        chosen = {j: dict(v, **gains) for j, v in parameters.items()}
-        runs[name] = simulate_pattern(s, pattern, specs, time_step=2.5e-4, output_every=40, work=tmp_path,
-                                      parameters=chosen, torques=table, stand=8.0)
-    stood = runs["default"]
+    return simulate_pattern(s, pattern, sized.specs, time_step=2.5e-4, output_every=40, work=tmp_path,
+                            parameters=sized.parameters, torques=sized.torques, stand=8.0)
+
+
+def test_the_stiff_sma_joint_holds_a_stance_and_the_bias_spring_joint_does_not(tmp_path):
+    """The SMA walker (scenarios/sma_walker.yaml: the stiff SMA joint, two antagonistic wires) stands
+    8 s in its walk's first pose on its drives' default gains, every joint within 0.1 rad of the pose
+    and the trunk within 0.05 rad of upright, its traces free of numerical oscillation (a spectrum
+    check).  The paper's bias-spring joint, sized the same way for the paper's pattern, cannot hold
+    its mid-stride stance: its loop through the wires' thermal lag sways the trunk by 10-20 deg and the
+    robot falls within 8 s (measured: at 1.8 s on the plant's corrected feet; it held on feet 0.78 mm
+    short at each end, docs/judges.md)."""
+    stood = _stand(ROOT / "scenarios" / "sma_walker.yaml", [], 0.03, 0.01, tmp_path)
     assert stood.result.completed, stood.result.describe()
     t, pitch = stood.table["time"], stood.table["trunk_pitch"]
-    early, late = (t > 0.5) & (t < 3.0), (t > 5.0) & (t < 7.5)  # late: before the previews see the walk
+    late = (t > 5.0) & (t < 7.5)  # before the previews see the walk
     for j in JOINTS:
         assert np.max(np.abs(stood.table[j][late] - stood.table[f"{j}_ref"][late])) < 0.1, j
     assert np.max(np.abs(pitch[late])) < 0.05
-    assert np.ptp(pitch[late]) < 0.5 * np.ptp(pitch[early])  # the trunk's sway dies down
-    # no numerical oscillation: under 1 % of each joint's variance above 10 Hz
-    window = (t > 0.5) & (t < 7.5)
+    window = (t > 0.5) & (t < 7.5)  # no numerical oscillation: under 1 % of each joint's variance above 10 Hz
     for j in JOINTS:
         assert share_above(t[window], stood.table[j][window]) < 0.01, j
-    assert runs["before"].result.fallen and runs["before"].result.time < 8.0, runs["before"].result.describe()
+    bias = _stand(ROOT / "scenarios" / "paper.yaml", PAPERS, 0.025, 0.015, tmp_path)
+    assert bias.result.fallen and bias.result.time < 8.0, bias.result.describe()
+    assert np.ptp(bias.table["trunk_pitch"]) > np.radians(10)
 
 
 def planned_inverse_dynamics(s, pattern, time_step: float, work: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -273,7 +285,7 @@ def planned_inverse_dynamics(s, pattern, time_step: float, work: Path) -> tuple[
     return tau, wrenches
 
 
-def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support(paper, tmp_path):
+def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support(from_rest, tmp_path):
     """The torque stage (``pattern_torques``: PyBullet's position motors tracking the plan beside
     the feet's contacts, 100 solver iterations) against the inverse dynamics of the plan, an
     independent computation of the same rigid bodies, away from the landings (0.1 s from every
@@ -281,7 +293,7 @@ def test_ideal_tracking_torques_are_the_plans_inverse_dynamics_in_single_support
     the measured agreement)."""
     from cosim.master.runs import pattern_torques
 
-    s, pattern = paper
+    s, pattern = from_rest
     h = s.scenario["filter"]["torque_time_step"]
     result, table = pattern_torques(s, pattern)
     assert result.completed

@@ -158,7 +158,9 @@ def test_the_c_reader_of_joint_states_gives_the_python_paths_states(paper, tmp_p
         plant = BipedPlant(s.body, PlantSettings(time_step=1e-3, solver_iterations=20), tmp_path / "a.urdf")
         plant.reset(ref.q[0], ref.qd[0], ref.base[0], ref.base_rate[0])
         states = [plant.step(position=ref.q[k + 1], velocity=ref.qd[k + 1]) for k in range(200)]
-        states += [plant.step(torque=np.full(6, 0.3)) for _ in range(1500)]  # until it falls
+        # until it falls (3 N·m either way on alternate joints tips it within 0.3 s; the 0.3 N·m this
+        # used did so only on feet 0.78 mm short at each end)
+        states += [plant.step(torque=np.array([3.0, -3.0] * 3)) for _ in range(1500)]
         plant.close()
         return states
 

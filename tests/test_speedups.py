@@ -13,7 +13,7 @@ import cosim.master.runs as runs
 from cosim.filter import grid_values, sweep
 from cosim.model.body import JOINTS
 from cosim.scenario import load
-from helpers import PAPERS, dc_walk
+from helpers import DC_WALK, PAPERS, dc_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 DC = ROOT / "scenarios" / "paper_dc.yaml"
@@ -36,14 +36,25 @@ def test_the_dc_walk_is_the_same_with_and_without_the_speedups(tmp_path, monkeyp
 
 
 def test_the_plant_mode_surface_is_the_same_with_and_without_the_speedups(monkeypatch):
-    # 5 x 5: of the 4 candidates that pass the planned-ZMP check, 2 fall in ideal tracking, 1 falls
-    # on its DC motors at 5.05 s and 1 walks with a real margin of -12.76 mm (both: measured)
-    scenario = load(DC, ["filter.real_trajectory=plant", "filter.resolution=0.015", *PAPERS])
-    grid = grid_values(scenario["gait"]["step_length"], 0.015)
-    candidates = [(float(a), float(b)) for a in grid for b in grid]
-    fast = {r.key: r for r in sweep(scenario, candidates, executor="serial", progress=False)}
+    # the paper's gait on a 5 x 5 grid (of the 4 candidates that pass the planned-ZMP check, 2 fall
+    # in ideal tracking and 2 on their DC motors: measured) and helpers.DC_WALK's candidate, which
+    # walks (a real margin of 6 mm)
+    sweeps = [(load(DC, ["filter.real_trajectory=plant", "filter.resolution=0.015", *PAPERS]), None),
+              (load(DC, ["filter.real_trajectory=plant", *DC_WALK]), [(0.015, 0.0)])]
+
+    def surface():
+        out = {}
+        for scenario, candidates in sweeps:
+            if candidates is None:
+                grid = grid_values(scenario["gait"]["step_length"], 0.015)
+                candidates = [(float(a), float(b)) for a in grid for b in grid]
+            out.update({(scenario["gait"]["feet"], r.key): r
+                        for r in sweep(scenario, candidates, executor="serial", progress=False)})
+        return out
+
+    fast = surface()
     without_speedups(monkeypatch)
-    slow = {r.key: r for r in sweep(scenario, candidates, executor="serial", progress=False)}
+    slow = surface()
     assert {k: r.status for k, r in fast.items()} == {k: r.status for k, r in slow.items()}
     walked = [k for k, r in slow.items() if np.isfinite(r.margin_real_m)]
     fell = [k for k, r in slow.items() if r.status.value == "fallen"]

@@ -118,12 +118,15 @@ def test_a_users_model_built_by_the_cli_walks_in_cosim_simulate_without_a_rate_i
     scenario = yaml.safe_load((root / "scenarios" / "flat.yaml").read_text())  # a gait ideal tracking walks
     scenario["actuators"] = {j: {"fmu": "fmus/RatelessJoint.fmu", "variables": {"omega": None}} for j in JOINTS}
     scenario["gait"]["cycles"] = 1
+    # (xed, xsd) = (1.5, 0) cm: flat.yaml's own (1, 1) cm rests the robot on a heel edge (its ZMP
+    # 0.01 mm inside on this model), a walk the verdict does not pass
+    scenario["control"] = {"xed": 0.015, "xsd": 0.0}
     scenario.setdefault("plant", {})["gif"] = False
     (tmp_path / "mine.yaml").write_text(yaml.safe_dump(scenario))
     run = cosim("simulate", tmp_path / "mine.yaml", "--out", tmp_path / "out", cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())["simulation"]
-    assert summary["status"] == "ok" and summary["stable"], summary  # it walks, by the walk's verdict
+    assert summary["status"] == "ok" and summary["stable"], (summary["verdict_reason"], summary["margin_m"])  # it walks, by the walk's verdict
     sim = pd.read_csv(tmp_path / "out" / "simulation.csv")
     assert sim["knee_r.tau"].abs().max() > 0.1  # the user's FMU carried the knee
     # with omega mapped to a variable it lacks, the mapping is refused naming the way out
