@@ -32,6 +32,7 @@ import argparse
 import itertools
 import json
 import os
+import re
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -116,6 +117,12 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
     return rows
 
 
+def _kind(reason: str) -> str:
+    """A verdict's reason without its numbers and times (the kind of reason, to count them by)."""
+    text = reason.split(" at t = ")[0].split(" (")[0]
+    return re.sub(r" (by|within) -?[\d.]+ mm", "", text)
+
+
 def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
     """Counts of (screen says stable?, truth says stable?) over the candidates both judged."""
     a = rows[rows.judge == screen].set_index(KEY)
@@ -172,7 +179,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
         f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
         q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
         both = f.index.intersection(q.index)
-        reasons = pd.Series([f.loc[k, "reason"].split(" at t = ")[0].split(" (")[0] for k in both
+        reasons = pd.Series([_kind(f.loc[k, "reason"]) for k in both
                              if not f.loc[k, "stable"] and q.loc[k, "stable"]], dtype=str)
         for reason, n in reasons.value_counts().items():
             lines.append(f"- {m}: {n} x {reason}")

@@ -82,15 +82,12 @@ def contact_interval(body: BodyModel, ankles: dict, pitches: dict, contact: dict
     """Support polygon (its x extent) of a simulated walk by the ``touching`` rule: a loaded foot
     (``contact[leg]``) flat within ``FLAT_FOOT_PITCH`` supports heel to toe, as in the plan; a
     pitched one where the floor pushes on it, ``extent[leg]`` (first x, last x of its loaded
-    contact points, NaN where none: the plant's contact points).  A flat foot's span also takes in
-    any point the floor pushes beyond its ends: the plant's contact spheres stand on the sole's
-    corners, so a foot pitched within FLAT_FOOT_PITCH onto one of them is pushed up to the radius
-    times the pitch's sine beyond it (about 20 um)."""
+    contact points, NaN where none: the plant's contact points)."""
     def spans():
         for leg, c in contact.items():
             heel, toe, flat = _ends(body, ankles[leg], pitches[leg])
-            first = np.where(flat, np.fmin(np.minimum(heel[0], toe[0]), extent[leg][0]), extent[leg][0])
-            last = np.where(flat, np.fmax(np.maximum(heel[0], toe[0]), extent[leg][1]), extent[leg][1])
+            first = np.where(flat, np.minimum(heel[0], toe[0]), extent[leg][0])
+            last = np.where(flat, np.maximum(heel[0], toe[0]), extent[leg][1])
             yield (c != SWING) & np.isfinite(first) & np.isfinite(last), first, last
 
     return _union(spans())

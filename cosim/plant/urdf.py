@@ -52,6 +52,12 @@ def _joint(name, kind, parent, child, origin, axis) -> str:
             f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}<dynamics damping="0" friction="0"/></joint>')
 
 
+def contact_radius(body: BodyModel) -> float:
+    """The radius of the feet's contact spheres (m): 5 % of the ankle height (0.78 mm on the
+    paper's robot), small beside the sole so that a flat foot's contact is its corners."""
+    return 0.05 * body.ankle_height
+
+
 def biped_urdf(body: BodyModel, name: str = "cosim_biped") -> str:
     """URDF text of the planar biped of ``body``."""
     seg = body.segments
@@ -83,7 +89,7 @@ def biped_urdf(body: BodyModel, name: str = "cosim_biped") -> str:
         # Bullet's solver; two suffice because the planar base cannot roll).  Each sphere's centre
         # is right above its sole corner, so a flat foot touches the floor at the body model's
         # heel and toe: the ends every judge's support polygon counts (and Eq 7-11's points span)
-        r = 0.05 * body.ankle_height
+        r = contact_radius(body)
         spheres = "".join(
             f'<collision><origin xyz="{x:.9g} 0 {-body.ankle_height + r:.9g}" rpy="0 0 0"/>'
             f'<geometry><sphere radius="{r:.9g}"/></geometry></collision>'
