@@ -120,7 +120,7 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
 def _kind(reason: str) -> str:
     """A verdict's reason without its numbers and times (the kind of reason, to count them by)."""
     text = reason.split(" at t = ")[0].split(" (")[0]
-    return re.sub(r" (by|within) -?[\d.]+ mm", "", text)
+    return re.sub(r"-?\d+(\.\d+)?", "x", text)
 
 
 def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
@@ -198,6 +198,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     else:
         lines += ["None in this matrix."]
     lines += ["", "## The margin rule", ""] + margin_rule_table(rows, models)
+    lines += ["", "## Walks on an edge", ""] + edge_table(rows, models)
     lines += ["", "## Where the fast path and the co-simulation disagree", "",
               "Each disagreement's margins (the walk's windowed margin, mm; a status other than `stable` or "
               "`unstable_real` has none worth reading). A margin within micrometres of zero is a walk that "
@@ -247,6 +248,30 @@ def margin_rule_table(rows: pd.DataFrame, models) -> list[str]:
             agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
             cells.append(f"{agree:.0%} / {c['false_stable']} of {c['n']}")
         out.append(f"| {rule * 1000:g}{' (the verdict)' if rule == MIN_MARGIN else ''} | " + " | ".join(cells) + " |")
+    return out
+
+
+def edge_table(rows: pd.DataFrame, models) -> list[str]:
+    """The margins each judge gives the walks both put on an edge: the candidates whose fast and
+    plant margins are both within MIN_MARGIN of zero (either side), per model, with the range of each."""
+    from cosim.model.verdict import MIN_MARGIN
+
+    out = [f"The candidates whose windowed margins, in the fast path and in the plant, both lie within `MIN_MARGIN` "
+           f"({MIN_MARGIN * 1000:g} mm) of zero, either side: walks resting on an edge of a sole, which the verdict "
+           "calls unstable in both judges. Per model, how many, and the range of each judge's margin over them "
+           "(mm): the sign each gives a ZMP on an edge, and how far from zero it puts it.", "",
+           "| model | walks | fast path's margins | plant's margins |", "|---|---|---|---|"]
+    for m in models:
+        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)["margin_m"]
+        q = rows[rows.judge == f"{m}_plant"].set_index(KEY)["margin_m"]
+        both = f.index.intersection(q.index)
+        near = [k for k in both if abs(f.loc[k]) < MIN_MARGIN and abs(q.loc[k]) < MIN_MARGIN]
+
+        def span(values):
+            v = np.array([x for x in values if np.isfinite(x)]) * 1000
+            return f"{v.min():+.3f} to {v.max():+.3f}" if len(v) else "n/a"
+
+        out.append(f"| {m} | {len(near)} | {span(f.loc[near])} | {span(q.loc[near])} |")
     return out
 
 

@@ -17,10 +17,10 @@ A walk is stable when all of these hold, from the end of the run-up (``motion.ru
 **A ZMP on an edge is not inside.**  A foot whose ZMP reaches one of its edges turns about that
 edge (the heel a walk rocks back onto, the toe it tips over): the premise of the ZMP criterion,
 a stance foot that does not turn, fails there, and the ZMP stays on the edge for as long as the
-foot rocks.  The sign of such a margin is below what either judge resolves: the plant puts its
-windowed ZMP up to 0.36 mm past the pivot (its 50 ms median straddling a support change, a
-grazing toe, the pitched contact sphere) and the fast path's rest rule puts it micrometres inside
-by construction (docs/judges.md).  So every judge (the plan, the fast path, the plant) asks the
+foot rocks.  The sign of such a margin is below what either judge resolves: on the walks both
+put on an edge the plant's windowed ZMP falls up to a few tenths of a millimetre past the pivot
+(its 50 ms median straddling a support change, a grazing toe, the pitched contact sphere) and the
+fast path's a few tenths either side of it (docs/judges.md; the agreement page's walks on an edge).  So every judge (the plan, the fast path, the plant) asks the
 same of its margin, ``margin_holds``: the ZMP at least ``MIN_MARGIN`` inside, a walk that rocks on
 an edge being unstable in all three.  The tilt limit is for what the margin cannot see: a foot
 that turns with no ZMP to say so (a rigid construction's chain out of shape).
@@ -45,8 +45,8 @@ WINDOW = 0.05          # s: the ZMP's running median
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
 SLIP_LIMIT = 0.01      # m: a loaded foot slid this far on the floor has slipped
 MIN_MARGIN = 0.5e-3    # m: the ZMP this far inside the support or more is inside it; nearer, it is on an
-# edge the foot turns about.  Above the largest margin measured on a walk resting on an edge (the
-# plant's -0.36 mm, the fast path's +32 um); below the 1 mm that the support rule's FLAT_FOOT_PITCH
+# edge the foot turns about.  Above the few tenths of a millimetre by which either judge puts a
+# walk resting on an edge either side of it; below the 1 mm that the support rule's FLAT_FOOT_PITCH
 # and the sole's SOLE_TOLERANCE already leave to the contact
 
 

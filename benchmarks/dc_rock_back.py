@@ -1,0 +1,106 @@
+"""Where the fast path misses the DC motors' rock back: the construction on the plant's own joints.
+
+On flat feet the full co-simulation's robot on the DC motors rocks back onto the front heel as the
+rear foot lifts, where the fast path keeps the ZMP millimetres inside ([the judges](../docs/judges.md),
+"The DC motors' rock back at lift-off").  For each candidate named (the agreement matrix's DC false
+stables by default) this runs the full co-simulation (``cosim simulate``, the walk's one verdict),
+the fast path (``cosim run``'s candidate), and the fast path's construction
+(``model/real_motion.py``) on the co-simulation's own joint angles: if the construction on the
+plant's joints still keeps the ZMP inside, the miss is the construction's (its rigid contact and
+instantaneous lift-off), not the DC motors' model.  It also gives the RMS difference of the fast
+path's joint angles from the co-simulation's, beside the plan's.
+
+Writes ``docs/results/dc_rock_back.md`` (its header names this command, the commit, the date and
+the machine).  Asserts nothing (a benchmark).
+
+    python benchmarks/dc_rock_back.py [--page docs/results/dc_rock_back.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from agreement import gait_overrides
+from compare import git_commit, provenance_line
+
+ROOT = Path(__file__).resolve().parents[1]
+# (Tc s, double support, xed m, xsd m) on 6 cm flat steps from rest: DC false stables of the matrix
+CASES = [(6.0, 0.2, 0.015, 0.015), (12.0, 0.3, 0.015, 0.015), (3.0, 0.2, 0.0, 0.015), (6.0, 0.3, 0.03, 0.015)]
+
+
+def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
+    import cosim.filter.candidate as c
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.model.body import JOINTS
+    from cosim.model.real_motion import real_motion_from_joints
+    from cosim.model.setup import pattern_of, setup
+    from cosim.model.verdict import windowed_margin
+    from cosim.pipeline import run_simulation
+    from cosim.scenario import load
+
+    sc = load(ROOT / "scenarios" / "paper_dc.yaml", gait_overrides(tc, 0.06, dsf, "flat", 2))
+    s = setup(sc)
+    pattern = pattern_of(s, xed, xsd)
+    with tempfile.TemporaryDirectory(prefix="cosim-rock-") as tmp:
+        sim = run_simulation(sc, Path(tmp), xed, xsd, frames=False)
+    plant = sim.summary["simulation"]
+    table = sim.run.table
+    joints = {j: np.interp(pattern.time, table["time"], table[j]) for j in JOINTS}
+    rebuilt = real_motion_from_joints(s.body, pattern.time, joints, float(pattern.columns["hip_x"][0]),
+                                      s.gait.double_support_time, sc["evaluation"]["support_polygon"]).columns
+    on_plant, when = windowed_margin(pattern.time, rebuilt["zmp_x"], rebuilt["support_min_x"], rebuilt["support_max_x"],
+                                     s.run_up, rebuilt["evaluated"], "the construction's ZMP (Eq 6)")
+    seen = {}
+    original = c.real_motion_from_joints
+
+    def keep(body, time, real, *args, **kwargs):  # the fast path's own real joints, as it builds them
+        seen.update(real)
+        return original(body, time, real, *args, **kwargs)
+
+    c.real_motion_from_joints = keep
+    try:
+        fast = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
+    finally:
+        c.real_motion_from_joints = original
+    rms = (lambda a, b: float(np.degrees(np.sqrt(np.mean((a - b) ** 2)))))
+    nan = float("nan")
+    return {"case": (tc, dsf, xed, xsd), "plant": plant["verdict_reason"] or "stable",
+            "plant_margin": nan if plant["margin_m"] is None else plant["margin_m"],
+            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "fast": fast.status.value, "fast_margin": fast.margin_real_m,
+            "rebuilt_margin": on_plant, "rebuilt_time": when,
+            "fast_rms": max(rms(seen[j], joints[j]) for j in JOINTS) if seen else float("nan"),
+            "plan_rms": max(rms(pattern.columns[j], joints[j]) for j in JOINTS)}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "dc_rock_back.md")
+    args = ap.parse_args(argv)
+    lines = ["# The DC motors' rock back at lift-off, and the fast path's construction", "",
+             provenance_line("python benchmarks/dc_rock_back.py", f"commit {git_commit()}"), "",
+             "The DC motors (`scenarios/paper_dc.yaml`) on 6 cm flat steps from rest, 2 steps. Per candidate: the "
+             "full co-simulation's verdict and windowed margin (and its time); the fast path's verdict and margin; "
+             "the fast path's construction run on the co-simulation's own joint angles (its windowed margin and "
+             "time); the largest, over the joints, RMS difference from the co-simulation's joint angles of the "
+             "fast path's and of the plan's. Margins in mm.", "",
+             "| Tc (s) | double support | (xed, xsd) (cm) | co-simulation | its margin (at s) | fast path | its margin | "
+             "construction on the plant's joints (at s) | fast path's joints off (deg RMS) | plan's joints off (deg RMS) |",
+             "|" + "---|" * 10]
+    for case in CASES:
+        r = measure(*case)
+        tc, dsf, xed, xsd = r["case"]
+        lines.append(f"| {tc:g} | {dsf:g} | ({xed * 100:g}, {xsd * 100:g}) | {r['plant'].split(' at t = ')[0]} | "
+                     f"{r['plant_margin'] * 1000:.3f} ({r['plant_time']:.3f}) | {r['fast']} | {r['fast_margin'] * 1000:.3f} | "
+                     f"{r['rebuilt_margin'] * 1000:.3f} ({r['rebuilt_time']:.3f}) | {r['fast_rms']:.2f} | {r['plan_rms']:.2f} |")
+        print(lines[-1], flush=True)
+    text = "\n".join(lines) + "\n"
+    args.page.parent.mkdir(parents=True, exist_ok=True)
+    args.page.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
