@@ -35,6 +35,7 @@ nav:
       - The paper's best under each convention: results/paper_verdicts.md
       - The judges against each other: results/agreement.md
       - How far a lagging joint gives under its load: results/joint_give.md
+      - The DC motors' rock back at lift-off: results/dc_rock_back.md
       - The two SMA joints: results/sma_joints.md
       - The speed limit of each actuator model: results/speed_limits.md
       - The fastest walk of each actuator model: results/design.md
