@@ -40,10 +40,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from compare import provenance_line, git_commit as _git_commit  # the benchmarks' one description of the code and machine
+from compare import machine, provenance_line, replace_block, git_commit as _git_commit  # the benchmarks' one description of the code and machine
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"delay": "paper_delay", "lag": "paper_lag", "dc": "paper_dc"}
+BEGIN, END = "<!-- agreement: written by benchmarks/agreement.py -->", "<!-- end of the agreement -->"
 KEY = ["tc_s", "ds_m", "dsf", "feet", "xed_m", "xsd_m"]  # what names a candidate: its gait and (xed, xsd)
 FULL = {"tc": [3.0, 6.0, 12.0, 20.0], "ds": [0.06, 0.12], "dsf": [0.2, 0.3], "feet": ["rolling", "flat"]}
 QUICK = {"tc": [6.0], "ds": [0.06], "dsf": [0.2], "feet": ["flat"]}
@@ -117,6 +118,25 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
     return rows
 
 
+def confusion_table(rows: pd.DataFrame, models) -> list[str]:
+    """The markdown table of the confusion counts: the plan against ideal tracking, and each
+    model's fast path against its full co-simulation."""
+    out = ["| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
+           "|---|---|---|---|---|---|---|---|"]
+    for screen, truth in [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]:
+        c = confusion(rows, screen, truth)
+        agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
+        out.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
+                   f"{c['false_unstable']} | {c['both_unstable']} | {agree:.0%} |")
+    return out
+
+
+def readme_block(rows: pd.DataFrame, command: str, models) -> str:
+    return "\n".join([BEGIN, "", *confusion_table(rows, models), "",
+                      f"Written by `{command}` at {_commits(rows)}, {machine()}; the matrix, the margin rule and every "
+                      "disagreement: [docs/results/agreement.md](docs/results/agreement.md).", "", END])
+
+
 def _kind(reason: str) -> str:
     """A verdict's reason without its numbers and times (the kind of reason, to count them by)."""
     text = reason.split(" at t = ")[0].split(" (")[0]
@@ -162,14 +182,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     lines += [f"Candidates judged: {len(plan)} of the matrix's {total}, of which "
               f"{int((plan.status == 'unreachable').sum())} unreachable and {int(plan.stable.sum())} stable in their "
               "plan.", "",
-              "| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
-              "|---|---|---|---|---|---|---|---|"]
-    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
-    for screen, truth in pairs:
-        c = confusion(rows, screen, truth)
-        agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
-        lines.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
-                     f"{c['false_unstable']} | {c['both_unstable']} | {agree:.0%} |")
+              *confusion_table(rows, models)]
     lines += ["", "False stable: the screen passes a candidate its truth rejects (it falls, tips, slides or its "
               "windowed ZMP leaves the support); false unstable: the screen throws away one its truth walks "
               "stably.  The fast path and the plant are compared over the candidates whose plan is stable (the "
@@ -370,6 +383,8 @@ def main(argv=None) -> None:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "agreement")
     ap.add_argument("--page", type=Path, default=ROOT / "docs" / "results" / "agreement.md")
+    ap.add_argument("--readme", type=Path, default=ROOT / "README.md",
+                    help="the README whose block is rewritten (the full matrix only)")
     ap.add_argument("--page-only", action="store_true", help="write the page from what is journaled; judge nothing")
     ap.add_argument("--rejudge-margin", action="store_true",
                     help="judge every journaled row's margin again by the verdict's margin rule (margin_holds), "
@@ -420,6 +435,10 @@ def main(argv=None) -> None:
     text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)
+    if matrix == FULL and args.readme.is_file():  # a smaller matrix is not the README's result
+        written = replace_block(args.readme.read_text(), BEGIN, END, readme_block(rows, command, args.models))
+        if written is not None:
+            args.readme.write_text(written)
     print(text)
 
 
