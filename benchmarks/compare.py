@@ -66,6 +66,15 @@ def provenance_line(command: str, at: str) -> str:
             "Do not edit by hand: run the command again.")
 
 
+def write_page(path, lines: list[str]) -> str:
+    """A results page written from its ``lines`` (its folder made) and printed; returns the text."""
+    text = "\n".join(lines) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    print(text)
+    return text
+
+
 def replace_block(text: str, begin: str, end: str, block: str) -> str | None:
     """``text`` (the README) with the part from the marker ``begin`` to ``end`` replaced by
     ``block`` (which carries both markers); None if either marker is missing."""

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 from agreement import gait_overrides
-from compare import git_commit, provenance_line
+from compare import git_commit, provenance_line, write_page
 
 ROOT = Path(__file__).resolve().parents[1]
 # (Tc s, double support, xed m, xsd m) on 6 cm flat steps from rest: DC false stables of the matrix
@@ -96,10 +96,7 @@ def main(argv=None) -> None:
                      f"{r['plant_margin'] * 1000:.3f} ({r['plant_time']:.3f}) | {r['fast']} | {r['fast_margin'] * 1000:.3f} | "
                      f"{r['rebuilt_margin'] * 1000:.3f} ({r['rebuilt_time']:.3f}) | {r['fast_rms']:.2f} | {r['plan_rms']:.2f} |")
         print(lines[-1], flush=True)
-    text = "\n".join(lines) + "\n"
-    args.page.parent.mkdir(parents=True, exist_ok=True)
-    args.page.write_text(text)
-    print(text)
+    write_page(args.page, lines)
 
 
 if __name__ == "__main__":

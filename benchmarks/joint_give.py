@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from agreement import MODELS, gait_overrides
-from compare import git_commit, provenance_line
+from compare import git_commit, provenance_line, write_page
 
 ROOT = Path(__file__).resolve().parents[1]
 SIBLING = {"lag": "fmus/FirstOrderLagStandalone.fmu", "delay": "fmus/TransportDelayStandalone.fmu"}
@@ -132,10 +132,7 @@ def main(argv=None) -> None:
               "under the load of ideal tracking (Eq 12's τ_g, the plan's), not the lagging walk's own.", "",
               "| run | verdict | windowed margin (mm) |", "|---|---|---|"]
     lines += [f"| {name} | {v} | {m * 1000:.3f} |" for name, v, m in verdicts]
-    text = "\n".join(lines) + "\n"
-    args.page.parent.mkdir(parents=True, exist_ok=True)
-    args.page.write_text(text)
-    print(text)
+    write_page(args.page, lines)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from compare import provenance_line, git_commit as _git_commit
+from compare import provenance_line, write_page, git_commit as _git_commit
 
 from cosim.pipeline import run_simulation
 from cosim.model.setup import pattern_of, setup
@@ -66,10 +66,7 @@ def main(argv=None) -> None:
             lines.append(f"| {tc:g} | {rule} | {start} | {margin * 1000:.2f} at {when:.3f} | "
                          f"{'stable' if margin_holds(margin) else 'UNSTABLE'} | {ideal(tc, rule, start)} |")
             print(lines[-1], flush=True)
-    text = "\n".join(lines) + "\n"
-    args.page.parent.mkdir(parents=True, exist_ok=True)
-    args.page.write_text(text)
-    print(text)
+    write_page(args.page, lines)
 
 
 if __name__ == "__main__":
