@@ -205,10 +205,12 @@ def _command(args) -> int:
     if args.command == "pattern":
         from .commands.pattern import run_pattern
 
+        from .model.verdict import MIN_MARGIN
+
         summary = run_pattern(_load(args), args.out, args.xed, args.xsd)
         verdict = "stable" if summary["stable"] else "UNSTABLE"
         print(f"{verdict}: min ZMP margin {summary['min_margin_m'] * 1000:.2f} mm at "
-              f"t = {summary['min_margin_time_s']:.3f} s; outputs in {args.out}")
+              f"t = {summary['min_margin_time_s']:.3f} s (stable from {MIN_MARGIN * 1000:g} mm); outputs in {args.out}")
         return 0
     if args.command == "simulate":
         from .pipeline import simulate_watched
