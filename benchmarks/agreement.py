@@ -29,7 +29,6 @@ change to it leaves the other judges' rows as they were); the page names each ro
 from __future__ import annotations
 
 import argparse
-import datetime
 import itertools
 import json
 import os
@@ -134,7 +133,7 @@ def confusion_table(rows: pd.DataFrame, models) -> list[str]:
 
 def readme_block(rows: pd.DataFrame, command: str, models) -> str:
     return "\n".join([BEGIN, "", *confusion_table(rows, models), "",
-                      f"Written by `{command}` at {_commits(rows)} on {datetime.date.today().isoformat()}, {machine()}; "
+                      f"Written by `{command}` at {_commits(rows)}, {machine()}; the date, "
                       "the matrix, the margin rule and every "
                       "disagreement: [docs/results/agreement.md](docs/results/agreement.md).", "", END])
 
