@@ -125,9 +125,8 @@ def confusion_table(rows: pd.DataFrame, models) -> list[str]:
            "|---|---|---|---|---|---|---|---|"]
     for screen, truth in [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]:
         c = confusion(rows, screen, truth)
-        agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
         out.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
-                   f"{c['false_unstable']} | {c['both_unstable']} | {agree:.0%} |")
+                   f"{c['false_unstable']} | {c['both_unstable']} | {c['agree']:.0%} |")
     return out
 
 
@@ -145,13 +144,16 @@ def _kind(reason: str) -> str:
 
 
 def confusion(rows: pd.DataFrame, screen: str, truth: str) -> dict:
-    """Counts of (screen says stable?, truth says stable?) over the candidates both judged."""
+    """Counts of (screen says stable?, truth says stable?) over the candidates both judged, and
+    the share on which the two agree (``agree``; NaN with none judged)."""
     a = rows[rows.judge == screen].set_index(KEY)
     b = rows[rows.judge == truth].set_index(KEY)
     both = a.index.intersection(b.index)
     s, t = a.loc[both, "stable"].astype(bool), b.loc[both, "stable"].astype(bool)
-    return {"n": int(len(both)), "both_stable": int((s & t).sum()), "false_stable": int((s & ~t).sum()),
-            "false_unstable": int((~s & t).sum()), "both_unstable": int((~s & ~t).sum())}
+    n, agreeing = int(len(both)), int((s == t).sum())
+    return {"n": n, "both_stable": int((s & t).sum()), "false_stable": int((s & ~t).sum()),
+            "false_unstable": int((~s & t).sum()), "both_unstable": int((~s & ~t).sum()),
+            "agree": agreeing / n if n else float("nan")}
 
 
 def _commits(rows: pd.DataFrame) -> str:
@@ -259,8 +261,7 @@ def margin_rule_table(rows: pd.DataFrame, models) -> list[str]:
         cells = []
         for a, b in pairs:
             c = confusion(judged, a, b)
-            agree = (c["both_stable"] + c["both_unstable"]) / c["n"] if c["n"] else float("nan")
-            cells.append(f"{agree:.0%} / {c['false_stable']} of {c['n']}")
+            cells.append(f"{c['agree']:.0%} / {c['false_stable']} of {c['n']}")
         out.append(f"| {rule * 1000:g}{' (the verdict)' if rule == MIN_MARGIN else ''} | " + " | ".join(cells) + " |")
     return out
 
@@ -275,16 +276,16 @@ def edge_table(rows: pd.DataFrame, models) -> list[str]:
            "calls unstable in both judges. Per model, how many, and the range of each judge's margin over them "
            "(mm): the sign each gives a ZMP on an edge, and how far from zero it puts it.", "",
            "| model | walks | fast path's margins | plant's margins |", "|---|---|---|---|"]
+
+    def span(values):
+        v = np.array([x for x in values if np.isfinite(x)]) * 1000
+        return f"{v.min():+.3f} to {v.max():+.3f}" if len(v) else "n/a"
+
     for m in models:
         f = rows[rows.judge == f"{m}_fast"].set_index(KEY)["margin_m"]
         q = rows[rows.judge == f"{m}_plant"].set_index(KEY)["margin_m"]
         both = f.index.intersection(q.index)
         near = [k for k in both if abs(f.loc[k]) < MIN_MARGIN and abs(q.loc[k]) < MIN_MARGIN]
-
-        def span(values):
-            v = np.array([x for x in values if np.isfinite(x)]) * 1000
-            return f"{v.min():+.3f} to {v.max():+.3f}" if len(v) else "n/a"
-
         out.append(f"| {m} | {len(near)} | {span(f.loc[near])} | {span(q.loc[near])} |")
     return out
 
@@ -334,18 +335,16 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
     loses its actuator rows (the filter would not pass it on).  Exact when the rule is at least as
     strict as the one the rows were judged by (every earlier rule was a positive margin): a row
     stable then passed every other check, and an unstable one stays unstable.  Each row keeps its
-    commit and records the rule's (``margin_rule``)."""
-    from cosim.model.verdict import margin_holds
+    commit and records the rule's (``margin_rule``).  The rule is ``stricter`` at MIN_MARGIN, the
+    same re-judging the page's margin-rule table does."""
+    from cosim.model.verdict import MIN_MARGIN
 
-    plan_ok = {tuple(r[f] for f in KEY): margin_holds(r["margin_m"]) for r in done if r["judge"] == "plan"}
+    judged = stricter(pd.DataFrame(done), MIN_MARGIN)["stable"]
     out = []
-    for r in done:
-        key = tuple(r[f] for f in KEY)
-        if r["judge"] not in ("plan", "ideal") and not plan_ok.get(key, False):
-            continue
-        r = dict(r, stable=bool(r["stable"]) and margin_holds(r["margin_m"]), margin_rule=commit)
-        if r["judge"] == "plan":
-            r["status"] = "stable" if r["stable"] else ("unreachable" if r["status"] == "unreachable" else "unstable_pattern")
+    for i, stable in judged.items():
+        r = dict(done[i], stable=bool(stable), margin_rule=commit)
+        if r["judge"] == "plan" and r["status"] != "unreachable":
+            r["status"] = "stable" if stable else "unstable_pattern"
         out.append(r)
     _rewrite(journal, out)
     return out
@@ -353,7 +352,7 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
 
 def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
     """The fast path's rows of every journaled planned-stable candidate, judged again; the journal
-    rewritten whole (to a temporary file first: a run stopped half-way leaves the old one)."""
+    rewritten whole (``_rewrite``)."""
     stable = [r for r in done if r["judge"] == "plan" and r["stable"]]
     print(f"judging {len(stable)} planned-stable candidates again by the fast path", flush=True)
     fresh = []
@@ -368,9 +367,7 @@ def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[di
     again = {(tuple(r[f] for f in KEY), r["judge"]) for r in fresh}
     kept = [r for r in done if (tuple(r[f] for f in KEY), r["judge"]) not in again]
     rows = kept + fresh
-    tmp = journal.with_suffix(".tmp")
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    os.replace(tmp, journal)
+    _rewrite(journal, rows)
     return rows
 
 
