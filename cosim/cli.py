@@ -204,7 +204,6 @@ def _command(args) -> int:
     """Run the parsed command; its return value is the exit code."""
     if args.command == "pattern":
         from .commands.pattern import run_pattern
-
         from .model.verdict import MIN_MARGIN
 
         summary = run_pattern(_load(args), args.out, args.xed, args.xsd)

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from ..model.verdict import margin_holds, margin_reason
+from ..model.verdict import MIN_MARGIN, SLIP_LIMIT, TILT_LIMIT, margin_holds, margin_reason
 from ..scenario import Scenario, ScenarioError, load
 
 LOG = logging.getLogger(__name__)
@@ -196,7 +196,6 @@ class Outcome:
         positive margin, and without its slide would grade as a walk on the edge of its support:
         a 12 mm slide is nearer a walk than a 22 mm one (the slower delay gaits slide less)."""
         from ..model.real_motion import SOLE_TOLERANCE
-        from ..model.verdict import MIN_MARGIN, SLIP_LIMIT, TILT_LIMIT
 
         margin = self.margin_m if math.isfinite(self.margin_m) else -MARGIN_SCALE  # (none: the worst)
         past = [max(0.0, MIN_MARGIN - margin) / MARGIN_SCALE]

@@ -10,9 +10,10 @@ A walk is stable when all of these hold, from the end of the run-up (``motion.ru
   criterion is there to exclude);
 * no foot slid on the floor by more than ``SLIP_LIMIT`` while carrying load;
 * the **windowed margin** is at least ``MIN_MARGIN``: the margin of the ZMP's running median
-  over ``WINDOW`` (centred) against the support polygon.  An impact (a touchdown in a stiff soft contact) moves the
-  kinematic ZMP for a few milliseconds; a median over 50 ms cannot follow a spike shorter than half
-  of it, so impacts do not decide the verdict, a ZMP that stays outside does.
+  over ``WINDOW`` (centred) against the support polygon.  An impact (a touchdown in a stiff soft
+  contact) moves the kinematic ZMP for a few milliseconds; a median over 50 ms cannot follow a
+  spike shorter than half of it, so impacts do not decide the verdict, a ZMP that stays outside
+  does.
 
 **A ZMP on an edge is not inside.**  A foot whose ZMP reaches one of its edges turns about that
 edge (the heel a walk rocks back onto, the toe it tips over): the premise of the ZMP criterion,
@@ -20,9 +21,10 @@ a stance foot that does not turn, fails there, and the ZMP stays on the edge for
 foot rocks.  The sign of such a margin is below what either judge resolves: on the walks both
 put on an edge the plant's windowed ZMP falls up to a few tenths of a millimetre past the pivot
 (its 50 ms median straddling a support change, a grazing toe, the pitched contact sphere) and the
-fast path's a few tenths either side of it (docs/judges.md; the agreement page's walks on an edge).  So every judge (the plan, the fast path, the plant) asks the
-same of its margin, ``margin_holds``: the ZMP at least ``MIN_MARGIN`` inside, a walk that rocks on
-an edge being unstable in all three.  The tilt limit is for what the margin cannot see: a foot
+fast path's a few tenths either side of it (docs/judges.md; the agreement page's walks on an
+edge).  So every judge (the plan, the fast path, the plant) asks the same of its margin,
+``margin_holds``: the ZMP at least ``MIN_MARGIN`` inside, a walk that rocks on an edge being
+unstable in all three.  The tilt limit is for what the margin cannot see: a foot
 that turns with no ZMP to say so (a rigid construction's chain out of shape).
 
 The raw minimum margin is reported beside it, for comparison.  Pure functions over the trace's
