@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from agreement import gait_overrides
 from compare import git_commit, provenance_line, write_page
+from joint_give import fast_run
 
 ROOT = Path(__file__).resolve().parents[1]
 # (Tc s, double support, xed m, xsd m) on 6 cm flat steps from rest: DC false stables of the matrix
@@ -32,8 +33,6 @@ CASES = [(6.0, 0.2, 0.015, 0.015), (12.0, 0.3, 0.015, 0.015), (3.0, 0.2, 0.0, 0.
 
 
 def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
-    import cosim.filter.candidate as c
-    from cosim.filter import absolute_fmus, evaluate_candidate
     from cosim.model.body import JOINTS
     from cosim.model.real_motion import real_motion_from_joints
     from cosim.model.setup import pattern_of, setup
@@ -53,23 +52,14 @@ def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
                                       s.gait.double_support_time, sc["evaluation"]["support_polygon"]).columns
     on_plant, when = windowed_margin(pattern.time, rebuilt["zmp_x"], rebuilt["support_min_x"], rebuilt["support_max_x"],
                                      s.run_up, rebuilt["evaluated"], "the construction's ZMP (Eq 6)")
-    seen = {}
-    original = c.real_motion_from_joints
-
-    def keep(body, time, real, *args, **kwargs):  # the fast path's own real joints, as it builds them
-        seen.update(real)
-        return original(body, time, real, *args, **kwargs)
-
-    c.real_motion_from_joints = keep
-    try:
-        fast = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
-    finally:
-        c.real_motion_from_joints = original
+    *_, detail, fast, verdict = fast_run(sc, xed, xsd)  # the fast path's own real joints and verdict
+    seen = detail.real_joints or {}
     rms = (lambda a, b: float(np.degrees(np.sqrt(np.mean((a - b) ** 2)))))
     nan = float("nan")
     return {"case": (tc, dsf, xed, xsd), "plant": plant["verdict_reason"] or "stable",
             "plant_margin": nan if plant["margin_m"] is None else plant["margin_m"],
-            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "fast": fast.status.value, "fast_margin": fast.margin_real_m,
+            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "fast": verdict.split(": ")[0],
+            "fast_margin": fast.margin_real_m,
             "rebuilt_margin": on_plant, "rebuilt_time": when,
             "fast_rms": max(rms(seen[j], joints[j]) for j in JOINTS) if seen else float("nan"),
             "plan_rms": max(rms(pattern.columns[j], joints[j]) for j in JOINTS)}
