@@ -56,8 +56,12 @@ def test_the_fast_path_runs_the_lag_and_the_delay_as_the_plant_does_giving_under
     free = joint_trajectory(spec, {"d": 127e-6}, 0.02, t, reference, np.zeros_like(t), step=0.005, warmup=2.0)
     loaded = joint_trajectory(spec, {"d": 127e-6}, 0.02, t, reference, np.full_like(t, 0.5), step=0.005, warmup=2.0)
     # warmed in the pose for five of Eq 17's 1.15 s (longer than the 2 s warm-up), as the plant's
-    # fixture: the lag starts within e^-5 of the pose, not from its own start value (0: 0.6 rad off)
-    assert np.max(np.abs(free - 0.6)) <= 0.6 * np.exp(-5) * 1.01
+    # fixture: the lag starts within e^-5 of the pose, not from its own start value (0: 0.6 rad off);
+    # the joint, released onto that residue with only the loop's K_d (the plant's joints have no
+    # damping of their own), overshoots it by at most as much again
+    assert np.max(np.abs(free - 0.6)) <= 2 * 0.6 * np.exp(-5) * 1.01
+    if fmu == "FirstOrderLagJoint":  # the lag's residue rings (no damping beyond K_d's); the delay's buffer has none
+        assert np.max(np.abs(free - 0.6)) > 0.6 * np.exp(-5)
     assert loaded[-1] == pytest.approx(0.6 - 0.5 / kp, abs=1e-5)  # 0.59 rad: the loop gives 10 mrad
 
 
@@ -67,7 +71,7 @@ def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
     (omega h = 5 on the 1e-4 kg m^2 joint), the angle follows solve_ivp of the same equation."""
     from scipy.integrate import solve_ivp
 
-    from cosim.actuation.load import MIN_DAMPING, eq12_damping
+    from cosim.actuation.load import JOINT_DAMPING
 
     kp, kd, inertia = 100.0, 0.05, 1e-4
     spec = actuator_specs(load(PAPER, [f"actuators.{j}.fmu=fmus/DCMotorJoint.fmu" for j in JOINTS]
@@ -77,7 +81,7 @@ def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
     reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
     tau_load = 0.2 * np.ones_like(t)
     real = joint_trajectory(spec, {}, inertia, t, reference, tau_load, step=0.005, warmup=0.0)
-    c_r = max(MIN_DAMPING, eq12_damping(kp, inertia))
+    c_r = JOINT_DAMPING  # the plant's joint damping: the PD's K_d is the FMU's own
     sol = solve_ivp(lambda s, y: [y[1], (kp * (np.interp(s, t, reference) - y[0]) - kd * y[1] - c_r * y[1] - 0.2) / inertia],
                     (0, 6), [reference[0], 0.0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=1e-3)
     assert np.all(np.isfinite(real))
@@ -112,7 +116,7 @@ def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
 
     from scipy.integrate import solve_ivp
 
-    from cosim.actuation.load import MIN_DAMPING, eq12_damping
+    from cosim.actuation.load import JOINT_DAMPING
 
     kp, kd, inertia, d, step = 100.0, 0.05, 1e-4, 2.2e-6, 0.005
     lag = eq17_response_time(d)
@@ -123,7 +127,7 @@ def test_a_joint_interface_fmu_with_a_state_is_coupled_with_its_drift():
     t = np.linspace(0, 3, 3001)
     reference = 0.4 + 0.3 * np.sin(2 * np.pi * t / 3)
     real = joint_trajectory(spec, {"d": d}, inertia, t, reference, 0.2 * np.ones_like(t), step=step, warmup=0.0)
-    c_r = max(MIN_DAMPING, eq12_damping(kp, inertia))
+    c_r = JOINT_DAMPING  # the plant's joint damping: the PD's K_d is the FMU's own
     held = lambda s: np.interp(np.floor(s / step + 1e-9) * step, t, reference)  # noqa: E731
     # the lag starts from its own start value, 0 (no warm-up)
     sol = solve_ivp(lambda s, y: [y[1], (kp * (y[2] - y[0]) - (kd + c_r) * y[1] - 0.2) / inertia, (held(s) - y[2]) / lag],

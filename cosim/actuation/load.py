@@ -16,7 +16,12 @@ from ..model.kinematics import segment_positions
 from ..model.zmp import second_derivative
 
 ZETA = 0.7           # damping ratio given to every actuator-loaded joint (the paper gives no c_r)
-MIN_DAMPING = 1e-3   # N.m.s/rad: c_r at least (a bearing's friction)
+# N.m.s/rad: the biped's own joint damping, the URDF's (plant/urdf.py), and so Eq 12's c_r for a joint
+# whose actuator FMU damps it itself (its torque's dtau/domega, a PD's K_d): the fast path's coupled
+# one-joint load (real.py) adds no damping the plant's joint does not have.  A c_r at ZETA there
+# (until measured) damped the stance's sway mode that the DC motors' K_d leaves at a damping ratio of
+# about 0.01, and hid the rock back that mode makes at lift-off (docs/judges.md).
+JOINT_DAMPING = 0.0
 
 
 def eq12_inertia(body: BodyModel) -> dict[str, float]:

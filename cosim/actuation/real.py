@@ -17,7 +17,7 @@ from scipy.interpolate import CubicSpline
 from ..fmi.batch import InstanceBatch
 from ..fmi.instance import FmuInstance, FmuRunError
 from ..model.energy import CURRENT, POWER  # what the drive draws (the SMA siblings report them)
-from .load import MIN_DAMPING, eq12_damping, eq12_implicit_rate
+from .load import JOINT_DAMPING, eq12_implicit_rate
 from .spec import PREVIEW_ROLES, ActuatorSpec, preview_inputs
 
 LOAD_STEP = 1e-3  # s: the coupled one-joint load's integration step within a communication step
@@ -148,8 +148,8 @@ def _coupled(spec: ActuatorSpec, start: dict, inertia: float, ref: np.ndarray, l
         if held > 0:
             inst.step_held(int(round(held / step)), step, what="the warm-up")
         q, w = float(ref[0]), 0.0
-        # the joint's stiffness at its start pose (the inputs hold it), for Eq 12's damping
-        damping = max(MIN_DAMPING, eq12_damping(-inst.derivative(0, 1), inertia))
+        # Eq 12's c_r: the plant's joint damping; the FMU's own damping is in its torque (D below)
+        damping = JOINT_DAMPING
         substeps = max(1, int(np.ceil(step / LOAD_STEP - 1e-9)))
         dt = step / substeps
         for k in range(len(ref)):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from xml.sax.saxutils import quoteattr
 
+from ..actuation.load import JOINT_DAMPING
 from ..model.body import LEGS, BodyModel
 from ..model.kinematics import foot_com_local
 
@@ -49,7 +50,7 @@ def _joint(name, kind, parent, child, origin, axis) -> str:
     limit = '<limit lower="-10" upper="10" effort="1000" velocity="100"/>' if kind == "prismatic" else ""
     return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
             f'<origin xyz="{origin[0]:.9g} {origin[1]:.9g} {origin[2]:.9g}" rpy="0 0 0"/>'
-            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}<dynamics damping="0" friction="0"/></joint>')
+            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}<dynamics damping="{JOINT_DAMPING:.9g}" friction="0"/></joint>')
 
 
 def contact_radius(body: BodyModel) -> float:
