@@ -13,6 +13,13 @@ PAPERS_RULE = "evaluation.support_polygon=feet"
 MID_STRIDE = "gait.start=mid_stride"
 PAPERS = [PAPERS_RULE, MID_STRIDE]
 PAPERS_SET = ["--set", PAPERS_RULE, "--set", MID_STRIDE]
+# The paper's delay as its idealisation, a joint that is exactly the delayed reference (its
+# standalone FMU on every joint): tests of what the filter does with a stable candidate take it on
+# the paper's gait, where it has one at Tc = 8 s, (xed, xsd) = (2.5, 0) cm, 9.4 mm inside.  The
+# delay's own FMU, its position loop damped only by its K_d as in the plant, finds none up to 12 s.
+DELAY_IDEAL = [f"actuators.{j}.standalone_fmu=fmus/TransportDelayStandalone.fmu"
+               for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")]
+DELAY_IDEAL_SET = [a for s in DELAY_IDEAL for a in ("--set", s)]
 
 
 def first_samples(pattern, n: int):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import PAPERS_SET
+from helpers import DELAY_IDEAL_SET, PAPERS_SET
 
 from cosim.scenario import load, schema
 
@@ -133,13 +133,13 @@ def _every_csv_has_its_columns_described(folder: Path) -> int:
 
 def test_every_csv_has_a_sidecar_with_units_descriptions_and_sources(tmp_path):
     # pattern, simulation (SMA FMUs: their outputs' units come from the modelDescription) and a
-    # filter run with a stable best (the delay model at Tc = 8 s: best/ has real.csv)
+    # filter run with a stable best (the delay's idealisation at Tc = 8 s, helpers: best/ has real.csv)
     assert cosim("pattern", PAPER, "--out", tmp_path / "p").returncode == 0
     r = cosim("simulate", PAPER, "--set", "plant.gif=false", "--set", "gait.cycles=1", *PAPERS_SET, "--out", tmp_path / "s")
     assert r.returncode in (0, 4), r.stderr
     delay = ROOT / "scenarios" / "paper_delay.yaml"
-    r = cosim("run", delay, "--set", "gait.cycle_time=8", "--set", "filter.resolution=0.025", *PAPERS_SET, "--quiet",
-              "--out", tmp_path / "r")
+    r = cosim("run", delay, "--set", "gait.cycle_time=8", "--set", "filter.resolution=0.025", *PAPERS_SET,
+              *DELAY_IDEAL_SET, "--quiet", "--out", tmp_path / "r")
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "r" / "best" / "real.csv").is_file()
     counts = [_every_csv_has_its_columns_described(tmp_path / k) for k in ("p", "s", "r")]

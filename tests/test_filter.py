@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import FROM_REST, FROM_REST_XED, FROM_REST_XSD, PAPERS
+from helpers import DELAY_IDEAL, FROM_REST, FROM_REST_XED, FROM_REST_XSD, PAPERS
 
 from cosim.filter import (Status, absolute_fmus, best_of, evaluate_candidate, grid_values, speed_limit, sweep,
                           with_cycle_time)
@@ -142,8 +142,9 @@ def test_a_far_too_short_cycle_time_ends_with_the_too_fast_verdict(tmp_path):
 
 
 def test_speed_limit_is_stable_at_the_limit_and_not_just_below(tmp_path):
+    # the delay's idealisation on the paper's gait (helpers): stable at 8 s, not at 6 s
     overrides = ["filter.resolution=0.0125", "filter.speed_limit.min_cycle_time=4.0",
-                 "filter.speed_limit.max_cycle_time=8.0", "filter.speed_limit.tolerance=1.5", *PAPERS]
+                 "filter.speed_limit.max_cycle_time=8.0", "filter.speed_limit.tolerance=1.5", *PAPERS, *DELAY_IDEAL]
     scenario = load(ROOT / "scenarios" / "paper_delay.yaml", overrides)
     summary = speed_limit(scenario, tmp_path / "limit", workers=2)
     limit = summary["speed_limit"]["cycle_time_s"]

@@ -304,15 +304,24 @@ def test_a_lagging_chain_rocks_back_onto_the_rear_foot_in_the_first_double_suppo
     """The paper's first-order lag on flat feet at Tc 12 s, from rest: the lagging chain lifts the
     rear foot a hair while the ZMP is still over it, behind the front heel, and lifts it past the
     contact band only seconds later.  The robot rests on the rear foot meanwhile (it did not: the
-    rear foot lost its support back to the start, and the ZMP read 18.8 mm outside the front foot);
-    it turns over onto the front foot as its ZMP passes the front heel, so the ZMP stays at the
-    edge it turns over (a margin of micrometres).  The full co-simulation walks the candidate
-    (docs/results/agreement.md)."""
-    result, motion = _fast(_agreement_gait("lag", 12.0), 0.0, 0.0)
-    assert result.min_sole_height_m >= -1e-3 and result.margin_real_m > -1e-5, result
+    rear foot lost its support back to the start, and the ZMP read 18.8 mm outside the front foot),
+    so over that first double support the walk's ZMP (the verdict's running median) stays inside by
+    the verdict's margin.  The walk fails at its end (20.5 s), where the full co-simulation's does
+    (20.48 s, on an edge: docs/results/agreement.md)."""
+    from cosim.model.verdict import margin_holds, windowed_margin
+
+    scenario = _agreement_gait("lag", 12.0)
+    result, motion = _fast(scenario, 0.0, 0.0)
+    assert result.min_sole_height_m >= -1e-3, result
     t = motion["time"]
     first = (t > 0.1) & (t < 7.0)  # the first double support (the robot stands on both feet)
     assert motion["contact_r"][first].all() and motion["contact_l"][first].all()
+    upto = t < 7.0
+    inside, _ = windowed_margin(t[upto], motion["zmp_x"][upto], motion["support_min_x"][upto],
+                                motion["support_max_x"][upto], setup(scenario).run_up, motion["evaluated"][upto],
+                                "the real motion's ZMP")
+    assert margin_holds(inside), inside
+    assert not margin_holds(result.margin_real_m)
 
 
 def test_a_rear_toe_hovering_beside_the_stance_heel_does_not_land_through_the_floor():
