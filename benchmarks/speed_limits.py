@@ -3,7 +3,8 @@ bisection over the cycle time, each cycle time judged by the filter's fast path 
 xsd) grid) on the SMA walker (``scenarios/sma_walker.yaml``, the stiff SMA joint), on the same
 robot and gait with the paper's bias-spring SMA joint (``benchmarks/sma_joints.py``'s settings),
 and on the paper's delay and its lag (``scenarios/paper_delay.yaml`` and
-``scenarios/paper_lag.yaml`` with the walker's gait set on them).
+``scenarios/paper_lag.yaml`` with the walker's gait set on them); and, the fast path being a
+screen, the full co-simulation (``cosim simulate``) of each limit's best candidate at the limit.
 
 Writes ``docs/results/speed_limits.md`` (its header names this command, the commit, the date and
 the machine) and the README's block between its two markers.  Asserts nothing (a benchmark).
@@ -62,22 +63,51 @@ def run(name: str, out: Path, workers: int) -> dict:
         if best:
             row.update(xed_m=best.get("xed_m"), xsd_m=best.get("xsd_m"), margin_real_m=best.get("margin_real_m"))
     folder.mkdir(parents=True, exist_ok=True)  # a search that stops at once may not have made it
+    if row.get("cycle_time_s") is not None and row.get("xed_m") is not None:
+        row.update(confirm(name, row, folder / "confirmed"))
     (folder / "row.json").write_text(json.dumps(row))
     return row
 
 
+def confirm_command(name: str, row: dict) -> list[str]:
+    """``cosim simulate`` of the limit's best candidate: the scenario at the limit's cycle time."""
+    scenario, overrides = CASES[name]
+    at = [f"gait.cycle_time={row['cycle_time_s']:g}", f"control.xed={row['xed_m']:g}", f"control.xsd={row['xsd_m']:g}"]
+    return ["cosim", "simulate", f"scenarios/{scenario}.yaml", *[a for s in overrides + at for a in ("--set", s)]]
+
+
+def confirm(name: str, row: dict, folder: Path) -> dict:
+    """The full co-simulation's verdict on the limit's best candidate (the fast path is a screen)."""
+    if folder.exists():
+        shutil.rmtree(folder)
+    done = subprocess.run([sys.executable, "-m", *confirm_command(name, row), "--out", str(folder)], cwd=ROOT,
+                          capture_output=True, text=True)
+    summary = folder / "summary.json"
+    if not summary.is_file():
+        return {"confirmed": (done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[-1]}
+    sim = json.loads(summary.read_text())["simulation"]
+    verdict = "stable" if sim["stable"] else sim["verdict_reason"]
+    margin = "" if sim.get("margin_m") is None else f", windowed margin {sim['margin_m'] * 1000:.2f} mm"
+    return {"confirmed": verdict + margin}
+
+
 def table(rows: list[dict]) -> list[str]:
     out = ["| actuators | speed limit (Tc, s) | unstable below (s) | best (xed, xsd) at the limit (cm) | "
-           "real margin there (mm) | cycle times tried | the command |", "|---|---|---|---|---|---|---|"]
+           "real margin there (mm) | cycle times tried | the full co-simulation there | the command |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         cmd = "`" + " ".join(command(r["name"])) + "`"
         if r.get("cycle_time_s") is None:
-            out.append(f"| {r['name']} | none | | | | | {cmd}: {r['message']} |")
+            out.append(f"| {r['name']} | none | | | | | | {cmd}: {r['message']} |")
             continue
         below = "none tried" if r.get("unstable_below_s") is None else f"{r['unstable_below_s']:g}"
         best = "" if r.get("xed_m") is None else f"({r['xed_m'] * 100:g}, {r['xsd_m'] * 100:g})"
         margin = "" if r.get("margin_real_m") is None else f"{r['margin_real_m'] * 1000:.2f}"
-        out.append(f"| {r['name']} | {r['cycle_time_s']:g} | {below} | {best} | {margin} | {r.get('tried', '')} | {cmd} |")
+        confirmed = r.get("confirmed", "")
+        if confirmed:
+            confirmed = f"{confirmed} (`{' '.join(confirm_command(r['name'], r))}`)"
+        out.append(f"| {r['name']} | {r['cycle_time_s']:g} | {below} | {best} | {margin} | {r.get('tried', '')} | "
+                   f"{confirmed} | {cmd} |")
     return out
 
 
@@ -93,8 +123,9 @@ def page(rows: list[dict], commit: str) -> str:
              "gait set on them. "
              "The fast path is a screen: a speed limit it finds is worth what its verdicts are, and [the judges "
              "against each other](agreement.md) gives, per model, the walks it passes that the full co-simulation "
-             "rejects. `--set filter.real_trajectory=plant` makes the "
-             "full co-simulation the judge, at many times the cost. \"none tried\": the shortest cycle time "
+             "rejects; the full co-simulation's verdict on each limit's best candidate is its own column "
+             "(`cosim simulate` at the limit). `--set filter.real_trajectory=plant` makes the "
+             "full co-simulation the judge of the whole search, at many times the cost. \"none tried\": the shortest cycle time "
              "searched (3 s) is already stable.", ""]
     return "\n".join(lines + table(rows)) + "\n"
 
