@@ -89,6 +89,38 @@ def test_a_stiff_joint_interface_fmu_on_its_one_joint_load_follows_eq12():
     assert np.max(np.abs(real[t > 0.5] - sol.y[0][t > 0.5])) < 0.01
 
 
+def test_a_coupled_joint_is_damped_by_its_fmu_alone_as_the_plants_joint_is():
+    """The plant's joints have no damping of their own (the URDF's, ``JOINT_DAMPING``): a DC joint
+    holding a stance's inertia (0.03 kg m^2, the body about an ankle) with the swing-mode K_d of
+    ``paper_dc.yaml`` (0.04) sways at the damping ratio K_d / (2 sqrt(K_p I)) = 0.016 alone.  On a
+    step of load the fast path's joint overshoots its new rest -tau/K_p as that analytic damped
+    oscillator does (a peak of 1.95 times the step), within the 1 ms implicit substeps' own damping
+    (omega h / 2 = 0.02 more); a c_r of Eq 12 at ZETA = 0.7 there (43 times K_d) would leave an overshoot of 5 %."""
+    from scipy.integrate import solve_ivp
+
+    from cosim.actuation.load import JOINT_DAMPING, ZETA, eq12_damping
+
+    kp, kd, inertia, step_load = 50.0, 0.04, 0.03, 0.2
+    spec = actuator_specs(load(PAPER, [f"actuators.{j}.fmu=fmus/DCMotorJoint.fmu" for j in JOINTS]
+                               + [f"actuators.ankle_r.parameters.K_p={kp}", f"actuators.ankle_r.parameters.K_d={kd}",
+                                  "actuators.ankle_r.parameters.tau_max=1000"])["actuators"])["ankle_r"]
+    t = np.linspace(0, 2, 2001)
+    tau_load = np.where(t >= 1.0, step_load, 0.0)
+    real = joint_trajectory(spec, {}, inertia, t, np.zeros_like(t), tau_load, step=0.005, warmup=0.0)
+    rest = -step_load / kp
+    zeta = (kd + JOINT_DAMPING) / (2 * np.sqrt(kp * inertia))
+    peak = 1 + np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2))  # the analytic first peak, per the step
+    assert peak == pytest.approx(1.95, abs=0.005)
+    assert np.max(np.abs(real[t < 0.9])) < 1e-12  # no load, no motion (the spline of the angle rings just before the step)
+    assert 0.95 * peak < real.min() / rest <= peak
+    sol = solve_ivp(lambda s, y: [y[1], (-kp * y[0] - kd * y[1] - (step_load if s >= 1.0 else 0.0)) / inertia],
+                    (0, 2), [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-13, max_step=1e-3)
+    first = (t >= 1.0) & (t < 1.3)  # the first two swings (the mode's period is 0.15 s): within a fifth
+    assert np.max(np.abs(real[first] - sol.y[0][first])) < 0.2 * abs(rest)  # of the step (the substeps' damping, phase)
+    damped = 1 + np.exp(-np.pi * ZETA / np.sqrt(1 - ZETA**2))  # what Eq 12's c_r at ZETA would give
+    assert eq12_damping(kp, inertia) > 40 * kd and damped < 1.05
+
+
 def test_the_sma_joints_warm_up_holds_the_starts_previews():
     """The fast path warms the SMA joint in its start pose with its previews at the start's values:
     a pattern that needs a different torque after t = 0 (within the preview time) leaves the joint
