@@ -1,14 +1,15 @@
-"""Where the fast path misses the DC motors' rock back: the construction on the plant's own joints.
+"""The DC motors' rock back at lift-off: the plant's sway, the fast path, and its construction.
 
 On flat feet the full co-simulation's robot on the DC motors rocks back onto the front heel as the
-rear foot lifts, where the fast path keeps the ZMP millimetres inside ([the judges](../docs/judges.md),
-"The DC motors' rock back at lift-off").  For each candidate named (the agreement matrix's DC false
-stables by default) this runs the full co-simulation (``cosim simulate``, the walk's one verdict),
-the fast path (``cosim run``'s candidate), and the fast path's construction
-(``model/real_motion.py``) on the co-simulation's own joint angles: if the construction on the
-plant's joints still keeps the ZMP inside, the miss is the construction's (its rigid contact and
-instantaneous lift-off), not the DC motors' model.  It also gives the RMS difference of the fast
-path's joint angles from the co-simulation's, beside the plan's.
+rear foot lifts ([the judges](../docs/judges.md), "The DC motors' rock back at lift-off"): the
+stance sways on its joints, whose K_d damps the swing mode, not the stance's.  For each candidate
+named (walks the fast path once passed and the co-simulation rejects) this runs the full
+co-simulation (``cosim simulate``, the walk's one verdict) and reads its sway about its worst
+moment; the fast path (``cosim run``'s candidate); and the fast path's construction
+(``model/real_motion.py``) on the co-simulation's own joint angles: where the construction on the
+plant's joints keeps the ZMP inside, the rigid construction cannot see the rock from the joints
+alone.  It also gives the RMS difference of the fast path's joint angles from the co-simulation's,
+beside the plan's: how near the fast path's one-joint loads come to the plant's joints.
 
 Writes ``docs/results/dc_rock_back.md`` (its header names this command, the commit, the date and
 the machine).  Asserts nothing (a benchmark).
@@ -28,7 +29,9 @@ from compare import git_commit, provenance_line, write_page
 from joint_give import fast_run
 
 ROOT = Path(__file__).resolve().parents[1]
-# (Tc s, double support, xed m, xsd m) on 6 cm flat steps from rest: DC false stables of the matrix
+# (Tc s, double support, xed m, xsd m) on 6 cm flat steps from rest: DC false stables of the matrix before
+# the fast path's coupled loads took the plant's joint damping (docs/judges.md)
+SWAY = 0.5  # s: the window the plant's sway is read over (two of its periods, about 0.24 s each)
 CASES = [(6.0, 0.2, 0.015, 0.015), (12.0, 0.3, 0.015, 0.015), (3.0, 0.2, 0.0, 0.015), (6.0, 0.3, 0.03, 0.015)]
 
 
@@ -52,13 +55,21 @@ def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
                                       s.gait.double_support_time, sc["evaluation"]["support_polygon"]).columns
     on_plant, when = windowed_margin(pattern.time, rebuilt["zmp_x"], rebuilt["support_min_x"], rebuilt["support_max_x"],
                                      s.run_up, rebuilt["evaluated"], "the construction's ZMP (Eq 6)")
+    # the plant's sway about its worst moment: the trunk's pitch and the ZMP (the contact forces'
+    # CoP) from peak to peak over a window of SWAY seconds centred there
+    at = plant["margin_time_s"]
+    near = np.abs(np.asarray(table["time"]) - (at if at is not None else np.nan)) <= SWAY / 2
+    sway = ((float(np.degrees(np.ptp(np.asarray(table["trunk_pitch"])[near]))),
+             float(np.nanmax(table["zmp_cop_x"][near]) - np.nanmin(table["zmp_cop_x"][near])))
+            if near.any() else (float("nan"), float("nan")))
     *_, detail, fast, verdict = fast_run(sc, xed, xsd)  # the fast path's own real joints and verdict
     seen = detail.real_joints or {}
     rms = (lambda a, b: float(np.degrees(np.sqrt(np.mean((a - b) ** 2)))))
     nan = float("nan")
     return {"case": (tc, dsf, xed, xsd), "plant": plant["verdict_reason"] or "stable",
             "plant_margin": nan if plant["margin_m"] is None else plant["margin_m"],
-            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "fast": verdict.split(": ")[0],
+            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "sway": sway,
+            "fast": verdict.split(": ")[0],
             "fast_margin": fast.margin_real_m,
             "rebuilt_margin": on_plant, "rebuilt_time": when,
             "fast_rms": max(rms(seen[j], joints[j]) for j in JOINTS) if seen else float("nan"),
@@ -75,15 +86,18 @@ def main(argv=None) -> None:
              "full co-simulation's verdict and windowed margin (and its time); the fast path's verdict and margin; "
              "the fast path's construction run on the co-simulation's own joint angles (its windowed margin and "
              "time); the largest, over the joints, RMS difference from the co-simulation's joint angles of the "
-             "fast path's and of the plan's. Margins in mm.", "",
-             "| Tc (s) | double support | (xed, xsd) (cm) | co-simulation | its margin (at s) | fast path | its margin | "
-             "construction on the plant's joints (at s) | fast path's joints off (deg RMS) | plan's joints off (deg RMS) |",
-             "|" + "---|" * 10]
+             "fast path's and of the plan's; the co-simulation's sway about its worst moment: its trunk's pitch and "
+             f"its ZMP (the contact forces' CoP) from peak to peak over the {SWAY:g} s centred there. Margins in mm.", "",
+             "| Tc (s) | double support | (xed, xsd) (cm) | co-simulation | its margin (at s) | its sway: trunk (deg), "
+             "ZMP (mm) | fast path | its margin | construction on the plant's joints (at s) | fast path's joints off "
+             "(deg RMS) | plan's joints off (deg RMS) |",
+             "|" + "---|" * 11]
     for case in CASES:
         r = measure(*case)
         tc, dsf, xed, xsd = r["case"]
         lines.append(f"| {tc:g} | {dsf:g} | ({xed * 100:g}, {xsd * 100:g}) | {r['plant'].split(' at t = ')[0]} | "
-                     f"{r['plant_margin'] * 1000:.3f} ({r['plant_time']:.3f}) | {r['fast']} | {r['fast_margin'] * 1000:.3f} | "
+                     f"{r['plant_margin'] * 1000:.3f} ({r['plant_time']:.3f}) | {r['sway'][0]:.2f}, {r['sway'][1] * 1000:.1f} | "
+                     f"{r['fast']} | {r['fast_margin'] * 1000:.3f} | "
                      f"{r['rebuilt_margin'] * 1000:.3f} ({r['rebuilt_time']:.3f}) | {r['fast_rms']:.2f} | {r['plan_rms']:.2f} |")
         print(lines[-1], flush=True)
     write_page(args.page, lines)
