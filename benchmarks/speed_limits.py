@@ -73,7 +73,8 @@ def confirm_command(name: str, row: dict) -> list[str]:
     """``cosim simulate`` of the limit's best candidate: the scenario at the limit's cycle time."""
     scenario, overrides = CASES[name]
     at = [f"gait.cycle_time={row['cycle_time_s']:g}", f"control.xed={row['xed_m']:g}", f"control.xsd={row['xsd_m']:g}"]
-    return ["cosim", "simulate", f"scenarios/{scenario}.yaml", *[a for s in overrides + at for a in ("--set", s)]]
+    kept = [o for o in overrides if not o.startswith("gait.cycle_time=")]  # the limit's, not the search's start
+    return ["cosim", "simulate", f"scenarios/{scenario}.yaml", *[a for s in kept + at for a in ("--set", s)]]
 
 
 def confirm(name: str, row: dict, folder: Path) -> dict:
