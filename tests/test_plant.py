@@ -86,6 +86,22 @@ def test_normal_force_of_eq11():
 
 # ---------------------------------------------------------------- the biped
 
+def test_the_plants_joints_have_the_damping_the_fast_paths_loads_use(paper, tmp_path):
+    """The fast path's one-joint load (Eq 12) damps a joint whose FMU damps it itself by
+    ``JOINT_DAMPING``, the plant's own joint damping: PyBullet reports that on every actuated joint
+    (from the URDF and changeDynamics alike), and none on the base's free joints."""
+    from cosim.actuation.load import JOINT_DAMPING
+
+    s, _ = paper
+    plant = BipedPlant(s.body, PlantSettings(), tmp_path / "biped.urdf")
+    info = lambda j: plant.pb.getJointInfo(plant.robot, j, physicsClientId=plant.client)  # noqa: E731
+    assert [info(j)[6] for j in plant.joint_index] == [JOINT_DAMPING] * len(JOINTS)
+    assert all(info(j)[6] == 0.0 for j in range(plant.pb.getNumJoints(plant.robot, physicsClientId=plant.client))
+               if j not in plant.joint_index)
+    assert (tmp_path / "biped.urdf").read_text().count(f'damping="{JOINT_DAMPING:.9g}"') >= len(JOINTS)
+    plant.close()
+
+
 def test_urdf_pose_matches_the_patterns_kinematics(paper, tmp_path):
     s, pattern = paper
     plant = BipedPlant(s.body, PlantSettings(), tmp_path / "biped.urdf")

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import native
+from ..actuation.load import JOINT_DAMPING
 from ..model.body import JOINTS, LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import heel_local, toe_local
 from . import contact as paper_contact
@@ -175,7 +176,10 @@ class BipedPlant:
         self.segment_links = [self.link_index[n] for n in SEGMENT_NAMES]
         self.foot_links = [self.link_index[f"foot_{leg}"] for leg in LEGS]
         for j in range(pb.getNumJoints(self.robot, physicsClientId=c)):
-            pb.changeDynamics(self.robot, j, linearDamping=0, angularDamping=0, jointDamping=0,
+            # the actuated joints' own damping is the one the fast path's one-joint loads use (Eq 12's
+            # c_r for an FMU that damps its joint itself); the base's joints are free
+            damping = JOINT_DAMPING if j in self.joint_index else 0.0
+            pb.changeDynamics(self.robot, j, linearDamping=0, angularDamping=0, jointDamping=damping,
                               lateralFriction=self.settings.friction, physicsClientId=c)
         # no motors unless a mode asks for them: PyBullet starts every joint with a velocity motor
         all_joints = self.base_index + self.joint_index

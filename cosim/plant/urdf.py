@@ -46,11 +46,12 @@ def _box(size, center, color, collision=False) -> str:
     return text
 
 
-def _joint(name, kind, parent, child, origin, axis) -> str:
+def _joint(name, kind, parent, child, origin, axis, damping: float = 0.0) -> str:
+    """A joint; ``damping`` (N·m·s/rad): an actuated joint's own, ``JOINT_DAMPING`` (the base's are free)."""
     limit = '<limit lower="-10" upper="10" effort="1000" velocity="100"/>' if kind == "prismatic" else ""
     return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
             f'<origin xyz="{origin[0]:.9g} {origin[1]:.9g} {origin[2]:.9g}" rpy="0 0 0"/>'
-            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}<dynamics damping="{JOINT_DAMPING:.9g}" friction="0"/></joint>')
+            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}<dynamics damping="{damping:.9g}" friction="0"/></joint>')
 
 
 def contact_radius(body: BodyModel) -> float:
@@ -97,8 +98,11 @@ def biped_urdf(body: BodyModel, name: str = "cosim_biped") -> str:
             for x in (-body.heel_to_ankle, body.ankle_to_toe))
         parts.append(f'<link name="foot_{leg}">{_inertial(foot.mass, foot.inertia, (fx, 0, fz))}'
                      f'{_box((body.foot_length, width, body.ankle_height), sole_center, color)}{spheres}</link>')
-        parts.append(_joint(f"hip_{leg}", "continuous", "trunk", f"thigh_{leg}", (0, y, 0), JOINT_AXIS["hip"]))
-        parts.append(_joint(f"knee_{leg}", "continuous", f"thigh_{leg}", f"shank_{leg}", (0, 0, -body.thigh_length), JOINT_AXIS["knee"]))
-        parts.append(_joint(f"ankle_{leg}", "continuous", f"shank_{leg}", f"foot_{leg}", (0, 0, -body.shank_length), JOINT_AXIS["ankle"]))
+        parts.append(_joint(f"hip_{leg}", "continuous", "trunk", f"thigh_{leg}", (0, y, 0), JOINT_AXIS["hip"],
+                            JOINT_DAMPING))
+        parts.append(_joint(f"knee_{leg}", "continuous", f"thigh_{leg}", f"shank_{leg}", (0, 0, -body.thigh_length), JOINT_AXIS["knee"],
+                            JOINT_DAMPING))
+        parts.append(_joint(f"ankle_{leg}", "continuous", f"shank_{leg}", f"foot_{leg}", (0, 0, -body.shank_length), JOINT_AXIS["ankle"],
+                            JOINT_DAMPING))
     parts.append("</robot>\n")
     return "\n".join(parts)
