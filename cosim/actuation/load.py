@@ -15,12 +15,12 @@ from ..model.body import LEGS, SEGMENT_NAMES, BodyModel
 from ..model.kinematics import segment_positions
 from ..model.zmp import second_derivative
 
-ZETA = 0.7           # damping ratio given to every actuator-loaded joint (the paper gives no c_r)
-# N.m.s/rad: the biped's own joint damping, the URDF's (plant/urdf.py), and so Eq 12's c_r for a joint
-# whose actuator FMU damps it itself (its torque's dtau/domega, a PD's K_d): the fast path's coupled
-# one-joint load (real.py) adds no damping the plant's joint does not have.  A c_r at ZETA there
-# (until measured) damped the stance's sway mode that the DC motors' K_d leaves at a damping ratio of
-# about 0.01, and hid the rock back that mode makes at lift-off (docs/judges.md).
+ZETA = 0.7           # damping ratio of the SMA sizing's c_r on a wire-loaded joint (the paper gives no c_r)
+# N.m.s/rad: the biped's own joint damping (its URDF and PyBullet's changeDynamics, plant/), and so
+# Eq 12's c_r for a joint whose actuator FMU damps it itself (its torque's dtau/domega, a PD's K_d):
+# the fast path's coupled one-joint load (real.py) adds no damping the plant's joint does not have.
+# A c_r at ZETA there (until measured) damped the stance's sway mode, which the DC motors' K_d leaves
+# at a damping ratio of about 0.016, and hid the rock back it makes at lift-off (docs/judges.md).
 JOINT_DAMPING = 0.0
 
 
