@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import UserError
 from ..fmi.bundled import bundled_fmu
 from ..fmi.fmu import open_fmu
-from .load import eq12_damping, eq12_inertia
+from .load import ZETA, eq12_damping, eq12_inertia
 from .spec import WORM_WIRES, ActuatorSpec, wire_joints
 
 
@@ -108,7 +108,7 @@ class JointSizing:
         area = math.pi / 4 * self.wires * self.diameter ** 2
         return area * material.D * 2 * pulley_radius ** 2 / self.length
 
-    def joint_damping(self, material: Material, pulley_radius: float | None = None, zeta: float = 0.7) -> float:
+    def joint_damping(self, material: Material, pulley_radius: float | None = None, zeta: float = ZETA) -> float:
         """c_r of Eq 12 that damps the wire-loaded joint's mechanical mode at ``zeta``: the paper
         gives no value, and a joint with only its bearing friction rings for seconds."""
         r_p = pulley_radius if pulley_radius is not None else self.pulley_radius
