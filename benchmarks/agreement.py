@@ -329,12 +329,6 @@ def _rewrite(journal: Path, rows: list[dict]) -> None:
     tmp.replace(journal)
 
 
-# what each judge's margin is of, as its verdict names it (the plant's and the ideal tracking's: the
-# walk's one verdict, model.verdict; the fast path's: filter.candidate)
-WHAT = {"plant": "the ZMP (a 50 ms running median)", "ideal": "the ZMP (a 50 ms running median)",
-        "fast": "the real motion's ZMP"}
-
-
 def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
     """Every journaled row's margin judged by the verdict's margin rule of ``commit``: a row stays
     stable only if its margin holds (``margin_holds``), and a candidate whose plan no longer holds
@@ -343,8 +337,12 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
     stable then passed every other check, and an unstable one stays unstable.  Each row keeps its
     commit and records the rule's (``margin_rule``).  The rule is ``stricter`` at MIN_MARGIN, the
     same re-judging the page's margin-rule table does."""
-    from cosim.model.verdict import MIN_MARGIN, margin_reason
+    from cosim.filter.candidate import REAL_ZMP
+    from cosim.model.verdict import MIN_MARGIN, WINDOWED, margin_reason
 
+    # what each judge's margin is of, as its reason names it: the walk's one verdict's for the plant
+    # and ideal tracking, the fast path's for the fast path
+    what = {"plant": WINDOWED, "ideal": WINDOWED, "fast": REAL_ZMP}
     judged = stricter(pd.DataFrame(done), MIN_MARGIN)["stable"]
     out = []
     for i, stable in judged.items():
@@ -353,7 +351,7 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
             r["status"] = "stable" if stable else "unstable_pattern"
         elif not stable and r["status"] == "stable":  # the rule turns a walk unstable: its verdict's status and reason
             r["status"] = "unstable_real"
-            r["reason"] = margin_reason(WHAT.get(r["judge"].split("_")[-1], "the ZMP"), r["margin_m"])
+            r["reason"] = margin_reason(what[r["judge"].split("_")[-1]], r["margin_m"])
         out.append(r)
     _rewrite(journal, out)
     return out

@@ -51,7 +51,7 @@ def fast_run(scenario, xed: float, xsd: float):
     try:
         c.real_stage(ctx, pattern, table, parameters, detail, result)
         holds = margin_holds(result.margin_real_m)
-        verdict = "stable" if holds else "unstable: " + margin_reason("the real motion's ZMP", result.margin_real_m)
+        verdict = "stable" if holds else "unstable: " + margin_reason(c.REAL_ZMP, result.margin_real_m)
     except c._Stop as stop:  # noqa: SLF001 (the stage's own verdict, as evaluate_candidate reads it)
         verdict = f"unstable: {stop.reason}"
     return ctx, pattern, table, parameters, detail, result, verdict

@@ -42,6 +42,7 @@ from ..pipeline import cosimulate
 from ..scenario import Scenario
 
 NAN = float("nan")
+REAL_ZMP = "the real motion's ZMP"  # what the fast path's margin is of, as its reason says
 
 
 class Status(str, Enum):
@@ -324,7 +325,7 @@ def evaluate_candidate(data: dict, source: str, xed: float, xsd: float, keep_det
         result.status = Status.STABLE
         result.detail = detail if keep_detail else None
     else:
-        result.status, result.reason = Status.UNSTABLE_REAL, margin_reason("the real motion's ZMP", result.margin_real_m)
+        result.status, result.reason = Status.UNSTABLE_REAL, margin_reason(REAL_ZMP, result.margin_real_m)
     return result
 
 

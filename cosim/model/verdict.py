@@ -44,6 +44,7 @@ from .motion import judged_samples, stability_margin
 from .zmp import check_finite
 
 WINDOW = 0.05          # s: the ZMP's running median
+WINDOWED = f"the ZMP (a {WINDOW * 1000:g} ms running median)"  # what a simulated walk's margin is of, as its reason says
 TILT_LIMIT = np.radians(5.0)  # rad: a loaded foot turned this far from its planned pitch has tipped
 SLIP_LIMIT = 0.01      # m: a loaded foot slid this far on the floor has slipped
 MIN_MARGIN = 0.5e-3    # m: the ZMP this far inside the support or more is inside it; nearer, it is on an
@@ -190,7 +191,7 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
     reason = ""
     if not margin_holds(margin):
         reason = ("no foot is on the floor" if np.isneginf(margin) else
-                  f"the ZMP (a {WINDOW * 1000:g} ms running median) {_where(margin)}") + f" at t = {when:.3f} s"
+                  margin_reason(WINDOWED, margin)) + f" at t = {when:.3f} s"
     elif tilt.max() > TILT_LIMIT:
         k = int(np.argmax(tilt))
         reason = f"a loaded foot tips {np.degrees(tilt[k]):.1f} deg from its planned pitch at t = {tw[k]:.3f} s " \
