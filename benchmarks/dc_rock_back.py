@@ -55,24 +55,24 @@ def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
                                       s.gait.double_support_time, sc["evaluation"]["support_polygon"]).columns
     on_plant, when = windowed_margin(pattern.time, rebuilt["zmp_x"], rebuilt["support_min_x"], rebuilt["support_max_x"],
                                      s.run_up, rebuilt["evaluated"], "the construction's ZMP (Eq 6)")
+    nan = float("nan")
+    at = nan if plant["margin_time_s"] is None else plant["margin_time_s"]
     # the plant's sway about its worst moment: the trunk's pitch and the ZMP (the contact forces'
     # CoP) from peak to peak over a window of SWAY seconds centred there
-    at = plant["margin_time_s"]
-    near = np.abs(np.asarray(table["time"]) - (at if at is not None else np.nan)) <= SWAY / 2
+    near = np.abs(np.asarray(table["time"]) - at) <= SWAY / 2
     sway = ((float(np.degrees(np.ptp(np.asarray(table["trunk_pitch"])[near]))),
              float(np.nanmax(table["zmp_cop_x"][near]) - np.nanmin(table["zmp_cop_x"][near])))
-            if near.any() else (float("nan"), float("nan")))
+            if near.any() else (nan, nan))
     *_, detail, fast, verdict = fast_run(sc, xed, xsd)  # the fast path's own real joints and verdict
     seen = detail.real_joints or {}
     rms = (lambda a, b: float(np.degrees(np.sqrt(np.mean((a - b) ** 2)))))
-    nan = float("nan")
     return {"case": (tc, dsf, xed, xsd), "plant": plant["verdict_reason"] or "stable",
             "plant_margin": nan if plant["margin_m"] is None else plant["margin_m"],
-            "plant_time": nan if plant["margin_time_s"] is None else plant["margin_time_s"], "sway": sway,
+            "plant_time": at, "sway": sway,
             "fast": verdict.split(": ")[0],
             "fast_margin": fast.margin_real_m,
             "rebuilt_margin": on_plant, "rebuilt_time": when,
-            "fast_rms": max(rms(seen[j], joints[j]) for j in JOINTS) if seen else float("nan"),
+            "fast_rms": max(rms(seen[j], joints[j]) for j in JOINTS) if seen else nan,
             "plan_rms": max(rms(pattern.columns[j], joints[j]) for j in JOINTS)}
 
 

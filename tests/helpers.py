@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.model.body import JOINTS
+
 # The paper's own conventions: its heel-to-toe support polygon and its mid-stride start.  Under
 # the defaults ("touching", a walk from rest) no candidate of the paper's rolling-foot gait at
 # Tc = 3 s is stable in its plan and its best pattern falls in ideal tracking, so tests of the
@@ -17,8 +19,7 @@ PAPERS_SET = ["--set", PAPERS_RULE, "--set", MID_STRIDE]
 # standalone FMU on every joint): tests of what the filter does with a stable candidate take it on
 # the paper's gait, where it has one at Tc = 8 s, (xed, xsd) = (2.5, 0) cm, 9.4 mm inside.  The
 # delay's own FMU, its position loop damped only by its K_d as in the plant, finds none up to 12 s.
-DELAY_IDEAL = [f"actuators.{j}.standalone_fmu=fmus/TransportDelayStandalone.fmu"
-               for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")]
+DELAY_IDEAL = [f"actuators.{j}.standalone_fmu=fmus/TransportDelayStandalone.fmu" for j in JOINTS]
 DELAY_IDEAL_SET = [a for s in DELAY_IDEAL for a in ("--set", s)]
 
 
