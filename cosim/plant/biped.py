@@ -177,7 +177,9 @@ class BipedPlant:
         self.foot_links = [self.link_index[f"foot_{leg}"] for leg in LEGS]
         for j in range(pb.getNumJoints(self.robot, physicsClientId=c)):
             # the actuated joints' own damping is the one the fast path's one-joint loads use (Eq 12's
-            # c_r for an FMU that damps its joint itself); the base's joints are free
+            # c_r for an FMU that damps its joint itself); the base's joints are free.  Set here as
+            # well as in the URDF: PyBullet reports the URDF's value either way, but the walks differ
+            # without this call's (measured: the results pages' reproductions fail)
             damping = JOINT_DAMPING if j in self.joint_index else 0.0
             pb.changeDynamics(self.robot, j, linearDamping=0, angularDamping=0, jointDamping=damping,
                               lateralFriction=self.settings.friction, physicsClientId=c)
