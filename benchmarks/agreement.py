@@ -18,12 +18,16 @@ computes only what is missing.  Asserts nothing (a benchmark).
 
     python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
                                    [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
-                                   [--page-only] [--rejudge-margin] [--rejudge-fast]
+                                   [--page-only] [--rejudge-margin] [--rejudge-fast] [--refine]
 
 ``--rejudge-fast`` judges the journaled planned-stable candidates again by the fast path alone (a
 change to it leaves the other judges' rows as they were); the page names each row's commit.
 ``--rejudge-margin`` judges every journaled row's margin again by the verdict's margin rule
 (``cosim.model.verdict.margin_holds``), exactly, for a rule at least as strict as the rows' own.
+``--refine`` runs the full co-simulation again at half its time step (and half its communication
+step) on every candidate where a model's fast path and its co-simulation disagree: a refined step
+is an invariance the trusted judge must keep, and where its verdict moves, the disagreement lies
+within the judge's own resolution (rows ``<model>_refined``; the page's disagreement table gives them).
 """
 
 from __future__ import annotations
@@ -97,6 +101,38 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
     if not holds:
         return rows  # the filter passes only planned-stable candidates on to the actuators
     return rows + judge_actuators(gait, xed, xsd, cycles, models, ("fast", "plant"))
+
+
+REFINE = 0.5  # the refined co-simulation's time step and communication step, as fractions of the scenario's
+
+
+def judge_refined(gait: tuple, xed: float, xsd: float, cycles: float, model: str) -> dict:
+    """The full co-simulation's verdict on a candidate at REFINE times its scenario's time step and
+    communication step (their ratio kept: the same coupling and exchange, a finer physics)."""
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.scenario import load
+
+    over = gait_overrides(*gait, cycles) + ["filter.real_trajectory=plant"]
+    plant = load(ROOT / "scenarios" / f"{MODELS[model]}.yaml", over).data["plant"]
+    step, exchange = REFINE * plant["time_step"], REFINE * plant["communication_step"]
+    sc = load(ROOT / "scenarios" / f"{MODELS[model]}.yaml",
+              over + [f"plant.time_step={step!r}", f"plant.communication_step={exchange!r}"])
+    start = time.perf_counter()
+    r = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
+    return dict(zip(KEY, (*gait, xed, xsd)), judge=f"{model}_refined", stable=r.status.value == "stable",
+                margin_m=r.margin_real_m, status=r.status.value, reason=r.reason, seconds=time.perf_counter() - start,
+                time_step_s=step)
+
+
+def disagreements(rows: pd.DataFrame, models) -> list[tuple[str, tuple]]:
+    """(model, candidate) wherever a model's fast path and its co-simulation disagree."""
+    out = []
+    for m in models:
+        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
+        q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
+        out += [(m, k) for k in sorted(f.index.intersection(q.index))
+                if bool(f.loc[k, "stable"]) != bool(q.loc[k, "stable"])]
+    return out
 
 
 def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str], modes) -> list[dict]:
@@ -221,6 +257,11 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
               "rocks from one rest of its soles to the next, its ZMP at the edge it turns over "
               "([the judges](../judges.md#where-the-robot-rests-when-the-chain-is-out-of-shape)).", ""]
     lines += disagreement_table(rows, models)
+    summary = refined_summary(rows, models)
+    if summary:
+        lines += ["", f"The full co-simulation at {REFINE:g} times its time step and communication step "
+                  "(`--refine`): a refined step is an invariance the trusted judge must keep, and where its "
+                  "verdict moves, the disagreement lies within the judge's own resolution.", ""] + summary
     lines += ["", "## The fast path and the co-simulation, candidate by candidate", "",
               "Each planned-stable candidate's verdicts, fast / plant per actuator model (`stable`, or the status).", ""]
     lines += candidate_table(rows, models)
@@ -291,21 +332,38 @@ def edge_table(rows: pd.DataFrame, models) -> list[str]:
 
 
 def disagreement_table(rows: pd.DataFrame, models) -> list[str]:
-    """The markdown table of the candidates on which a model's fast path and its plant disagree."""
+    """The markdown table of the candidates on which a model's fast path and its plant disagree,
+    with the co-simulation at the refined step where ``--refine`` judged it."""
     out = ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | model | fast | fast margin (mm) | "
-           "plant | plant margin (mm) |", "|" + "---|" * 11]
-    for m in models:
-        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
-        q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
-        for k in sorted(f.index.intersection(q.index)):
-            if bool(f.loc[k, "stable"]) == bool(q.loc[k, "stable"]):
+           "plant | plant margin (mm) | plant at half step | its margin (mm) |", "|" + "---|" * 13]
+    for m, k in disagreements(rows, models):
+        by = {j: rows[rows.judge == f"{m}_{j}"].set_index(KEY) for j in ("fast", "plant", "refined")}
+        cells = []
+        for j in ("fast", "plant", "refined"):
+            if k not in by[j].index:
+                cells += ["not run", "n/a"]
                 continue
-            cells = []
-            for r in (f.loc[k], q.loc[k]):
-                margin = r["margin_m"]
-                cells += [str(r["status"]), f"{margin * 1000:.3f}" if np.isfinite(margin) else "n/a"]
-            out.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | {m} | " + " | ".join(cells) + " |")
+            r = by[j].loc[k]
+            margin = r["margin_m"]
+            cells += [str(r["status"]), f"{margin * 1000:.3f}" if np.isfinite(margin) else "n/a"]
+        out.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | {m} | " + " | ".join(cells) + " |")
     return out if len(out) > 2 else ["None in this matrix."]
+
+
+def refined_summary(rows: pd.DataFrame, models) -> list[str]:
+    """How the co-simulation at the refined step judges the disagreements, per model."""
+    out = []
+    for m in models:
+        pairs = disagreements(rows, [m])
+        fine = rows[rows.judge == f"{m}_refined"].set_index(KEY)
+        plant = rows[rows.judge == f"{m}_plant"].set_index(KEY)
+        run = [k for _, k in pairs if k in fine.index]
+        if not run:
+            continue
+        moved = sum(bool(fine.loc[k, "stable"]) != bool(plant.loc[k, "stable"]) for k in run)
+        out.append(f"- {m}: of {len(pairs)} disagreements, {len(run)} judged at half the step; the co-simulation's "
+                   f"verdict moves on {moved} of them (to the fast path's)")
+    return out
 
 
 def candidate_table(rows: pd.DataFrame, models) -> list[str]:
@@ -342,7 +400,7 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
 
     # what each judge's margin is of, as its reason names it: the walk's one verdict's for the plant
     # and ideal tracking, the fast path's for the fast path
-    what = {"plant": WINDOWED, "ideal": WINDOWED, "fast": REAL_ZMP}
+    what = {"plant": WINDOWED, "ideal": WINDOWED, "fast": REAL_ZMP, "refined": WINDOWED}
     judged = stricter(pd.DataFrame(done), MIN_MARGIN)["stable"]
     out = []
     for i, stable in judged.items():
@@ -378,6 +436,25 @@ def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[di
     return rows
 
 
+def _refine(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
+    """The refined co-simulation (``judge_refined``) of every disagreement not yet judged so; its
+    rows appended to the journal as they finish."""
+    rows = pd.DataFrame(done)
+    have = {(r["judge"], tuple(r[f] for f in KEY)) for r in done}
+    todo = [(m, k) for m, k in disagreements(rows, args.models) if (f"{m}_refined", k) not in have]
+    print(f"judging {len(todo)} disagreements again at {REFINE:g} times the co-simulation's step", flush=True)
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
+        futures = [pool.submit(judge_refined, k[:4], k[4], k[5], args.cycles, m) for m, k in todo]
+        for n, future in enumerate(as_completed(futures), 1):
+            r = dict(future.result(), commit=commit)
+            f.write(json.dumps(r) + "\n")
+            f.flush()
+            done.append(r)
+            print(f"  {n}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
+    return done
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="one gait (flat, Tc 6 s, Ds 6 cm), for the tests")
@@ -397,6 +474,9 @@ def main(argv=None) -> None:
     ap.add_argument("--rejudge-fast", action="store_true",
                     help="judge the journaled planned-stable candidates again by the fast path alone (after a change "
                          "to it; the plan, ideal-tracking and co-simulation rows are kept, each with its commit)")
+    ap.add_argument("--refine", action="store_true",
+                    help="run the full co-simulation again at half its step on every disagreement of a fast path "
+                         "with it (rows <model>_refined; resumable)")
     args = ap.parse_args(argv)
     matrix = dict(QUICK if args.quick else FULL)
     if args.tc:
@@ -418,6 +498,9 @@ def main(argv=None) -> None:
     if args.rejudge_fast:
         done = _rejudge_fast(done, journal, args, commit)
         tasks = []
+    if args.refine:
+        done = _refine(done, journal, args, commit)
+        tasks = []
     print(f"{len(tasks)} candidates to judge ({len(seen)} journaled in {journal})", flush=True)
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
@@ -436,7 +519,8 @@ def main(argv=None) -> None:
         (f" --tc {' '.join(f'{t:g}' for t in args.tc)}" if args.tc else "") + \
         (f" --resolution-steps {args.resolution_steps}" if args.resolution_steps != 2 else "") + \
         (f" --cycles {args.cycles:g}" if args.cycles != 2 else "") + \
-        (" --rejudge-margin" if args.rejudge_margin else "") + (" --rejudge-fast" if args.rejudge_fast else "")
+        (" --rejudge-margin" if args.rejudge_margin else "") + (" --rejudge-fast" if args.rejudge_fast else "") + \
+        (" --refine" if args.refine else "")
     text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)
