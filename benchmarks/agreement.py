@@ -361,8 +361,8 @@ def refined_summary(rows: pd.DataFrame, models) -> list[str]:
         if not run:
             continue
         moved = sum(bool(fine.loc[k, "stable"]) != bool(plant.loc[k, "stable"]) for k in run)
-        out.append(f"- {m}: of {len(pairs)} disagreements, {len(run)} judged at half the step; the co-simulation's "
-                   f"verdict moves on {moved} of them (to the fast path's)")
+        out.append(f"- {m}: {len(run)} of its {len(pairs)} disagreements judged at half the step; the co-simulation's "
+                   f"verdict moves to the fast path's on {moved}")
     return out
 
 

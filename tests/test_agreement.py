@@ -46,6 +46,17 @@ def test_the_disagreement_table_lists_each_disagreement_with_both_margins():
                          dict(other, judge="lag_fast", stable=True, margin_m=0.003, status="stable"),
                          dict(other, judge="lag_plant", stable=True, margin_m=0.004, status="stable")])
     table = agreement.disagreement_table(rows, ["lag"])
-    assert table[2:] == ["| 6 | 0.06 | 0.2 | flat | 0 | 0 | lag | stable | 0.010 | unstable_real | -2.000 |"]
+    assert table[2:] == ["| 6 | 0.06 | 0.2 | flat | 0 | 0 | lag | stable | 0.010 | unstable_real | -2.000 | not run | n/a |"]
+    assert agreement.refined_summary(rows, ["lag"]) == []  # none judged at the refined step yet
+    # the co-simulation at the refined step, on the disagreement and on the agreement (not counted)
+    fine = pd.DataFrame([dict(key, judge="lag_refined", stable=True, margin_m=0.0006, status="stable"),
+                         dict(other, judge="lag_refined", stable=False, margin_m=0.0, status="unstable_real")])
+    both = pd.concat([rows, fine], ignore_index=True)
+    assert agreement.disagreement_table(both, ["lag"])[2:] == [
+        "| 6 | 0.06 | 0.2 | flat | 0 | 0 | lag | stable | 0.010 | unstable_real | -2.000 | stable | 0.600 |"]
+    assert agreement.refined_summary(both, ["lag"]) == [
+        "- lag: 1 of its 1 disagreements judged at half the step; the co-simulation's verdict moves to the fast "
+        "path's on 1"]
     rows.loc[1, ["stable", "status", "margin_m"]] = [True, "stable", 0.001]
     assert agreement.disagreement_table(rows, ["lag"]) == ["None in this matrix."]
+    assert agreement.disagreements(rows, ["lag"]) == []
