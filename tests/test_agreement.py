@@ -60,3 +60,20 @@ def test_the_disagreement_table_lists_each_disagreement_with_both_margins():
     rows.loc[1, ["stable", "status", "margin_m"]] = [True, "stable", 0.001]
     assert agreement.disagreement_table(rows, ["lag"]) == ["None in this matrix."]
     assert agreement.disagreements(rows, ["lag"]) == []
+
+
+def test_the_co_simulation_keeps_its_verdict_on_the_dc_motors_at_half_its_step():
+    """A refined step is an invariance the trusted judge must keep: the DC motors' walk at Tc 3 s
+    from rest on flat feet, (0, 0), which the fast path rejects (docs/results/agreement.md), walks
+    in the full co-simulation at its scenario's step and at half of it (``agreement.judge_refined``,
+    what ``--refine`` runs), with the same verdict and a windowed margin within a fifth of the margin
+    rule's MIN_MARGIN (the verdict's own resolution)."""
+    gait = (3.0, 0.06, 0.2, "flat")
+    plant = agreement.judge_actuators(gait, 0.0, 0.0, 2, ["dc"], ("plant",))[0]
+    fine = agreement.judge_refined(gait, 0.0, 0.0, 2, "dc")
+    from cosim.scenario import load
+
+    step = load(ROOT / "scenarios" / "paper_dc.yaml").data["plant"]["time_step"]
+    assert fine["judge"] == "dc_refined" and fine["time_step_s"] == pytest.approx(agreement.REFINE * step)
+    assert plant["status"] == fine["status"] == "stable", (plant["reason"], fine["reason"])
+    assert abs(fine["margin_m"] - plant["margin_m"]) < MIN_MARGIN / 5, (plant["margin_m"], fine["margin_m"])
