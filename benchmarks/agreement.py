@@ -18,16 +18,20 @@ computes only what is missing.  Asserts nothing (a benchmark).
 
     python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
                                    [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
-                                   [--page-only] [--rejudge-margin] [--rejudge-fast] [--refine]
+                                   [--page-only] [--rejudge-margin] [--rejudge-fast]
+                                   [--rejudge-plant MODEL ...] [--refine [--refine-all MODEL ...]]
 
 ``--rejudge-fast`` judges the journaled planned-stable candidates again by the fast path alone (a
 change to it leaves the other judges' rows as they were); the page names each row's commit.
+``--rejudge-plant`` does the same for the named models' full co-simulation (after a change to it).
 ``--rejudge-margin`` judges every journaled row's margin again by the verdict's margin rule
 (``cosim.model.verdict.margin_holds``), exactly, for a rule at least as strict as the rows' own.
 ``--refine`` runs the full co-simulation again at half its time step (and half its communication
 step) on every candidate where a model's fast path and its co-simulation disagree: a refined step
 is an invariance the trusted judge must keep, and where its verdict moves, the disagreement lies
 within the judge's own resolution (rows ``<model>_refined``; the page's disagreement table gives them).
+With ``--refine-all``, every candidate of the named models is judged so, and the confusion table adds
+the fast path and the co-simulation against the co-simulation at half its step.
 """
 
 from __future__ import annotations
@@ -159,10 +163,23 @@ def confusion_table(rows: pd.DataFrame, models) -> list[str]:
     model's fast path against its full co-simulation."""
     out = ["| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
            "|---|---|---|---|---|---|---|---|"]
-    for screen, truth in [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]:
+    for screen, truth in [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models] + refined_pairs(rows, models):
         c = confusion(rows, screen, truth)
         out.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
                    f"{c['false_unstable']} | {c['both_unstable']} | {c['agree']:.0%} |")
+    return out
+
+
+def refined_pairs(rows: pd.DataFrame, models) -> list[tuple[str, str]]:
+    """(screen, truth) pairs against the co-simulation at the refined step, for the models whose
+    every co-simulated candidate was also judged so (``--refine-all``): the fast path against it,
+    and the co-simulation at its scenario's step against it (the trusted judge against itself)."""
+    out = []
+    for m in models:
+        plant = set(rows[rows.judge == f"{m}_plant"].set_index(KEY).index)
+        fine = set(rows[rows.judge == f"{m}_refined"].set_index(KEY).index)
+        if plant and plant <= fine:
+            out += [(f"{m}_fast", f"{m}_refined"), (f"{m}_plant", f"{m}_refined")]
     return out
 
 
@@ -415,34 +432,44 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
     return out
 
 
-def _rejudge_fast(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
-    """The fast path's rows of every journaled planned-stable candidate, judged again; the journal
-    rewritten whole (``_rewrite``)."""
+def _rejudge_fast(done: list[dict], journal: Path, args, commit: str, mode: str = "fast",
+                  models: list[str] | None = None) -> list[dict]:
+    """The ``mode`` rows ("fast", or "plant" for the co-simulation) of ``models`` (default: the
+    page's) of every journaled planned-stable candidate, judged again; the journal rewritten whole
+    (``_rewrite``).  A model's co-simulation judged again drops its rows at the refined step, which
+    were of the co-simulation before (``--refine`` judges them again)."""
+    models = models or args.models
     stable = [r for r in done if r["judge"] == "plan" and r["stable"]]
-    print(f"judging {len(stable)} planned-stable candidates again by the fast path", flush=True)
+    print(f"judging {len(stable)} planned-stable candidates again by the {mode} judge of {', '.join(models)}",
+          flush=True)
     fresh = []
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(judge_actuators, (r["tc_s"], r["ds_m"], r["dsf"], r["feet"]), r["xed_m"], r["xsd_m"],
-                               args.cycles, args.models, ("fast",)) for r in stable]
+                               args.cycles, models, (mode,)) for r in stable]
         for k, future in enumerate(as_completed(futures), 1):
             fresh += [dict(r, commit=commit) for r in future.result()]
             if k % 10 == 0 or k == len(futures):
                 print(f"  {k}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
     again = {(tuple(r[f] for f in KEY), r["judge"]) for r in fresh}
-    kept = [r for r in done if (tuple(r[f] for f in KEY), r["judge"]) not in again]
+    stale = {f"{m}_refined" for m in models} if mode == "plant" else set()
+    kept = [r for r in done if (tuple(r[f] for f in KEY), r["judge"]) not in again and r["judge"] not in stale]
     rows = kept + fresh
     _rewrite(journal, rows)
     return rows
 
 
 def _refine(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
-    """The refined co-simulation (``judge_refined``) of every disagreement not yet judged so; its
-    rows appended to the journal as they finish."""
+    """The refined co-simulation (``judge_refined``) of every disagreement not yet judged so, and
+    of every candidate the fast path judged for the models of ``--refine-all``; its rows appended
+    to the journal as they finish."""
     rows = pd.DataFrame(done)
     have = {(r["judge"], tuple(r[f] for f in KEY)) for r in done}
-    todo = [(m, k) for m, k in disagreements(rows, args.models) if (f"{m}_refined", k) not in have]
-    print(f"judging {len(todo)} disagreements again at {REFINE:g} times the co-simulation's step", flush=True)
+    wanted = disagreements(rows, args.models)
+    for m in args.refine_all or []:
+        wanted += [(m, k) for k in sorted(rows[rows.judge == f"{m}_plant"].set_index(KEY).index)]
+    todo = sorted({(m, k) for m, k in wanted if (f"{m}_refined", k) not in have})
+    print(f"judging {len(todo)} candidates again at {REFINE:g} times the co-simulation's step", flush=True)
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
         futures = [pool.submit(judge_refined, k[:4], k[4], k[5], args.cycles, m) for m, k in todo]
@@ -474,9 +501,15 @@ def main(argv=None) -> None:
     ap.add_argument("--rejudge-fast", action="store_true",
                     help="judge the journaled planned-stable candidates again by the fast path alone (after a change "
                          "to it; the plan, ideal-tracking and co-simulation rows are kept, each with its commit)")
+    ap.add_argument("--rejudge-plant", nargs="+", choices=list(MODELS), metavar="MODEL",
+                    help="judge the journaled planned-stable candidates again by these models' full co-simulation "
+                         "(after a change to it; their rows at the refined step are dropped)")
     ap.add_argument("--refine", action="store_true",
                     help="run the full co-simulation again at half its step on every disagreement of a fast path "
                          "with it (rows <model>_refined; resumable)")
+    ap.add_argument("--refine-all", nargs="+", choices=list(MODELS), metavar="MODEL",
+                    help="with --refine: on every candidate of these models, not only the disagreements (the page "
+                         "then compares the fast path and the co-simulation with the co-simulation at half its step)")
     args = ap.parse_args(argv)
     matrix = dict(QUICK if args.quick else FULL)
     if args.tc:
@@ -497,6 +530,9 @@ def main(argv=None) -> None:
         tasks = []
     if args.rejudge_fast:
         done = _rejudge_fast(done, journal, args, commit)
+        tasks = []
+    if args.rejudge_plant:
+        done = _rejudge_fast(done, journal, args, commit, "plant", args.rejudge_plant)
         tasks = []
     if args.refine:
         done = _refine(done, journal, args, commit)
@@ -520,7 +556,8 @@ def main(argv=None) -> None:
         (f" --resolution-steps {args.resolution_steps}" if args.resolution_steps != 2 else "") + \
         (f" --cycles {args.cycles:g}" if args.cycles != 2 else "") + \
         (" --rejudge-margin" if args.rejudge_margin else "") + (" --rejudge-fast" if args.rejudge_fast else "") + \
-        (" --refine" if args.refine else "")
+        (f" --rejudge-plant {' '.join(args.rejudge_plant)}" if args.rejudge_plant else "") + \
+        (" --refine" if args.refine else "") + (f" --refine-all {' '.join(args.refine_all)}" if args.refine_all else "")
     text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
     args.page.parent.mkdir(parents=True, exist_ok=True)
     args.page.write_text(text)

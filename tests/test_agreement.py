@@ -57,6 +57,13 @@ def test_the_disagreement_table_lists_each_disagreement_with_both_margins():
     assert agreement.refined_summary(both, ["lag"]) == [
         "- lag: 1 of its 1 disagreements judged at half the step; the co-simulation's verdict moves to the fast "
         "path's on 1"]
+    # every co-simulated candidate judged at the refined step too: the confusion table counts both
+    # judges against it (the fast path agrees with it on the first candidate, the co-simulation on neither)
+    assert agreement.refined_pairs(rows, ["lag"]) == []
+    assert agreement.refined_pairs(both, ["lag"]) == [("lag_fast", "lag_refined"), ("lag_plant", "lag_refined")]
+    counts = {line.split(" | ")[0] + " | " + line.split(" | ")[1]: line.split(" | ")[-1]
+              for line in agreement.confusion_table(both, ["lag"])[2:]}
+    assert counts["| lag_fast | lag_refined"] == "50% |" and counts["| lag_plant | lag_refined"] == "0% |"
     rows.loc[1, ["stable", "status", "margin_m"]] = [True, "stable", 0.001]
     assert agreement.disagreement_table(rows, ["lag"]) == ["None in this matrix."]
     assert agreement.disagreements(rows, ["lag"]) == []
