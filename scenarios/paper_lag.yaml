@@ -24,10 +24,15 @@ actuation:
 # In the full co-simulation (`cosim run --plant`, `cosim simulate`) a PD loop holds each joint at
 # the model's angle; it is as stiff as the DC motors' (K_p 50 N.m/rad) so that the robot follows
 # the lagged angle rather than the loop's compliance (the default K_p of 1 N.m/rad would let
-# the stance leg fold under 0.6 N.m), and therefore steps at 0.25 ms, as paper_dc.yaml does.
+# the stance leg fold under 0.6 N.m), and therefore steps at 0.25 ms, as paper_dc.yaml does.  The
+# coupling is explicit, as there: stable while K_d < 2 I / h (0.1 against 0.128 N.m.s/rad at an
+# ankle, whose foot is 1.6e-5 kg.m2), and converged in the step, where the implicit one at this
+# step is not on flat-footed walks near an edge (at half the step its verdicts moved on most of the
+# lag's disagreements with the fast path; docs/judges.md, "The co-simulation's own step").
 plant:
   time_step: 0.00025          # s
   communication_step: 0.00025 # s
+  coupling: explicit
 actuators:
   hip_r: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
   knee_r: {fmu: fmus/FirstOrderLagJoint.fmu, parameters: {K_p: 50.0, K_d: 0.1}}
