@@ -84,3 +84,19 @@ def test_the_co_simulation_keeps_its_verdict_on_the_dc_motors_at_half_its_step()
     assert fine["judge"] == "dc_refined" and fine["time_step_s"] == pytest.approx(agreement.REFINE * step)
     assert plant["status"] == fine["status"] == "stable", (plant["reason"], fine["reason"])
     assert abs(fine["margin_m"] - plant["margin_m"]) < MIN_MARGIN / 5, (plant["margin_m"], fine["margin_m"])
+
+
+def test_the_lags_co_simulation_is_converged_in_its_step_on_a_walk_near_an_edge():
+    """The lag at Tc 12 s from rest on flat feet, (3, 1.5) cm: a walk whose ZMP comes to an edge.
+    With the implicit coupling at 0.25 ms (the lag's scenario until docs/judges.md, "The
+    co-simulation's own step") its windowed margin read 0.75 mm, stable, and 0.002 mm at half the
+    step; the explicit coupling the scenario now uses gives the half step's verdict at its own step,
+    and keeps it at half of it, within a fifth of MIN_MARGIN."""
+    from cosim.scenario import load
+
+    assert load(ROOT / "scenarios" / "paper_lag.yaml").data["plant"]["coupling"] == "explicit"
+    gait = (12.0, 0.06, 0.2, "flat")
+    plant = agreement.judge_actuators(gait, 0.03, 0.015, 2, ["lag"], ("plant",))[0]
+    fine = agreement.judge_refined(gait, 0.03, 0.015, 2, "lag")
+    assert plant["status"] == fine["status"], (plant["reason"], fine["reason"])
+    assert abs(fine["margin_m"] - plant["margin_m"]) < MIN_MARGIN / 5, (plant["margin_m"], fine["margin_m"])
