@@ -158,12 +158,14 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
     return rows
 
 
-def confusion_table(rows: pd.DataFrame, models) -> list[str]:
+def confusion_table(rows: pd.DataFrame, models, refined: bool = True) -> list[str]:
     """The markdown table of the confusion counts: the plan against ideal tracking, and each
-    model's fast path against its full co-simulation."""
+    model's fast path against its full co-simulation (and, with ``refined``, both against the
+    co-simulation at the refined step where every candidate has it: ``refined_pairs``)."""
     out = ["| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
            "|---|---|---|---|---|---|---|---|"]
-    for screen, truth in [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models] + refined_pairs(rows, models):
+    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
+    for screen, truth in pairs + (refined_pairs(rows, models) if refined else []):
         c = confusion(rows, screen, truth)
         out.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
                    f"{c['false_unstable']} | {c['both_unstable']} | {c['agree']:.0%} |")
@@ -184,7 +186,7 @@ def refined_pairs(rows: pd.DataFrame, models) -> list[tuple[str, str]]:
 
 
 def readme_block(rows: pd.DataFrame, command: str, models) -> str:
-    return "\n".join([BEGIN, "", *confusion_table(rows, models), "",
+    return "\n".join([BEGIN, "", *confusion_table(rows, models, refined=False), "",
                       f"Written by `{command}` at {_commits(rows)}, {machine()}; the date, "
                       "the matrix, the margin rule and every "
                       "disagreement: [docs/results/agreement.md](docs/results/agreement.md).", "", END])
