@@ -434,7 +434,7 @@ def _rejudge_margin(done: list[dict], journal: Path, commit: str) -> list[dict]:
     return out
 
 
-def _rejudge_fast(done: list[dict], journal: Path, args, commit: str, mode: str = "fast",
+def _rejudge_judge(done: list[dict], journal: Path, args, commit: str, mode: str = "fast",
                   models: list[str] | None = None) -> list[dict]:
     """The ``mode`` rows ("fast", or "plant" for the co-simulation) of ``models`` (default: the
     page's) of every journaled planned-stable candidate, judged again; the journal rewritten whole
@@ -531,10 +531,10 @@ def main(argv=None) -> None:
         done = _rejudge_margin(done, journal, commit)
         tasks = []
     if args.rejudge_fast:
-        done = _rejudge_fast(done, journal, args, commit)
+        done = _rejudge_judge(done, journal, args, commit)
         tasks = []
     if args.rejudge_plant:
-        done = _rejudge_fast(done, journal, args, commit, "plant", args.rejudge_plant)
+        done = _rejudge_judge(done, journal, args, commit, "plant", args.rejudge_plant)
         tasks = []
     if args.refine:
         done = _refine(done, journal, args, commit)
