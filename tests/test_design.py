@@ -218,9 +218,10 @@ def test_the_constraint_grades_a_trial_by_how_near_it_came_to_walking():
 
 
 def test_a_fall_is_graded_by_the_seconds_it_stood_not_the_share_of_its_pattern():
-    """The paper_delay study's falls (docs/design.md): a gait at Tc 3 s falls 4.1 s into its
-    12.6 s pattern (a third of it), one at Tc 13 s falls 11.8 s into its 54.6 s (a fifth).  The
-    slow one stood longer and is nearer a walk; the share would have ranked the fast one first."""
+    """Falls as a paper_delay study once had them (docs/results/design.md at 59d0071): a gait at Tc
+    3 s falls 4.1 s into its 12.6 s pattern (a third of it), one at Tc 13 s falls 11.8 s into its
+    54.6 s (a fifth).  The slow one stood longer and is nearer a walk; the share would have ranked
+    the fast one first."""
     from cosim.filter.design import Outcome
 
     fast, slow = Outcome("plant", lasted_s=4.1), Outcome("plant", lasted_s=11.8)
