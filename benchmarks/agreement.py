@@ -110,9 +110,10 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
 REFINE = 0.5  # the refined co-simulation's time step and communication step, as fractions of the scenario's
 
 
-def judge_refined(gait: tuple, xed: float, xsd: float, cycles: float, model: str) -> dict:
+def judge_refined(gait: tuple, xed: float, xsd: float, cycles: float, model: str) -> list[dict]:
     """The full co-simulation's verdict on a candidate at REFINE times its scenario's time step and
-    communication step (their ratio kept: the same coupling and exchange, a finer physics)."""
+    communication step (their ratio kept: the same coupling and exchange, a finer physics): one row,
+    as ``judge_actuators`` gives its rows."""
     from cosim.filter import absolute_fmus, evaluate_candidate
     from cosim.scenario import load
 
@@ -123,9 +124,9 @@ def judge_refined(gait: tuple, xed: float, xsd: float, cycles: float, model: str
               over + [f"plant.time_step={step!r}", f"plant.communication_step={exchange!r}"])
     start = time.perf_counter()
     r = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
-    return dict(zip(KEY, (*gait, xed, xsd)), judge=f"{model}_refined", stable=r.status.value == "stable",
-                margin_m=r.margin_real_m, status=r.status.value, reason=r.reason, seconds=time.perf_counter() - start,
-                time_step_s=step)
+    return [dict(zip(KEY, (*gait, xed, xsd)), judge=f"{model}_refined", stable=r.status.value == "stable",
+                 margin_m=r.margin_real_m, status=r.status.value, reason=r.reason, seconds=time.perf_counter() - start,
+                 time_step_s=step)]
 
 
 def disagreements(rows: pd.DataFrame, models) -> list[tuple[str, tuple]]:
@@ -355,14 +356,15 @@ def disagreement_table(rows: pd.DataFrame, models) -> list[str]:
     with the co-simulation at the refined step where ``--refine`` judged it."""
     out = ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | model | fast | fast margin (mm) | "
            "plant | plant margin (mm) | plant at half step | its margin (mm) |", "|" + "---|" * 13]
+    judges = ("fast", "plant", "refined")
+    by = {(m, j): rows[rows.judge == f"{m}_{j}"].set_index(KEY) for m in models for j in judges}
     for m, k in disagreements(rows, models):
-        by = {j: rows[rows.judge == f"{m}_{j}"].set_index(KEY) for j in ("fast", "plant", "refined")}
         cells = []
-        for j in ("fast", "plant", "refined"):
-            if k not in by[j].index:
+        for j in judges:
+            if k not in by[m, j].index:
                 cells += ["not run", "n/a"]
                 continue
-            r = by[j].loc[k]
+            r = by[m, j].loc[k]
             margin = r["margin_m"]
             cells += [str(r["status"]), f"{margin * 1000:.3f}" if np.isfinite(margin) else "n/a"]
         out.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {k[4]:g} | {k[5]:g} | {m} | " + " | ".join(cells) + " |")
@@ -472,15 +474,25 @@ def _refine(done: list[dict], journal: Path, args, commit: str) -> list[dict]:
         wanted += [(m, k) for k in sorted(rows[rows.judge == f"{m}_plant"].set_index(KEY).index)]
     todo = sorted({(m, k) for m, k in wanted if (f"{m}_refined", k) not in have})
     print(f"judging {len(todo)} candidates again at {REFINE:g} times the co-simulation's step", flush=True)
+    return _journal_as_they_finish([(judge_refined, (k[:4], k[4], k[5], args.cycles, m)) for m, k in todo],
+                                   journal, done, commit, args.workers)
+
+
+def _journal_as_they_finish(calls: list, journal: Path, done: list[dict], commit: str, workers: int) -> list[dict]:
+    """``calls`` ((function, arguments), each function returning rows) run in a process pool; each
+    row stamped with ``commit`` and appended to the journal and to ``done`` as its call finishes
+    (a run stopped half-way keeps what it finished)."""
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
-        futures = [pool.submit(judge_refined, k[:4], k[4], k[5], args.cycles, m) for m, k in todo]
-        for n, future in enumerate(as_completed(futures), 1):
-            r = dict(future.result(), commit=commit)
-            f.write(json.dumps(r) + "\n")
+    with ProcessPoolExecutor(max_workers=workers) as pool, open(journal, "a") as f:
+        futures = [pool.submit(function, *arguments) for function, arguments in calls]
+        for k, future in enumerate(as_completed(futures), 1):
+            for r in future.result():
+                r["commit"] = commit
+                f.write(json.dumps(r) + "\n")
+                done.append(r)
             f.flush()
-            done.append(r)
-            print(f"  {n}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
+            if k % 10 == 0 or k == len(futures):
+                print(f"  {k}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
     return done
 
 
@@ -540,17 +552,8 @@ def main(argv=None) -> None:
         done = _refine(done, journal, args, commit)
         tasks = []
     print(f"{len(tasks)} candidates to judge ({len(seen)} journaled in {journal})", flush=True)
-    start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool, open(journal, "a") as f:
-        futures = [pool.submit(judge, g, a, b, args.cycles, args.models) for g, a, b in tasks]
-        for k, future in enumerate(as_completed(futures), 1):
-            for r in future.result():
-                r["commit"] = commit
-                f.write(json.dumps(r) + "\n")
-                done.append(r)
-            f.flush()
-            if k % 10 == 0 or k == len(futures):
-                print(f"  {k}/{len(futures)} in {time.perf_counter() - start:.0f} s", flush=True)
+    done = _journal_as_they_finish([(judge, (g, a, b, args.cycles, args.models)) for g, a, b in tasks],
+                                   journal, done, commit, args.workers)
     rows = pd.DataFrame(done)
     rows.to_csv(args.out / "agreement.csv", index=False)
     command = "python benchmarks/agreement.py" + (" --quick" if args.quick else "") + \

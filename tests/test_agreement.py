@@ -77,7 +77,7 @@ def test_the_co_simulation_keeps_its_verdict_on_the_dc_motors_at_half_its_step()
     rule's MIN_MARGIN (the verdict's own resolution)."""
     gait = (3.0, 0.06, 0.2, "flat")
     plant = agreement.judge_actuators(gait, 0.0, 0.0, 2, ["dc"], ("plant",))[0]
-    fine = agreement.judge_refined(gait, 0.0, 0.0, 2, "dc")
+    fine = agreement.judge_refined(gait, 0.0, 0.0, 2, "dc")[0]
     from cosim.scenario import load
 
     step = load(ROOT / "scenarios" / "paper_dc.yaml").data["plant"]["time_step"]
@@ -97,6 +97,6 @@ def test_the_lags_co_simulation_is_converged_in_its_step_on_a_walk_near_an_edge(
     assert load(ROOT / "scenarios" / "paper_lag.yaml").data["plant"]["coupling"] == "explicit"
     gait = (12.0, 0.06, 0.2, "flat")
     plant = agreement.judge_actuators(gait, 0.03, 0.015, 2, ["lag"], ("plant",))[0]
-    fine = agreement.judge_refined(gait, 0.03, 0.015, 2, "lag")
+    fine = agreement.judge_refined(gait, 0.03, 0.015, 2, "lag")[0]
     assert plant["status"] == fine["status"], (plant["reason"], fine["reason"])
     assert abs(fine["margin_m"] - plant["margin_m"]) < MIN_MARGIN / 5, (plant["margin_m"], fine["margin_m"])
