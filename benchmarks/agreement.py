@@ -41,6 +41,7 @@ import itertools
 import json
 import os
 import re
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -551,6 +552,8 @@ def main(argv=None) -> None:
     if args.refine:
         done = _refine(done, journal, args, commit)
         tasks = []
+    if not done and not tasks:  # nothing journaled and nothing to judge: no page of nothing, no empty journal
+        sys.exit(f"agreement.py: no rows in {journal}: run it without --page-only first")
     print(f"{len(tasks)} candidates to judge ({len(seen)} journaled in {journal})", flush=True)
     done = _journal_as_they_finish([(judge, (g, a, b, args.cycles, args.models)) for g, a, b in tasks],
                                    journal, done, commit, args.workers)

@@ -100,3 +100,11 @@ def test_the_lags_co_simulation_is_converged_in_its_step_on_a_walk_near_an_edge(
     fine = agreement.judge_refined(gait, 0.03, 0.015, 2, "lag")[0]
     assert plant["status"] == fine["status"], (plant["reason"], fine["reason"])
     assert abs(fine["margin_m"] - plant["margin_m"]) < MIN_MARGIN / 5, (plant["margin_m"], fine["margin_m"])
+
+
+def test_page_only_on_an_empty_journal_says_so_and_writes_nothing(tmp_path, capsys):
+    page = tmp_path / "page.md"
+    with pytest.raises(SystemExit) as stop:
+        agreement.main(["--page-only", "--out", str(tmp_path / "j"), "--page", str(page)])
+    assert "no rows in" in str(stop.value) and "rows.jsonl" in str(stop.value)
+    assert not page.exists() and not (tmp_path / "j" / "rows.jsonl").exists()
