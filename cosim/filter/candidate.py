@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..actuation.chain import chain_run
 from ..actuation.load import eq12_inertia, eq12_load_torque
 from ..actuation.real import joint_run
 from ..actuation.sizing import SizingError, size_actuators, sized_parameters, sizes_wires, sustained_torque
@@ -31,6 +32,7 @@ from ..errors import UserError
 from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS, LEGS
+from ..model.chain import chain_motion, lowest_sole
 from ..model.energy import CURRENT, POWER, joint_energy
 from ..model.kinematics import UnreachableError
 from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, margin_holds, margin_reason, supporting_foot_tilt, windowed_margin
@@ -237,6 +239,9 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         if not sim.verdict.stable:
             raise _Stop(Status.UNSTABLE_REAL, sim.verdict.reason)
         return
+    if f["real_trajectory"] == "chain":
+        _chain_stage(ctx, pattern, table, parameters, detail, result)
+        return
     inertia = eq12_inertia(s.body)
     h = f["torque_time_step"]
     dt = float(pattern.time[1] - pattern.time[0])
@@ -287,6 +292,34 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     if motion.max_slip > SLIP_LIMIT:  # the walk's one verdict (model.verdict): a foot that slides has slipped
         raise _Stop(Status.UNSTABLE_REAL, f"the real chain slides the feet {motion.max_slip * 1000:.1f} mm over a double "
                                           f"support (limit {SLIP_LIMIT * 1000:g} mm)")
+
+
+def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: CandidateDetail,
+                 result: CandidateResult) -> None:
+    """The real motion of the six actuators on one chain (``actuation/chain.py``) and its verdict:
+    the windowed margin of its own ZMP (Eq 6 on its motion) against the soles it stands on.  The
+    root foot stands flat and still by construction, so no tilt or slip is measured; a sole the
+    chain puts into the floor is reported as the stage's lowest sole."""
+    s = ctx.setup
+    f = s.scenario["filter"]
+    h = f["torque_time_step"]
+    # the load the sizing assumed: the sustained torque (contact spikes averaged out), as Eq 12's
+    sustained = {j: np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
+                 for j in JOINTS}
+    run = chain_run(s.body, ctx.specs, parameters, pattern.time, pattern.columns, pattern.contact, sustained,
+                    f["standalone_step"], WARMUP)
+    drawn: dict[str, np.ndarray] = {"time": pattern.time}
+    for j in JOINTS:
+        drawn[f"tau_{j}"], drawn[f"{j}_rate"] = run.torque[j], run.rate[j]
+    _record_energy(joint_energy(drawn, {j: j for j in JOINTS}, s.gait.cycle_time), result)
+    m = chain_motion(s.body, pattern.time, run.joints, run.root, run.root_ankle, run.other_contact,
+                     {leg: pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
+                     s.scenario["evaluation"]["support_polygon"])
+    detail.real_joints, detail.real_motion = run.joints, m
+    result.margin_real_m = windowed_margin(pattern.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], s.run_up,
+                                           m["evaluated"], "the real motion's ZMP (Eq 6)")[0]
+    result.min_sole_height_m = lowest_sole(s.body, m)
+    result.max_slip_m, result.max_tilt_rad = 0.0, 0.0
 
 
 def _record_energy(energy: dict, result: CandidateResult) -> None:

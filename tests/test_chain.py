@@ -1,0 +1,122 @@
+"""The chain model of the fast path (``filter.real_trajectory: chain``): its matrices against
+independent references, its contact, and its verdicts against the plan's own motion and the plant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.actuation.load import eq12_inertia
+from cosim.model.body import JOINTS, SEGMENT_NAMES, body_model
+from cosim.model.chain import (chain_matrices, chain_motion, lowest_sole, pattern_foot_forces, rooted_pose,
+                               stance_roots)
+from cosim.model.motion import FLAT, SWING
+from cosim.model.zmp import GRAVITY
+
+ROOT = Path(__file__).resolve().parents[1]
+BODY = body_model(0.40, 1.0)  # the paper's robot
+STRAIGHT = {j: np.zeros(1) for j in JOINTS}
+
+
+def test_the_root_ankle_turns_the_whole_body_above_it_as_eq12_says_standing_straight():
+    # independent: Eq 12's I_e of a stance ankle is the parallel-axis sum of every segment but
+    # its foot about the ankle (load.py); the chain's mass matrix has it on its diagonal
+    m = chain_matrices(BODY, STRAIGHT, "r", np.zeros(1))
+    assert m.mass[0, 2, 2] == pytest.approx(eq12_inertia(BODY)["ankle_r"], rel=1e-6)
+    # the other foot's ankle turns its foot alone: the foot's inertia about its ankle
+    foot = BODY.segments["foot_l"]
+    com = rooted_pose(BODY, STRAIGHT, "r", np.zeros(1)).positions["foot_l"][:, 0] - \
+        rooted_pose(BODY, STRAIGHT, "r", np.zeros(1)).positions["ankle_l"][:, 0]
+    assert m.mass[0, 5, 5] == pytest.approx(foot.inertia + foot.mass * float(com @ com), rel=1e-6)
+    assert np.allclose(m.mass[0], m.mass[0].T) and np.all(np.linalg.eigvalsh(m.mass[0]) > 0)
+
+
+def test_gravity_at_the_root_ankle_is_the_weight_times_its_lever():
+    # turning the root ankle by d turns everything above it about the ankle by -d: a segment at x
+    # ahead of it falls by x d, so dV/d(ankle) = -g sum m x (analytic), on a leaning pose
+    rng = np.random.default_rng(3)
+    joints = {j: np.array([v]) for j, v in zip(JOINTS, rng.uniform(-0.3, 0.3, 6))}
+    pose = rooted_pose(BODY, joints, "r", np.zeros(1))
+    lever = sum(BODY.segments[s].mass * pose.positions[s][0, 0] for s in SEGMENT_NAMES if s != "foot_r")
+    m = chain_matrices(BODY, joints, "r", np.zeros(1))
+    assert m.gravity[0, 2] == pytest.approx(-GRAVITY * lever, rel=1e-6)
+    # and its stiffness is the Hessian: symmetric, and the gradient's own difference
+    d = 1e-5
+    up = chain_matrices(BODY, {**joints, "knee_r": joints["knee_r"] + d}, "r", np.zeros(1)).gravity[0]
+    down = chain_matrices(BODY, {**joints, "knee_r": joints["knee_r"] - d}, "r", np.zeros(1)).gravity[0]
+    assert np.allclose(m.stiffness[0], m.stiffness[0].T)
+    assert np.allclose(m.stiffness[0, :, 1], (up - down) / (2 * d), atol=1e-4)
+
+
+def test_the_pattern_forces_on_the_other_foot_are_recovered_from_the_torques_they_make():
+    rng = np.random.default_rng(5)
+    joints = {j: np.array([v]) for j, v in zip(JOINTS, rng.uniform(-0.2, 0.2, 6))}
+    m = chain_matrices(BODY, joints, "r", np.zeros(1))
+    f = np.array([0.4, 3.0, 1.5])  # x, heel y, toe y (N)
+    acc = rng.normal(size=(1, 6))
+    torque = m.mass[0] @ acc[0] + m.gravity[0] - m.jacobian[0][[0, 1, 3]].T @ f  # M a + grad V = tau + J^T f
+    assert np.allclose(pattern_foot_forces(m, acc, torque[None], np.array([True]))[0], f, atol=1e-9)
+    assert np.all(pattern_foot_forces(m, acc, torque[None], np.array([False])) == 0)  # single support: none
+
+
+def test_the_root_is_the_foot_alone_or_in_double_support_the_one_that_lifts_next():
+    on_r = np.array([1, 1, 1, 0, 0, 1, 1, 1, 1], bool)
+    on_l = np.array([1, 1, 1, 1, 1, 1, 1, 0, 1], bool)
+    # rest (both), r lifts: l carries; r lands, l lifts: r carries; l lands: the last stand
+    assert "".join(stance_roots(on_r, on_l)) == "rrrllllrr"
+
+
+def _dc(gait_overrides, chain=True):
+    from cosim.scenario import load
+    return load(ROOT / "scenarios" / "paper_dc.yaml", gait_overrides + (["filter.real_trajectory=chain"] if chain else []))
+
+
+def test_the_plans_own_joints_on_the_chain_give_the_plans_zmp_back():
+    # the invariance: no error, the plan's own contacts and feet: Eq 6 on the chain's motion is the plan's
+    from helpers import DC_WALK
+    from cosim.model.setup import pattern_of, setup
+
+    s = setup(_dc(DC_WALK))
+    p = pattern_of(s, s.scenario.xed, s.scenario.xsd)
+    on = {leg: p.contact[leg] != SWING for leg in "rl"}
+    root = stance_roots(on["r"], on["l"])
+    ankle = np.stack([np.where(root == "r", p.columns["ankle_r_x"], p.columns["ankle_l_x"]),
+                      np.where(root == "r", p.columns["ankle_r_y"], p.columns["ankle_l_y"])])
+    other = np.where(root == "r", p.contact["l"], p.contact["r"])
+    other = np.where(other != SWING, FLAT, SWING)
+    m = chain_motion(s.body, p.time, {j: p.columns[j] for j in JOINTS}, root, ankle, other,
+                     {leg: p.columns[f"foot_{leg}_theta"] for leg in "rl"}, "touching")
+    both = (m["evaluated"] > 0) & (p.columns["evaluated"] > 0)
+    # (to 2 µm: where a change of root and the plan's change of phase cut Eq 6's stencils apart)
+    assert np.max(np.abs(m["zmp_x"][both] - p.columns["zmp_x"][both])) < 1e-5
+    assert np.allclose(m["hip_x"], p.columns["hip_x"], atol=1e-9) and np.allclose(m["trunk_theta"], p.columns["trunk_theta"])
+    assert lowest_sole(s.body, m) > -1e-9
+
+
+def test_the_dc_chain_stays_on_the_floor_from_rest_and_walks_what_the_plant_walks():
+    # DC motors, flat feet from rest, Tc 3 s, 20 % double support, (xed, xsd) = (0, 0): the plant
+    # walks it 3.2 mm inside (docs/results/agreement.md); the one-joint fast path put its
+    # construction's ZMP 41 mm outside (a closed chain out of shape in double support)
+    from helpers import DC_WALK
+    from cosim.filter import absolute_fmus, evaluate_candidate
+
+    sc = _dc(DC_WALK)
+    r = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0, keep_detail=True)
+    assert r.status.value == "stable", r.reason
+    assert 0.5e-3 < r.margin_real_m < 12e-3  # inside, within millimetres of the plant's
+    assert r.min_sole_height_m > -1e-3  # no sole more than the tolerance into the floor
+    # from rest: the chain starts in the pattern's start pose and only settles into its actuators'
+    # give under the load (τ/K_p, a fraction of a degree), no jolt
+    p = r.detail.pattern
+    for j in JOINTS:
+        assert r.detail.real_joints[j][0] == pytest.approx(p.columns[j][0], abs=1e-12)
+    settle = max(float(np.max(np.abs(r.detail.real_joints[j][:500] - p.columns[j][:500]))) for j in JOINTS)
+    assert settle < np.radians(1.0)
+
+
+def test_the_chain_on_rolling_feet_is_a_clear_error_naming_the_key():
+    from cosim.scenario import ScenarioError, load
+    with pytest.raises(ScenarioError, match=r"filter.real_trajectory: chain needs gait.feet = flat"):
+        load(ROOT / "scenarios" / "paper_dc.yaml", ["filter.real_trajectory=chain"])
