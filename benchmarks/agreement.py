@@ -18,11 +18,14 @@ computes only what is missing.  Asserts nothing (a benchmark).
 
     python benchmarks/agreement.py [--quick] [--resolution-steps 2] [--cycles 2] [--workers 2]
                                    [--tc 3 6 12 20] [--out out/agreement] [--page docs/results/agreement.md]
-                                   [--page-only] [--rejudge-margin] [--rejudge-fast]
+                                   [--page-only] [--rejudge-margin] [--rejudge-fast] [--rejudge-chain]
                                    [--rejudge-plant MODEL ...] [--refine [--refine-all MODEL ...]]
 
 ``--rejudge-fast`` judges the journaled planned-stable candidates again by the fast path alone (a
 change to it leaves the other judges' rows as they were); the page names each row's commit.
+``--rejudge-chain`` does the same for the fast path's chain (``filter.real_trajectory: chain``, rows
+``<model>_chain``, on flat feet only); the page compares it with the co-simulation as it does the
+fast path.
 ``--rejudge-plant`` does the same for the named models' full co-simulation (after a change to it).
 ``--rejudge-margin`` judges every journaled row's margin again by the verdict's margin rule
 (``cosim.model.verdict.margin_holds``), exactly, for a rule at least as strict as the rows' own.
@@ -105,7 +108,7 @@ def judge(gait: tuple, xed: float, xsd: float, cycles: float, models: list[str])
             row("ideal", False, float("nan"), "error", str(exc).splitlines()[0], time.perf_counter() - start)
     if not holds:
         return rows  # the filter passes only planned-stable candidates on to the actuators
-    return rows + judge_actuators(gait, xed, xsd, cycles, models, ("fast", "plant"))
+    return rows + judge_actuators(gait, xed, xsd, cycles, models, ("fast", "chain", "plant"))
 
 
 REFINE = 0.5  # the refined co-simulation's time step and communication step, as fractions of the scenario's
@@ -130,11 +133,11 @@ def judge_refined(gait: tuple, xed: float, xsd: float, cycles: float, model: str
                  time_step_s=step)]
 
 
-def disagreements(rows: pd.DataFrame, models) -> list[tuple[str, tuple]]:
-    """(model, candidate) wherever a model's fast path and its co-simulation disagree."""
+def disagreements(rows: pd.DataFrame, models, screen: str = "fast") -> list[tuple[str, tuple]]:
+    """(model, candidate) wherever a model's fast path (or its ``screen``) and its co-simulation disagree."""
     out = []
     for m in models:
-        f = rows[rows.judge == f"{m}_fast"].set_index(KEY)
+        f = rows[rows.judge == f"{m}_{screen}"].set_index(KEY)
         q = rows[rows.judge == f"{m}_plant"].set_index(KEY)
         out += [(m, k) for k in sorted(f.index.intersection(q.index))
                 if bool(f.loc[k, "stable"]) != bool(q.loc[k, "stable"])]
@@ -152,7 +155,9 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
     for model in models:
         for mode in modes:
             start = time.perf_counter()
-            extra = ["filter.real_trajectory=plant"] if mode == "plant" else []
+            if mode == "chain" and gait[3] != "flat":
+                continue  # the chain stands on flat feet only (filter.real_trajectory: chain)
+            extra = [f"filter.real_trajectory={mode}"] if mode in ("plant", "chain") else []
             sc = load(ROOT / "scenarios" / f"{MODELS[model]}.yaml", over + extra)
             r = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
             rows.append(dict(key, judge=f"{model}_{mode}", stable=r.status.value == "stable", margin_m=r.margin_real_m,
@@ -166,12 +171,19 @@ def confusion_table(rows: pd.DataFrame, models, refined: bool = True) -> list[st
     co-simulation at the refined step where every candidate has it: ``refined_pairs``)."""
     out = ["| screen | truth | judged | both stable | false stable | false unstable | both unstable | agree |",
            "|---|---|---|---|---|---|---|---|"]
-    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
-    for screen, truth in pairs + (refined_pairs(rows, models) if refined else []):
+    for screen, truth in screen_pairs(rows, models) + (refined_pairs(rows, models) if refined else []):
         c = confusion(rows, screen, truth)
         out.append(f"| {screen} | {truth} | {c['n']} | {c['both_stable']} | {c['false_stable']} | "
                    f"{c['false_unstable']} | {c['both_unstable']} | {c['agree']:.0%} |")
     return out
+
+
+def screen_pairs(rows: pd.DataFrame, models) -> list[tuple[str, str]]:
+    """(screen, truth): the plan against ideal tracking, and per model its fast path and, where
+    judged, its chain (``filter.real_trajectory: chain``) against its full co-simulation."""
+    judged = set(rows.judge)
+    return [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models] + \
+        [(f"{m}_chain", f"{m}_plant") for m in models if f"{m}_chain" in judged]
 
 
 def refined_pairs(rows: pd.DataFrame, models) -> list[tuple[str, str]]:
@@ -283,6 +295,13 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
         lines += ["", f"The full co-simulation at {REFINE:g} times its time step and communication step "
                   "(`--refine`): a refined step is an invariance the trusted judge must keep, and where its "
                   "verdict moves, the disagreement lies within the judge's own resolution.", ""] + summary
+    if any(f"{m}_chain" in set(rows.judge) for m in models):
+        lines += ["", "## Where the chain and the co-simulation disagree", "",
+                  "The fast path's chain (`filter.real_trajectory: chain`, flat feet only): the six actuators on one "
+                  "chain linearised about the pattern, standing on its flat foot, the other foot's heel and toe on "
+                  "the floor while the floor pushes them ([the judges](../judges.md#the-chain)). Its disagreements "
+                  "with the full co-simulation, as above:", ""]
+        lines += disagreement_table(rows, models, "chain")
     lines += ["", "## The fast path and the co-simulation, candidate by candidate", "",
               "Each planned-stable candidate's verdicts, fast / plant per actuator model (`stable`, or the status).", ""]
     lines += candidate_table(rows, models)
@@ -311,7 +330,7 @@ def margin_rule_table(rows: pd.DataFrame, models) -> list[str]:
     """Agreement and false stables under the verdict's margin rule and stricter ones."""
     from cosim.model.verdict import MIN_MARGIN
 
-    pairs = [("plan", "ideal")] + [(f"{m}_fast", f"{m}_plant") for m in models]
+    pairs = screen_pairs(rows, models)
     out = [f"Every judge calls a margin stable from `MIN_MARGIN` = {MIN_MARGIN * 1000:g} mm on "
            "([the judges](../judges.md#a-zmp-on-an-edge)): a ZMP nearer the edge is a foot turning about it. "
            "The same rows counted under stricter rules (exact: a stricter rule only turns stable rows unstable, "
@@ -352,14 +371,14 @@ def edge_table(rows: pd.DataFrame, models) -> list[str]:
     return out
 
 
-def disagreement_table(rows: pd.DataFrame, models) -> list[str]:
-    """The markdown table of the candidates on which a model's fast path and its plant disagree,
-    with the co-simulation at the refined step where ``--refine`` judged it."""
-    out = ["| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | model | fast | fast margin (mm) | "
+def disagreement_table(rows: pd.DataFrame, models, screen: str = "fast") -> list[str]:
+    """The markdown table of the candidates on which a model's fast path (or its ``screen``) and
+    its plant disagree, with the co-simulation at the refined step where ``--refine`` judged it."""
+    out = [f"| Tc (s) | Ds (m) | double support | feet | xed (m) | xsd (m) | model | {screen} | {screen} margin (mm) | "
            "plant | plant margin (mm) | plant at half step | its margin (mm) |", "|" + "---|" * 13]
-    judges = ("fast", "plant", "refined")
+    judges = (screen, "plant", "refined")
     by = {(m, j): rows[rows.judge == f"{m}_{j}"].set_index(KEY) for m in models for j in judges}
-    for m, k in disagreements(rows, models):
+    for m, k in disagreements(rows, models, screen):
         cells = []
         for j in judges:
             if k not in by[m, j].index:
@@ -516,6 +535,9 @@ def main(argv=None) -> None:
     ap.add_argument("--rejudge-fast", action="store_true",
                     help="judge the journaled planned-stable candidates again by the fast path alone (after a change "
                          "to it; the plan, ideal-tracking and co-simulation rows are kept, each with its commit)")
+    ap.add_argument("--rejudge-chain", action="store_true",
+                    help="judge the journaled planned-stable candidates on flat feet by the fast path's chain "
+                         "(filter.real_trajectory: chain; the other rows kept, each with its commit)")
     ap.add_argument("--rejudge-plant", nargs="+", choices=list(MODELS), metavar="MODEL",
                     help="judge the journaled planned-stable candidates again by these models' full co-simulation "
                          "(after a change to it; their rows at the refined step are dropped)")
@@ -546,6 +568,9 @@ def main(argv=None) -> None:
     if args.rejudge_fast:
         done = _rejudge_judge(done, journal, args, commit)
         tasks = []
+    if args.rejudge_chain:
+        done = _rejudge_judge(done, journal, args, commit, "chain")
+        tasks = []
     if args.rejudge_plant:
         done = _rejudge_judge(done, journal, args, commit, "plant", args.rejudge_plant)
         tasks = []
@@ -564,6 +589,7 @@ def main(argv=None) -> None:
         (f" --resolution-steps {args.resolution_steps}" if args.resolution_steps != 2 else "") + \
         (f" --cycles {args.cycles:g}" if args.cycles != 2 else "") + \
         (" --rejudge-margin" if args.rejudge_margin else "") + (" --rejudge-fast" if args.rejudge_fast else "") + \
+        (" --rejudge-chain" if args.rejudge_chain else "") + \
         (f" --rejudge-plant {' '.join(args.rejudge_plant)}" if args.rejudge_plant else "") + \
         (" --refine" if args.refine else "") + (f" --refine-all {' '.join(args.refine_all)}" if args.refine_all else "")
     text = page(rows, command, matrix, args.resolution_steps, args.cycles, args.models)
