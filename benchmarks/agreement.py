@@ -255,6 +255,11 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
               f"{int((plan.status == 'unreachable').sum())} unreachable and {int(plan.stable.sum())} stable in their "
               "plan.", "",
               *confusion_table(rows, models)]
+    cost = rows.groupby("judge")["seconds"].agg(["count", "sum"])
+    lines += ["", "What each judge cost here (the journal's `seconds` summed over the candidates it judged, each "
+              "from the scenario to its verdict; the machine's two workers at once): " +
+              "; ".join(f"{j} {cost.loc[j, 'sum'] / 60:.1f} min over {int(cost.loc[j, 'count'])}"
+                        for j in cost.index) + "."]
     lines += ["", "False stable: the screen passes a candidate its truth rejects (it falls, tips, slides or its "
               "windowed ZMP leaves the support); false unstable: the screen throws away one its truth walks "
               "stably.  The fast path and the plant are compared over the candidates whose plan is stable (the "
