@@ -108,3 +108,18 @@ def test_page_only_on_an_empty_journal_says_so_and_writes_nothing(tmp_path, caps
         agreement.main(["--page-only", "--out", str(tmp_path / "j"), "--page", str(page)])
     assert "no rows in" in str(stop.value) and "rows.jsonl" in str(stop.value)
     assert not page.exists() and not (tmp_path / "j" / "rows.jsonl").exists()
+
+
+def test_the_chain_is_a_screen_beside_the_fast_path_where_it_judged():
+    key = dict(tc_s=6.0, ds_m=0.06, dsf=0.2, feet="flat", xed_m=0.0, xsd_m=0.0)
+    rows = pd.DataFrame([dict(key, judge="dc_fast", stable=False, margin_m=-0.04, status="unstable_real"),
+                         dict(key, judge="dc_plant", stable=True, margin_m=0.003, status="stable")])
+    assert agreement.screen_pairs(rows, ["dc"]) == [("plan", "ideal"), ("dc_fast", "dc_plant")]  # no chain rows
+    chain = pd.concat([rows, pd.DataFrame([dict(key, judge="dc_chain", stable=True, margin_m=0.005, status="stable")])],
+                      ignore_index=True)
+    assert agreement.screen_pairs(chain, ["dc"])[-1] == ("dc_chain", "dc_plant")
+    assert agreement.disagreements(chain, ["dc"]) == [("dc", tuple(key.values()))]  # the fast path's
+    assert agreement.disagreements(chain, ["dc"], "chain") == []                   # the chain agrees
+    assert agreement.disagreement_table(chain, ["dc"], "chain") == ["None in this matrix."]
+    counts = {line.split(" | ")[0]: line.split(" | ")[-1] for line in agreement.confusion_table(chain, ["dc"])[2:]}
+    assert counts["| dc_fast"] == "0% |" and counts["| dc_chain"] == "100% |"
