@@ -22,14 +22,14 @@ def test_one_candidate_judged_by_every_judge_and_counted_on_the_page():
 
     gait = (6.0, 0.06, 0.2, "flat")
     rows = pd.DataFrame(agreement.judge(gait, 0.01, 0.01, 1, ["delay"]))
-    assert list(rows.judge) == ["plan", "ideal", "delay_fast", "delay_plant"]
+    assert list(rows.judge) == ["plan", "ideal", "delay_fast", "delay_chain", "delay_plant"]  # flat feet: the chain too
     s = setup(load(ROOT / "scenarios" / "paper_delay.yaml", agreement.gait_overrides(*gait, 1)))
     margin = pattern_of(s, 0.01, 0.01).min_margin()[0]
     plan = rows[rows.judge == "plan"].iloc[0]
     assert plan.margin_m == pytest.approx(margin) and plan.stable == (margin >= MIN_MARGIN)
     ideal = rows[rows.judge == "ideal"].iloc[0]
     assert ideal.status == "ok" and bool(ideal.stable)  # flat feet from rest: ideal tracking walks it
-    for screen, truth in (("plan", "ideal"), ("delay_fast", "delay_plant")):
+    for screen, truth in (("plan", "ideal"), ("delay_fast", "delay_plant"), ("delay_chain", "delay_plant")):
         c = agreement.confusion(rows, screen, truth)
         assert c["n"] == 1 and c["both_stable"] + c["false_stable"] + c["false_unstable"] + c["both_unstable"] == 1
     text = agreement.page(rows, "python benchmarks/agreement.py --quick", agreement.QUICK, 2, 1, ["delay"])
