@@ -120,3 +120,21 @@ def test_the_chain_on_rolling_feet_is_a_clear_error_naming_the_key():
     from cosim.scenario import ScenarioError, load
     with pytest.raises(ScenarioError, match=r"filter.real_trajectory: chain needs gait.feet = flat"):
         load(ROOT / "scenarios" / "paper_dc.yaml", ["filter.real_trajectory=chain"])
+
+
+@pytest.mark.xfail(strict=True, reason="a known fault, measured and not yet fixed (docs/judges.md, 'The chain'): the "
+                   "chain's margin depends on its 1 ms implicit Euler substep (not on its exchange step or its "
+                   "contact's depth rate): halving the substep moves the DC walk's margin by about a millimetre")
+def test_the_chains_margin_keeps_its_value_at_half_its_substep(monkeypatch):
+    # a refined step is an invariance a converged model keeps: the DC walk's margin at the chain's
+    # 1 ms substep and at half of it, within a quarter of the margin rule
+    from helpers import DC_WALK
+    import cosim.actuation.chain as chain
+    from cosim.filter import absolute_fmus, evaluate_candidate
+
+    sc = _dc(DC_WALK)
+    margins = []
+    for substep in (chain.CHAIN_STEP, chain.CHAIN_STEP / 2):
+        monkeypatch.setattr(chain, "CHAIN_STEP", substep)
+        margins.append(evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0).margin_real_m)
+    assert abs(margins[1] - margins[0]) < 0.125e-3, margins
