@@ -7,8 +7,9 @@ one mass matrix: a joint that gives under its load moves its neighbours' loads, 
 support the two feet close the chain.  Each communication step: every FMU's torque τ0 with its
 ∂τ/∂θ and ∂τ/∂ω at the chain's state, the FMUs stepped, their torques' drift over the step read
 (the master's linearly implicit coupling, ``plant/coupling.py``, as ``real._coupled`` does), then
-the chain integrated in substeps with the torques linear in the new state (implicit Euler),
-solved with the contacts as equality constraints (a KKT system).
+the chain integrated in substeps by the trapezoidal rule with the torques linear in the new
+state, solved with the contacts as equality constraints (a KKT system).  (Implicit Euler there
+left the chain's margins a millimetre off per halving of the substep: docs/judges.md.)
 
 **Contact.** The root foot is fixed (in double support the rear one, until the pattern lifts it;
 then the front one, and the rear one is the other foot).  The other foot's heel and toe are two
@@ -137,13 +138,17 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                     here = points[p] + jac[p] @ (q - planned[p])
                     touching = {"heel": here[0], "toe": here[2]}  # the old root, flat on the floor
                     current = root[p]
-                # implicit Euler: A w⁺ = b (+ the contacts' forces), the torques linear in θ⁺ = θ + dt w⁺
-                a = mass[p] / dt - dt * np.diag(dq) - np.diag(dw) + dt * stiff[p]
-                b = (mass[p] @ (w / dt + planned_acc[p]) + tau0 + drift * i * dt + dq * (q - q0) - dw * w0
-                     - torque[p] - stiff[p] @ (q - planned[s]))
+                # the trapezoidal rule: A w⁺ = b (+ the contacts' forces), the forces at the substep's
+                # midpoint θ + dt (w + w⁺)/4, linear in w⁺; second order, and it does not damp the
+                # chain's fast modes (a foot about its ankle) as implicit Euler's ω dt / 2 did
+                a = mass[p] / dt - dt / 4 * np.diag(dq) - np.diag(dw) / 2 + dt / 4 * stiff[p]
+                middle = q + dt / 4 * w
+                b = (mass[p] @ (w / dt + planned_acc[p]) + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0)
+                     + dw * (w / 2 - w0) - torque[p] - stiff[p] @ (middle - 0.5 * (planned[p] + planned[s])))
                 here = points[p] + jac[p] @ (q - planned[p])
+                before = w
                 touching, w = _contact(a, b, jac[p], here, forces[p], touching, dt)
-                q = q + dt * w
+                q = q + dt / 2 * (before + w)
     finally:
         for inst in instances:
             inst.close()
