@@ -300,7 +300,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
         lines += ["", f"The full co-simulation at {REFINE:g} times its time step and communication step "
                   "(`--refine`): a refined step is an invariance the trusted judge must keep, and where its "
                   "verdict moves, the disagreement lies within the judge's own resolution.", ""] + summary
-    if any(f"{m}_chain" in set(rows.judge) for m in models):
+    if any(screen.endswith("_chain") for screen, _ in screen_pairs(rows, models)):
         lines += ["", "## Where the chain and the co-simulation disagree", "",
                   "The fast path's chain (`filter.real_trajectory: chain`, flat feet only): the six actuators on one "
                   "chain linearised about the pattern, standing on its flat foot, the other foot's heel and toe on "

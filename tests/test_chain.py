@@ -124,8 +124,8 @@ def test_the_chain_on_rolling_feet_is_a_clear_error_naming_the_key():
 
 def test_the_chains_margin_keeps_its_value_at_half_its_substep(monkeypatch):
     # a refined step is an invariance a converged model keeps: the DC walk's margin at the chain's
-    # 1 ms substep and at half of it, within a quarter of the margin rule (implicit Euler there moved
-    # it by 1.2 mm; the trapezoidal rule's is second order: docs/judges.md, 'The chain')
+    # 1 ms substep and at half of it, within a quarter of the margin rule (implicit Euler there did
+    # not keep it; the trapezoidal rule does: docs/judges.md, 'The chain')
     from helpers import DC_WALK
     import cosim.actuation.chain as chain
     from cosim.filter import absolute_fmus, evaluate_candidate

@@ -9,7 +9,7 @@ support the two feet close the chain.  Each communication step: every FMU's torq
 (the master's linearly implicit coupling, ``plant/coupling.py``, as ``real._coupled`` does), then
 the chain integrated in substeps by the trapezoidal rule with the torques linear in the new
 state, solved with the contacts as equality constraints (a KKT system).  (Implicit Euler there
-left the chain's margins a millimetre off per halving of the substep: docs/judges.md.)
+left the chain's margins dependent on the substep: docs/judges.md, "The chain".)
 
 **Contact.** The root foot is fixed (in double support the rear one, until the pattern lifts it;
 then the front one, and the rear one is the other foot).  The other foot's heel and toe are two
@@ -131,11 +131,12 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             for i in range(1, substeps + 1):
                 s = min(k * substeps + i, n - 1)  # the substep's end
                 p = s - 1                          # its start, where the chain's matrices are taken
+                # the other foot's heel x, y and toe x, y, linear in the joints' errors
+                here = points[p] + jac[p] @ (q - planned[p])
                 if root[p] != current:  # the pattern lifts the rear foot: the front one, flat, is the root now
                     old = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
                                       np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"])]))
                     root_ankle = root_ankle + old.positions[f"ankle_{root[p]}"][:, 0]
-                    here = points[p] + jac[p] @ (q - planned[p])
                     touching = {"heel": here[0], "toe": here[2]}  # the old root, flat on the floor
                     current = root[p]
                 # the trapezoidal rule: A w⁺ = b (+ the contacts' forces), the forces at the substep's
@@ -145,7 +146,6 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                 middle = q + dt / 4 * w
                 b = (mass[p] @ (w / dt + planned_acc[p]) + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0)
                      + dw * (w / 2 - w0) - torque[p] - stiff[p] @ (middle - 0.5 * (planned[p] + planned[s])))
-                here = points[p] + jac[p] @ (q - planned[p])
                 before = w
                 touching, w = _contact(a, b, jac[p], here, forces[p], touching, dt)
                 q = q + dt / 2 * (before + w)

@@ -250,9 +250,8 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     # model.energy's one account of it
     drawn: dict[str, np.ndarray] = {"time": pattern.time}
     for j in JOINTS:
-        # Eq 12 against the load the sizing assumed (the sustained torque, contact spikes
-        # averaged out)
-        sustained = np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
+        # Eq 12 against the load the sizing assumed
+        sustained = _sustained(pattern, table, h, j)
         load = eq12_load_torque(sustained, inertia[j], pattern.columns[j], dt)
         run = joint_run(ctx.specs[j], parameters.get(j, {}), inertia[j], pattern.time,
                         pattern.columns[j], load, f["standalone_step"], WARMUP, planned=sustained)
@@ -269,12 +268,8 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
     motion = real_motion_from_joints(s.body, pattern.time, real, float(pattern.columns["hip_x"][0]),
                                      s.gait.double_support_time, e["support_polygon"])
     detail.real_joints, detail.real_motion = real, motion.columns
-    # the walk's one verdict (model.verdict): the ZMP's running median against the support, so a
-    # foot the chain brings down at a rate (a kink, Eq 6's one-sided stencil before it) decides no
-    # more than a touchdown in the plant does
     m = motion.columns
-    result.margin_real_m = windowed_margin(pattern.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], s.run_up,
-                                           m["evaluated"], "the real motion's ZMP (Eq 6)")[0]
+    result.margin_real_m = _real_margin(s, pattern, m)
     result.min_sole_height_m, result.max_slip_m = motion.min_sole_height, motion.max_slip
     if motion.min_sole_height < -SOLE_TOLERANCE:
         k = int(np.argmin(motion.columns["lowest_sole_y"]))
@@ -294,6 +289,20 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
                                           f"support (limit {SLIP_LIMIT * 1000:g} mm)")
 
 
+def _sustained(pattern, table: dict, time_step: float, joint: str) -> np.ndarray:
+    """The torque the sizing assumed at ``joint`` (the ideal-tracking run's, contact spikes averaged
+    out), at the pattern's samples: the load of either fast path."""
+    return np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{joint}"], time_step, settle=0.0))
+
+
+def _real_margin(s: Setup, pattern, motion: dict) -> float:
+    """The walk's one verdict's margin (model.verdict) of a fast path's real motion: the ZMP's
+    running median against the support, so a foot brought down at a rate (a kink, Eq 6's one-sided
+    stencil before it) decides no more than a touchdown in the plant does."""
+    return windowed_margin(pattern.time, motion["zmp_x"], motion["support_min_x"], motion["support_max_x"], s.run_up,
+                           motion["evaluated"], REAL_ZMP + " (Eq 6)")[0]
+
+
 def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: CandidateDetail,
                  result: CandidateResult) -> None:
     """The real motion of the six actuators on one chain (``actuation/chain.py``) and its verdict:
@@ -303,9 +312,7 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
     s = ctx.setup
     f = s.scenario["filter"]
     h = f["torque_time_step"]
-    # the load the sizing assumed: the sustained torque (contact spikes averaged out), as Eq 12's
-    sustained = {j: np.interp(pattern.time, table["time"], sustained_torque(table[f"tau_{j}"], h, settle=0.0))
-                 for j in JOINTS}
+    sustained = {j: _sustained(pattern, table, h, j) for j in JOINTS}  # the load the sizing assumed, as Eq 12's
     run = chain_run(s.body, ctx.specs, parameters, pattern.time, pattern.columns, pattern.contact, sustained,
                     f["standalone_step"], WARMUP)
     drawn: dict[str, np.ndarray] = {"time": pattern.time}
@@ -316,8 +323,7 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
                      {leg: pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
                      s.scenario["evaluation"]["support_polygon"])
     detail.real_joints, detail.real_motion = run.joints, m
-    result.margin_real_m = windowed_margin(pattern.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], s.run_up,
-                                           m["evaluated"], "the real motion's ZMP (Eq 6)")[0]
+    result.margin_real_m = _real_margin(s, pattern, m)
     result.min_sole_height_m = lowest_sole(s.body, m)
     result.max_slip_m, result.max_tilt_rad = 0.0, 0.0
 

@@ -104,6 +104,11 @@ def chain_matrices(body: BodyModel, joints: dict[str, np.ndarray], root: str, pi
     com = {s: np.zeros((n, 2, 6)) for s in SEGMENT_NAMES}
     turn = {s: np.zeros((n, 6)) for s in SEGMENT_NAMES}
     energy = (lambda moves: potential_energy(body, rooted_pose(body, _shifted(joints, moves), root, pitch)))
+    h = SECOND_STEP
+    centre = rooted_pose(body, joints, root, pitch)
+    level = potential_energy(body, centre)
+    # each joint's energy a step either side: its gradient and its Hessian's diagonal
+    side = {j: (energy({j: h}), energy({j: -h})) for j in JOINTS}
     for c, j in enumerate(JOINTS):
         plus = rooted_pose(body, _shifted(joints, {j: FIRST_STEP}), root, pitch)
         minus = rooted_pose(body, _shifted(joints, {j: -FIRST_STEP}), root, pitch)
@@ -111,22 +116,21 @@ def chain_matrices(body: BodyModel, joints: dict[str, np.ndarray], root: str, pi
             com[s][:, :, c] = ((plus.positions[s] - minus.positions[s]) / (2 * FIRST_STEP)).T
             turn[s][:, c] = (plus.orientations[s] - minus.orientations[s]) / (2 * FIRST_STEP)
         jacobian[:, :, c] = ((plus.points - minus.points) / (2 * FIRST_STEP)).T
-        gravity[:, c] = (energy({j: SECOND_STEP}) - energy({j: -SECOND_STEP})) / (2 * SECOND_STEP)
+        gravity[:, c] = (side[j][0] - side[j][1]) / (2 * h)
     for s in SEGMENT_NAMES:
         seg = body.segments[s]
         mass += seg.mass * np.einsum("nki,nkj->nij", com[s], com[s]) + seg.inertia * np.einsum("ni,nj->nij", turn[s], turn[s])
     stiffness = np.zeros((n, 6, 6))
-    h = SECOND_STEP
     for a, ja in enumerate(JOINTS):
         for b in range(a, 6):
             jb = JOINTS[b]
             if a == b:
-                value = (energy({ja: h}) - 2 * energy({}) + energy({ja: -h})) / h**2
+                value = (side[ja][0] - 2 * level + side[ja][1]) / h**2
             else:
                 value = (energy({ja: h, jb: h}) - energy({ja: h, jb: -h}) - energy({ja: -h, jb: h})
                          + energy({ja: -h, jb: -h})) / (4 * h * h)
             stiffness[:, a, b] = stiffness[:, b, a] = value
-    points = rooted_pose(body, joints, root, pitch).points.T
+    points = centre.points.T
     return ChainMatrices(mass, stiffness, gravity, jacobian, points)
 
 
