@@ -136,3 +136,38 @@ def test_the_chains_margin_keeps_its_value_at_half_its_substep(monkeypatch):
         monkeypatch.setattr(chain, "CHAIN_STEP", substep)
         margins.append(evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0).margin_real_m)
     assert abs(margins[1] - margins[0]) < 0.125e-3, margins
+
+
+def test_a_change_of_root_keeps_the_chains_pose(monkeypatch):
+    # the pattern lifts the rear foot while the real front one stands a little pitched (a lag's
+    # walk at Tc 6 s: tens of milliradians): the front foot becomes the root as it stands, so at
+    # the change the chain has one pose, whichever foot it is built from, and the old root is on
+    # the floor where it stood (forcing the new root flat had turned the whole chain by that pitch
+    # and driven the old root's sole back to the floor with a kick: docs/judges.md, 'The chain')
+    import cosim.filter.candidate as candidate
+    from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.model.kinematics import foot_point, heel_local, toe_local
+    from cosim.scenario import load
+
+    runs = []
+    real = candidate.chain_run
+    monkeypatch.setattr(candidate, "chain_run", lambda *a, **k: runs.append(real(*a, **k)) or runs[-1])
+    monkeypatch.setattr(candidate, "margin_holds", lambda margin: True)  # keep the detail of any verdict
+    sc = load(ROOT / "scenarios" / "paper_lag.yaml",
+              ["gait.cycle_time=6", "gait.step_length=0.06", "gait.double_support_fraction=0.3", "gait.feet=flat",
+               "gait.cycles=2", "filter.real_trajectory=chain"])
+    r = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.015, keep_detail=True)
+    run, m, p = runs[-1], r.detail.real_motion, r.detail.pattern
+    changes = np.flatnonzero(run.root[1:] != run.root[:-1]) + 1
+    assert len(changes) == 2
+    assert max(abs(run.root_tilt[k]) for k in changes) > 1e-2  # the front foot was pitched
+    for k in changes:
+        joints = {j: np.array([run.joints[j][k]]) for j in JOINTS}
+        old, new = run.root[k - 1], run.root[k]
+        before = rooted_pose(BODY, joints, old, np.array([p.columns[f"foot_{old}_theta"][k] + run.root_tilt[k - 1]]))
+        after = rooted_pose(BODY, joints, new, np.array([p.columns[f"foot_{new}_theta"][k] + run.root_tilt[k]]))
+        assert after.trunk[0] == pytest.approx(before.trunk[0], abs=1e-9)
+        ankle = np.array([m[f"ankle_{old}_x"][k], m[f"ankle_{old}_y"][k]])
+        ends = [float(foot_point(ankle[:, None], np.array([m[f"foot_{old}_theta"][k]]), local(BODY))[1, 0])
+                for local in (heel_local, toe_local)]
+        assert abs(min(ends)) < 5e-6, ends  # its lower end on the floor (to the contact's micrometres)

@@ -12,7 +12,11 @@ state, solved with the contacts as equality constraints (a KKT system).  (Implic
 left the chain's margins dependent on the substep: docs/judges.md, "The chain".)
 
 **Contact.** The root foot is fixed (in double support the rear one, until the pattern lifts it;
-then the front one, and the rear one is the other foot).  The other foot's heel and toe are two
+then the front one, and the rear one is the other foot).  The root changes at a communication
+point, the last before the pattern lifts the rear foot, and the new root stands as it stood then
+(at its own pitch, its ankle where it was): the chain's pose does not jump.  The other foot's
+points are taken from the chain's pose at each communication point and carried through the
+substeps by their Jacobian.  The other foot's heel and toe are two
 unilateral points: a point at or under the floor touches it, held where it touched (it does not
 slide while another point holds; alone it may slide when sticking would need the floor to pull);
 a touching point lets go when the floor would have to pull it.  The set is chosen per substep
@@ -44,6 +48,7 @@ DEPTH_RATE = 100.0  # 1/s: a touching point's depth (and slide) is driven back a
 # and no free point going further into the floor
 CONTACT_SETS = (("heel", "toe"), ("heel",), ("toe",), ())
 _ROW = {"heel": (0, 1), "toe": (2, 3)}  # a point's x and y rows in chain.POINTS
+_HEIGHTS = np.array([0.0, 1.0, 0.0, 1.0])  # the y rows
 _CODE = {frozenset(("heel", "toe")): FLAT, frozenset(("heel",)): HEEL, frozenset(("toe",)): TOE, frozenset(): SWING}
 
 
@@ -54,6 +59,7 @@ class ChainRun:
     joints: dict[str, np.ndarray]   # rad: the real joint angles
     root: np.ndarray                # per sample: the leg whose foot stands fixed ("r" or "l")
     root_ankle: np.ndarray          # (2, n) m: where that foot's ankle stands
+    root_tilt: np.ndarray           # (n,) rad: that foot's pitch beyond the pattern's, as it was when it became the root
     other_contact: np.ndarray       # per sample: the other foot's contact code (motion.SWING/TOE/HEEL/FLAT)
     torque: dict[str, np.ndarray]   # N m: each actuator's torque
     rate: dict[str, np.ndarray]     # rad/s: each joint's rate
@@ -75,7 +81,11 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
     planned_acc = np.stack([at(second_derivative(columns[j], dtp)) for j in JOINTS], axis=1)
     torque = np.stack([at(sustained[j]) for j in JOINTS], axis=1)
     on = {leg: np.interp(t_sub, time, contact[leg]).round() != SWING for leg in LEGS}
-    root = stance_roots(on["r"], on["l"])
+    # the root changes at a communication point, where the chain's state is recorded (so the motion
+    # is rebuilt on the root the chain stood on): the last one before the pattern lifts the rear
+    # foot, still in double support, where either foot may be the root
+    last = np.minimum((np.arange(len(t_sub)) // substeps + 1) * substeps - 1, len(t_sub) - 1)
+    root = stance_roots(on["r"], on["l"])[last]
     n = len(t_sub)
     mass, stiff = np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
     jac, points, grav = np.zeros((n, 4, 6)), np.zeros((n, 4)), np.zeros((n, 6))
@@ -85,8 +95,6 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             m = chain_matrices(body, {j: planned[sel, c] for c, j in enumerate(JOINTS)}, leg,
                                np.interp(t_sub[sel], time, columns[f"foot_{leg}_theta"]))
             mass[sel], stiff[sel], jac[sel], points[sel], grav[sel] = m.mass, m.stiffness, m.jacobian, m.points, m.gravity
-            # the points' heights above the floor: the root's ankle stands at the pattern's height
-            points[np.ix_(sel, [1, 3])] += np.interp(t_sub[sel], time, columns[f"ankle_{leg}_y"])[:, None]
     forces = pattern_foot_forces(ChainMatrices(mass, stiff, grav, jac, points), planned_acc, torque,
                                  on["r"] & on["l"])
     instances = [_instance(specs[j], sized.get(j, {}), step) for j in JOINTS]
@@ -95,10 +103,19 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
     q, w = planned[0].copy(), np.zeros(6)
     current = root[0]
     root_ankle = np.array([columns[f"ankle_{current}_x"][0], columns[f"ankle_{current}_y"][0]])
+    # the root's pitch beyond the pattern's: 0 from the flat start; a foot that becomes the root
+    # while it stands pitched (the front foot still on its heel) keeps that pitch, so the chain's
+    # pose does not jump at the change of root (the support rule reads it: a root pitched past
+    # FLAT_FOOT_PITCH supports only at its lower end).  Geometrically it is the root ankle's
+    # angle less the tilt (rooted_pose: shank = pitch - ankle), so ``lean`` shifts the joints the
+    # kinematics and gravity see, not the ones the actuators drive
+    tilt = 0.0
+    lean = np.zeros(6)
     touching: dict[str, float] = {}
     n_comm = len(t_comm)
     out_q, out_tau, out_w = np.zeros((n_comm, 6)), np.zeros((n_comm, 6)), np.zeros((n_comm, 6))
     out_root, out_ankle, out_other = np.empty(n_comm, dtype="<U1"), np.zeros((n_comm, 2)), np.zeros(n_comm)
+    out_tilt = np.zeros(n_comm)
     try:
         for c, inst in enumerate(instances):  # held in the start pose first, as the plant's fixture holds it
             inst.input_values[:] = [planned[0, c], planned[0, c], 0.0][:_n(specs[JOINTS[c]])] + \
@@ -110,7 +127,27 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                 inst.step_held(int(round(held / step)), step, what="the warm-up")
         ref = np.stack([np.interp(t_comm, time, columns[j]) for j in JOINTS], axis=1)
         for k in range(n_comm):
-            out_q[k], out_w[k], out_root[k], out_ankle[k] = q, w, current, root_ankle
+            p = min(k * substeps, n - 1)
+            switched = root[p] != current
+            if switched:  # the pattern lifts the rear foot: the front one is the root now
+                old = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
+                                  np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"]) + tilt]))
+                root_ankle = root_ankle + old.positions[f"ankle_{root[p]}"][:, 0]
+                tilt = float(old.orientations[f"foot_{root[p]}"][0]
+                             - np.interp(t_sub[p], time, columns[f"foot_{root[p]}_theta"]))
+                current = root[p]
+                lean = np.zeros(6)
+                lean[JOINTS.index(f"ankle_{current}")] = -tilt
+            # the other foot's points where the chain's pose puts them, once a step: the Jacobian
+            # carries them through the step's substeps (the linearisation about the pattern alone
+            # is second order off, tens of micrometres at the errors of a slow walk)
+            exact = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
+                                np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"]) + tilt]))
+            offset = exact.points[:, 0] - points[p] - jac[p] @ (q + lean - planned[p])
+            if switched:
+                here = exact.points[:, 0] + root_ankle[1] * _HEIGHTS
+                touching = {"heel": here[0], "toe": here[2]}  # the old root, on the floor where it stood
+            out_q[k], out_w[k], out_root[k], out_ankle[k], out_tilt[k] = q, w, current, root_ankle, tilt
             out_other[k] = _CODE[frozenset(touching)]
             tau0, dq, dw = np.zeros(6), np.zeros(6), np.zeros(6)
             for c, inst in enumerate(instances):
@@ -131,21 +168,17 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             for i in range(1, substeps + 1):
                 s = min(k * substeps + i, n - 1)  # the substep's end
                 p = s - 1                          # its start, where the chain's matrices are taken
-                # the other foot's heel x, y and toe x, y, linear in the joints' errors
-                here = points[p] + jac[p] @ (q - planned[p])
-                if root[p] != current:  # the pattern lifts the rear foot: the front one, flat, is the root now
-                    old = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
-                                      np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"])]))
-                    root_ankle = root_ankle + old.positions[f"ankle_{root[p]}"][:, 0]
-                    touching = {"heel": here[0], "toe": here[2]}  # the old root, flat on the floor
-                    current = root[p]
+                # the other foot's heel x, y and toe x, y, linear in the joints' errors, from the
+                # root's ankle (its height above the floor where it really stands: a tilted root's
+                # ankle is not at the pattern's height)
+                here = points[p] + jac[p] @ (q + lean - planned[p]) + offset + root_ankle[1] * _HEIGHTS
                 # the trapezoidal rule: A w⁺ = b (+ the contacts' forces), the forces at the substep's
                 # midpoint θ + dt (w + w⁺)/4, linear in w⁺; second order, and it does not damp the
                 # chain's fast modes (a foot about its ankle) as implicit Euler's ω dt / 2 did
                 a = mass[p] / dt - dt / 4 * np.diag(dq) - np.diag(dw) / 2 + dt / 4 * stiff[p]
                 middle = q + dt / 4 * w
                 b = (mass[p] @ (w / dt + planned_acc[p]) + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0)
-                     + dw * (w / 2 - w0) - torque[p] - stiff[p] @ (middle - 0.5 * (planned[p] + planned[s])))
+                     + dw * (w / 2 - w0) - torque[p] - stiff[p] @ (middle + lean - 0.5 * (planned[p] + planned[s])))
                 before = w
                 touching, w = _contact(a, b, jac[p], here, forces[p], touching, dt)
                 q = q + dt / 2 * (before + w)
@@ -157,7 +190,7 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
         raise FmuRunError(f"the chain's joint angles are not finite at t = {t_comm[bad[0]]:.6g} s")
     k = np.clip(np.searchsorted(t_comm, time, side="right") - 1, 0, n_comm - 1)
     spline = (lambda series: CubicSpline(t_comm, series)(time))
-    return ChainRun({j: spline(out_q[:, c]) for c, j in enumerate(JOINTS)}, out_root[k], out_ankle[k].T,
+    return ChainRun({j: spline(out_q[:, c]) for c, j in enumerate(JOINTS)}, out_root[k], out_ankle[k].T, out_tilt[k],
                     out_other[k].astype(int), {j: np.interp(time, t_comm, out_tau[:, c]) for c, j in enumerate(JOINTS)},
                     {j: np.interp(time, t_comm, out_w[:, c]) for c, j in enumerate(JOINTS)})
 

@@ -319,8 +319,10 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
     for j in JOINTS:
         drawn[f"tau_{j}"], drawn[f"{j}_rate"] = run.torque[j], run.rate[j]
     _record_energy(joint_energy(drawn, {j: j for j in JOINTS}, s.gait.cycle_time), result)
+    # the root foot stands at the pattern's pitch and the tilt it had when it became the root
     m = chain_motion(s.body, pattern.time, run.joints, run.root, run.root_ankle, run.other_contact,
-                     {leg: pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
+                     {leg: pattern.columns[f"foot_{leg}_theta"] + np.where(run.root == leg, run.root_tilt, 0.0)
+                      for leg in LEGS},
                      s.scenario["evaluation"]["support_polygon"])
     detail.real_joints, detail.real_motion = run.joints, m
     result.margin_real_m = _real_margin(s, pattern, m)
