@@ -10,8 +10,7 @@ import pytest
 
 from cosim.actuation.load import eq12_inertia
 from cosim.model.body import JOINTS, SEGMENT_NAMES, body_model
-from cosim.model.chain import (chain_matrices, chain_motion, lowest_sole, pattern_foot_forces, rooted_pose,
-                               stance_roots)
+from cosim.model.chain import chain_matrices, chain_motion, lowest_sole, rooted_pose, stance_roots
 from cosim.model.motion import FLAT, SWING
 from cosim.model.zmp import GRAVITY
 
@@ -50,15 +49,23 @@ def test_gravity_at_the_root_ankle_is_the_weight_times_its_lever():
     assert np.allclose(m.stiffness[0, :, 1], (up - down) / (2 * d), atol=1e-4)
 
 
-def test_the_pattern_forces_on_the_other_foot_are_recovered_from_the_torques_they_make():
-    rng = np.random.default_rng(5)
-    joints = {j: np.array([v]) for j, v in zip(JOINTS, rng.uniform(-0.2, 0.2, 6))}
-    m = chain_matrices(BODY, joints, "r", np.zeros(1))
-    f = np.array([0.4, 3.0, 1.5])  # x, heel y, toe y (N)
-    acc = rng.normal(size=(1, 6))
-    torque = m.mass[0] @ acc[0] + m.gravity[0] - m.jacobian[0][[0, 1, 3]].T @ f  # M a + grad V = tau + J^T f
-    assert np.allclose(pattern_foot_forces(m, acc, torque[None], np.array([True]))[0], f, atol=1e-9)
-    assert np.all(pattern_foot_forces(m, acc, torque[None], np.array([False])) == 0)  # single support: none
+def test_the_chain_moves_under_its_actuators_gravity_and_the_floor_alone(monkeypatch):
+    # the sizing's sustained torques are what a drive that previews its load is told, not a load
+    # on the chain: the DC motors preview nothing, so with those torques zeroed the chain walks
+    # the same, to the bit (as errors about the pattern, the chain had carried where those
+    # smoothed torques differ from its own dynamics of the pattern as a load: docs/judges.md)
+    from helpers import DC_WALK
+    import cosim.filter.candidate as candidate
+    from cosim.filter import absolute_fmus, evaluate_candidate
+
+    sc = _dc(DC_WALK)
+    walked = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0)
+    sustained = candidate._sustained
+    monkeypatch.setattr(candidate, "_sustained", lambda *a: 0.0 * sustained(*a))
+    unloaded = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0)
+    assert np.isfinite(walked.margin_real_m)
+    assert unloaded.margin_real_m == walked.margin_real_m
+    assert unloaded.min_sole_height_m == walked.min_sole_height_m
 
 
 def test_the_root_is_the_foot_alone_or_in_double_support_the_one_that_lifts_next():

@@ -2,8 +2,8 @@
 stepped together against the chain's linearised dynamics (``model/chain.py``), the root foot
 flat where it stands and the other foot's heel and toe on the floor only while the floor pushes.
 
-Where ``real.py`` runs each joint alone on Eq 12's one-joint load, here the joints' errors share
-one mass matrix: a joint that gives under its load moves its neighbours' loads, and in double
+Where ``real.py`` runs each joint alone on Eq 12's one-joint load, here the joints share one
+mass matrix: a joint that gives under its load moves its neighbours' loads, and in double
 support the two feet close the chain.  Each communication step: every FMU's torque τ0 with its
 ∂τ/∂θ and ∂τ/∂ω at the chain's state, the FMUs stepped, their torques' drift over the step read
 (the master's linearly implicit coupling, ``plant/coupling.py``, as ``real._coupled`` does), then
@@ -22,9 +22,14 @@ slide while another point holds; alone it may slide when sticking would need the
 a touching point lets go when the floor would have to pull it.  The set is chosen per substep
 among the four (both, heel, toe, none): the first in which every touching point is pushed and no
 free point goes further into the floor.  A point's depth is driven back to the floor at
-``DEPTH_RATE`` (a Baumgarte term), so the linearisation's drift does not accumulate.  Where the
-pattern has the other foot on the floor and the real one does not touch there, the pattern's
-force on it is missing from the real chain (``chain.pattern_foot_forces``).
+``DEPTH_RATE`` (a Baumgarte term), so the linearisation's drift does not accumulate.
+
+**Loads.** The chain moves under its actuators, gravity and the floor alone: the floor's forces
+are the contact's own (the KKT multipliers), not the pattern's.  (Linearised as errors about the
+pattern, with the pattern's sustained torques and the floor forces they imply as the reference,
+the chain had carried whatever those torques differ from its own dynamics of the pattern as a
+load: the sustained torque is smoothed over each contact change, so just after a lift-off it
+lifted the rear foot early; docs/judges.md, "The chain".)
 """
 
 from __future__ import annotations
@@ -36,9 +41,8 @@ from scipy.interpolate import CubicSpline
 
 from ..fmi.instance import FmuInstance, FmuRunError
 from ..model.body import JOINTS, LEGS
-from ..model.chain import ChainMatrices, chain_matrices, pattern_foot_forces, rooted_pose, stance_roots
+from ..model.chain import chain_matrices, rooted_pose, stance_roots
 from ..model.motion import FLAT, HEEL, SWING, TOE
-from ..model.zmp import second_derivative
 from .real import SUBSTEP, warmup_seconds
 from .spec import PREVIEW_ROLES, ActuatorSpec
 
@@ -75,11 +79,8 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
     substeps = max(1, int(np.ceil(step / CHAIN_STEP - 1e-9)))
     dt = step / substeps
     t_sub = np.arange(0.0, t_comm[-1] + dt / 2, dt)
-    dtp = float(time[1] - time[0])
     at = (lambda series: np.interp(t_sub, time, series))
     planned = np.stack([at(columns[j]) for j in JOINTS], axis=1)
-    planned_acc = np.stack([at(second_derivative(columns[j], dtp)) for j in JOINTS], axis=1)
-    torque = np.stack([at(sustained[j]) for j in JOINTS], axis=1)
     on = {leg: np.interp(t_sub, time, contact[leg]).round() != SWING for leg in LEGS}
     # the root changes at a communication point, where the chain's state is recorded (so the motion
     # is rebuilt on the root the chain stood on): the last one before the pattern lifts the rear
@@ -95,8 +96,6 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             m = chain_matrices(body, {j: planned[sel, c] for c, j in enumerate(JOINTS)}, leg,
                                np.interp(t_sub[sel], time, columns[f"foot_{leg}_theta"]))
             mass[sel], stiff[sel], jac[sel], points[sel], grav[sel] = m.mass, m.stiffness, m.jacobian, m.points, m.gravity
-    forces = pattern_foot_forces(ChainMatrices(mass, stiff, grav, jac, points), planned_acc, torque,
-                                 on["r"] & on["l"])
     instances = [_instance(specs[j], sized.get(j, {}), step) for j in JOINTS]
     previews = [[r for r in specs[j].roles if r in PREVIEW_ROLES] for j in JOINTS]
     ahead = [_previews(specs[j], sized.get(j, {}), time, columns[j], sustained[j], t_comm) for j in JOINTS]
@@ -177,10 +176,10 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                 # chain's fast modes (a foot about its ankle) as implicit Euler's ω dt / 2 did
                 a = mass[p] / dt - dt / 4 * np.diag(dq) - np.diag(dw) / 2 + dt / 4 * stiff[p]
                 middle = q + dt / 4 * w
-                b = (mass[p] @ (w / dt + planned_acc[p]) + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0)
-                     + dw * (w / 2 - w0) - torque[p] - stiff[p] @ (middle + lean - 0.5 * (planned[p] + planned[s])))
+                b = (mass[p] @ w / dt + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0) + dw * (w / 2 - w0)
+                     - grav[p] - stiff[p] @ (middle + lean - 0.5 * (planned[p] + planned[s])))
                 before = w
-                touching, w = _contact(a, b, jac[p], here, forces[p], touching, dt)
+                touching, w = _contact(a, b, jac[p], here, touching, dt)
                 q = q + dt / 2 * (before + w)
     finally:
         for inst in instances:
@@ -219,24 +218,24 @@ def _previews(spec: ActuatorSpec, sized: dict, time: np.ndarray, theta_ref: np.n
             {"theta_ref_ahead": float(theta_ref[0]), "tau_ref_ahead": float(needed[0])})
 
 
-def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray, planned_force: np.ndarray,
-             touching: dict[str, float], dt: float) -> tuple[dict[str, float], np.ndarray]:
+def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray, touching: dict[str, float],
+             dt: float) -> tuple[dict[str, float], np.ndarray]:
     """The other foot's contact set for one substep and the joints' new rates under it."""
     sets = [tuple(touching)] + [s for s in CONTACT_SETS if set(s) != set(touching)]
     # sticking first: a point slides only where no set holds it still
     for points, stick in [(s, True) for s in sets] + [(s, False) for s in sets if s]:
         held = {pt: touching.get(pt, here[_ROW[pt][0]]) for pt in points}
-        rate, pushed = _solve(a, b, jac, here, planned_force, held, stick)
+        rate, pushed = _solve(a, b, jac, here, held, stick)
         # a free point may not go further into the floor (0.1 µm: the solve's round-off)
         deeper = any(here[_ROW[pt][1]] + dt * (jac[_ROW[pt][1]] @ rate) < min(0.0, here[_ROW[pt][1]]) - 1e-7
                      for pt in ("heel", "toe") if pt not in held)
         if pushed and not deeper:
             return held, rate
     held = {pt: touching.get(pt, here[_ROW[pt][0]]) for pt in ("heel", "toe")}  # none consistent: both hold
-    return held, _solve(a, b, jac, here, planned_force, held, True)[0]
+    return held, _solve(a, b, jac, here, held, True)[0]
 
 
-def _solve(a, b, jac, here, planned_force, held: dict[str, float], stick: bool) -> tuple[np.ndarray, bool]:
+def _solve(a, b, jac, here, held: dict[str, float], stick: bool) -> tuple[np.ndarray, bool]:
     """The new rates with the ``held`` points on the floor (the first also held in x if
     ``stick``), and whether the floor pushes every one of them."""
     rows, rhs = [], []
@@ -247,21 +246,12 @@ def _solve(a, b, jac, here, planned_force, held: dict[str, float], stick: bool) 
     if first is not None:  # and the foot held where it touched
         rows.append(jac[_ROW[first][0]])
         rhs.append(-DEPTH_RATE * (here[_ROW[first][0]] - held[first]))
-    # the pattern's forces where the real foot does not touch are missing from the real chain
-    missing = np.zeros(6)
-    if "heel" not in held:
-        missing += jac[1] * planned_force[1]
-    if "toe" not in held:
-        missing += jac[3] * planned_force[2]
-    if first is None:
-        missing += jac[0] * planned_force[0]
     if not rows:
-        return np.linalg.solve(a, b - missing), True
+        return np.linalg.solve(a, b), True
     c = np.array(rows)
     r = len(rows)
     kkt = np.zeros((6 + r, 6 + r))
     kkt[:6, :6], kkt[:6, 6:], kkt[6:, :6] = a, -c.T, c
-    solution = np.linalg.solve(kkt, np.concatenate([b - missing, rhs]))
-    lam = solution[6:]
-    pushed = all((planned_force[1] if pt == "heel" else planned_force[2]) + lam[i] >= 0 for i, pt in enumerate(held))
-    return solution[:6], pushed
+    solution = np.linalg.solve(kkt, np.concatenate([b, rhs]))
+    # the floor's force on each touching point, up (the multipliers of its depth rows): it pushes
+    return solution[:6], bool(np.all(solution[6:6 + len(held)] >= 0))

@@ -4,20 +4,20 @@ coupled model of the real motion (``filter.real_trajectory: chain``; its steppin
 
 Eq 12 gives each joint its own inertia I_e and loads it with the torque the pattern needs there.
 On a chain the joints are not alone: a stance ankle that gives turns the whole body above it, so
-its error moves the knee's and the hip's loads too, and in double support both feet on the
-floor close the chain.  Here Eq 12 becomes, for the six joint errors e = θ − θ_pattern, with
-the *root* foot standing flat where it is (the foot that carries the robot; in double support
-the rear one, until it lifts):
+it moves the knee's and the hip's loads too, and in double support both feet on the floor close
+the chain.  Here Eq 12 becomes, for the six joint angles θ near the pattern's θ_p, with the
+*root* foot standing where it is (the foot that carries the robot; in double support the rear
+one, until it lifts):
 
-    M(θ_p) ë + K_g(θ_p) e = τ_actuators − τ_pattern + Jᵀ (f − f_pattern)
+    M(θ_p) θ̈ = τ_actuators − ∇V(θ_p) − K_g(θ_p) (θ − θ_p) + Jᵀ f
 
-M is the joint-space mass matrix of the chain on its root foot, K_g the Hessian of its potential
-energy (gravity's stiffness: negative for a body that topples), J the Jacobian of the other
-foot's heel and toe, f the floor's forces on them and f_pattern what the pattern's torques put
-there.  τ_pattern is the sustained torque of the ideal-tracking run (the sizing's).  Velocity
-products (Coriolis) are left out: the errors are fractions of a degree and the slow gaits'
-rates small.  Everything here is a pure function over numpy arrays; the root foot is flat at
-the pattern's pitch (the premise of the ZMP criterion; ``gait.feet: flat``).
+M is the joint-space mass matrix of the chain on its root foot, ∇V gravity's torque (the
+gradient of the potential energy), K_g its Hessian (gravity's stiffness: negative for a body
+that topples), J the Jacobian of the other foot's heel and toe and f the floor's forces on them.
+Velocity products (Coriolis) are left out: the slow gaits' rates are small (docs/judges.md, "The
+chain", measures how little they weigh against the sizing's torques).  Everything here is a pure function over numpy
+arrays; the root foot stands at the pattern's pitch (flat: the premise of the ZMP criterion;
+``gait.feet: flat``) and the tilt it had when it became the root.
 """
 
 from __future__ import annotations
@@ -154,20 +154,6 @@ def stance_roots(on_r: np.ndarray, on_l: np.ndarray) -> np.ndarray:
             root[i] = stood
         stood = root[i]
     return root
-
-
-def pattern_foot_forces(matrices: ChainMatrices, acceleration: np.ndarray, torque: np.ndarray,
-                        double: np.ndarray) -> np.ndarray:
-    """(n, 3): the floor's forces on the other foot that the pattern's torques imply in double
-    support (its x force, its heel's and its toe's y forces; 0 in single support), from the
-    chain's equation Jᵀ f = M θ̈ + ∇V − τ by least squares (three unknowns, six equations: the
-    residual is how far the ideal-tracking torques are from the pattern's own motion)."""
-    out = np.zeros((len(torque), 3))
-    for i in np.flatnonzero(double):
-        columns = matrices.jacobian[i][[0, 1, 3]].T
-        rhs = matrices.mass[i] @ acceleration[i] + matrices.gravity[i] - torque[i]
-        out[i] = np.linalg.lstsq(columns, rhs, rcond=None)[0]
-    return out
 
 
 def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray], root: np.ndarray,
