@@ -1,59 +1,61 @@
 """The six actuators on one chain (``filter.real_trajectory: chain``): the joint-interface FMUs
-stepped together against the chain's linearised dynamics (``model/chain.py``), the root foot
-flat where it stands and the other foot's heel and toe on the floor only while the floor pushes.
+stepped together against the chain's linearised dynamics (``model/chain.py``), both feet's heels
+and toes on the floor only while the floor pushes them.
 
 Where ``real.py`` runs each joint alone on Eq 12's one-joint load, here the joints share one
-mass matrix: a joint that gives under its load moves its neighbours' loads, and in double
-support the two feet close the chain.  Each communication step: every FMU's torque τ0 with its
-∂τ/∂θ and ∂τ/∂ω at the chain's state, the FMUs stepped, their torques' drift over the step read
-(the master's linearly implicit coupling, ``plant/coupling.py``, as ``real._coupled`` does), then
-the chain integrated in substeps by the trapezoidal rule with the torques linear in the new
-state, solved with the contacts as equality constraints (a KKT system).  (Implicit Euler there
-left the chain's margins dependent on the substep: docs/judges.md, "The chain".)
+mass matrix with the whole body: a joint that gives under its load moves its neighbours' loads,
+and in double support the two feet close the chain.  Each communication step: every FMU's
+torque τ0 with its ∂τ/∂θ and ∂τ/∂ω at the chain's state, the FMUs stepped, their torques' drift
+over the step read (the master's linearly implicit coupling, ``plant/coupling.py``, as
+``real._coupled`` does), then the chain integrated in substeps by the trapezoidal rule with the
+torques linear in the new state, solved with the contacts as equality constraints (a KKT
+system).  (Implicit Euler there left the chain's margins dependent on the substep:
+docs/judges.md, "The chain".)
 
-**Contact.** The root foot is fixed (in double support the rear one, until the pattern lifts it;
-then the front one, and the rear one is the other foot).  The root changes at a communication
-point, the last before the pattern lifts the rear foot, and the new root stands as it stood then
-(at its own pitch, its ankle where it was): the chain's pose does not jump.  The other foot's
-points are taken from the chain's pose at each communication point and carried through the
-substeps by their Jacobian.  The other foot's heel and toe are two
-unilateral points: a point at or under the floor touches it, held where it touched (it does not
-slide while another point holds; alone it may slide when sticking would need the floor to pull);
-a touching point lets go when the floor would have to pull it.  The set is chosen per substep
-among the four (both, heel, toe, none): the first in which every touching point is pushed and no
-free point goes further into the floor.  A point's depth is driven back to the floor at
-``DEPTH_RATE`` (a Baumgarte term), so the linearisation's drift does not accumulate.
+**Loads.** The chain moves under its actuators, gravity and the floor alone; the floor's forces
+are the contact's own (the KKT multipliers).  (Linearised as errors about the pattern, with the
+sizing's sustained torques and the floor forces they imply as the reference, the chain had
+carried whatever those torques differ from its own dynamics of the pattern as a load; smoothed
+over each contact change, they lifted the rear foot early: docs/judges.md, "The chain".)
 
-**Loads.** The chain moves under its actuators, gravity and the floor alone: the floor's forces
-are the contact's own (the KKT multipliers), not the pattern's.  (Linearised as errors about the
-pattern, with the pattern's sustained torques and the floor forces they imply as the reference,
-the chain had carried whatever those torques differ from its own dynamics of the pattern as a
-load: the sustained torque is smoothed over each contact change, so just after a lift-off it
-lifted the rear foot early; docs/judges.md, "The chain".)
+**Contact.** Each foot's heel and toe are unilateral points: a point at or under the floor
+touches it, held where it touched (it does not slide while the foot's other point holds; a foot
+slides only while the other one holds and sticking would need the floor to pull); a touching
+point lets go when the floor would have to pull it.  The set is chosen per substep among the
+sixteen (both, heel, toe or none, per foot): the one the feet are in first, then the others, the
+first in which every touching point is pushed and no free point goes further into the floor.  A
+point's depth is driven back to the floor at ``DEPTH_RATE`` (a Baumgarte term).  The points are
+taken from the chain's pose at each communication point and carried through its substeps by
+their Jacobian (the linearisation about the pattern alone is second order off, tens of
+micrometres at a slow walk's errors).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import product
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..fmi.instance import FmuInstance, FmuRunError
+from ..fmi.instance import FmuInstance
 from ..model.body import JOINTS, LEGS
-from ..model.chain import chain_matrices, rooted_pose, stance_roots
+from ..model.chain import BASE, COORDINATES, chain_matrices, chain_pose, point_rows
 from ..model.motion import FLAT, HEEL, SWING, TOE
 from .real import SUBSTEP, warmup_seconds
 from .spec import PREVIEW_ROLES, ActuatorSpec
 
-CHAIN_STEP = 1e-3  # s: the chain's substep within a communication step (the one-joint load's LOAD_STEP)
-DEPTH_RATE = 100.0  # 1/s: a touching point's depth (and slide) is driven back at this rate, ten substeps
-# the contact sets tried per substep, after the one the foot is in: every touching point pushed
-# and no free point going further into the floor
-CONTACT_SETS = (("heel", "toe"), ("heel",), ("toe",), ())
-_ROW = {"heel": (0, 1), "toe": (2, 3)}  # a point's x and y rows in chain.POINTS
-_HEIGHTS = np.array([0.0, 1.0, 0.0, 1.0])  # the y rows
+CHAIN_STEP = 5e-4  # s: the chain's substep within a communication step (its margins converged: docs/judges.md, "The chain")
+# rad: a pitch or joint this far from the pattern's has left the chain's linearisation (the robot has
+# fallen: the verdict's tilt limit is a tenth of it)
+LEFT = 1.0
+DEPTH_RATE = 100.0  # 1/s: a touching point's depth (and slide) is driven back at this rate, over 10 ms
+ENDS = ("heel", "toe")
+FOOT_SETS = (("heel", "toe"), ("heel",), ("toe",), ())
+# which feet stick, in the order tried: both, then one sliding while the other holds
+STICKING = ({"r": True, "l": True}, {"r": True, "l": False}, {"r": False, "l": True})
 _CODE = {frozenset(("heel", "toe")): FLAT, frozenset(("heel",)): HEEL, frozenset(("toe",)): TOE, frozenset(): SWING}
+_NQ = len(COORDINATES)
 
 
 @dataclass(frozen=True)
@@ -61,137 +63,104 @@ class ChainRun:
     """The chain's real motion at the pattern's samples."""
 
     joints: dict[str, np.ndarray]   # rad: the real joint angles
-    root: np.ndarray                # per sample: the leg whose foot stands fixed ("r" or "l")
-    root_ankle: np.ndarray          # (2, n) m: where that foot's ankle stands
-    root_tilt: np.ndarray           # (n,) rad: that foot's pitch beyond the pattern's, as it was when it became the root
-    other_contact: np.ndarray       # per sample: the other foot's contact code (motion.SWING/TOE/HEEL/FLAT)
+    base: np.ndarray                # (3, n): the right ankle's x, y (m) and the right foot's pitch (rad)
+    contact: dict[str, np.ndarray]  # per leg and sample: the foot's contact code (motion.SWING/TOE/HEEL/FLAT)
     torque: dict[str, np.ndarray]   # N m: each actuator's torque
     rate: dict[str, np.ndarray]     # rad/s: each joint's rate
+    left_at: float | None           # s: where the chain left its linearisation (fallen: see chain_run), or None
 
 
 def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, float]], time: np.ndarray,
-              columns: dict[str, np.ndarray], contact: dict[str, np.ndarray], sustained: dict[str, np.ndarray],
-              step: float, warmup: float) -> ChainRun:
+              columns: dict[str, np.ndarray], sustained: dict[str, np.ndarray], step: float,
+              warmup: float) -> ChainRun:
     """The six actuators ``specs`` (with the sizing's start values ``sized``) driving the chain
-    through the pattern (its ``time``, trace ``columns`` and per-leg ``contact`` codes), loaded
-    as the pattern's ``sustained`` torques say, at communication step ``step``."""
+    through the pattern (its ``time`` and trace ``columns``; the sizing's ``sustained`` torques
+    for a drive that previews its load), at communication step ``step``."""
     t_comm = np.arange(0.0, time[-1] + step / 2, step)
     substeps = max(1, int(np.ceil(step / CHAIN_STEP - 1e-9)))
     dt = step / substeps
     t_sub = np.arange(0.0, t_comm[-1] + dt / 2, dt)
-    at = (lambda series: np.interp(t_sub, time, series))
-    planned = np.stack([at(columns[j]) for j in JOINTS], axis=1)
-    on = {leg: np.interp(t_sub, time, contact[leg]).round() != SWING for leg in LEGS}
-    # the root changes at a communication point, where the chain's state is recorded (so the motion
-    # is rebuilt on the root the chain stood on): the last one before the pattern lifts the rear
-    # foot, still in double support, where either foot may be the root
-    last = np.minimum((np.arange(len(t_sub)) // substeps + 1) * substeps - 1, len(t_sub) - 1)
-    root = stance_roots(on["r"], on["l"])[last]
-    n = len(t_sub)
-    mass, stiff = np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
-    jac, points, grav = np.zeros((n, 4, 6)), np.zeros((n, 4)), np.zeros((n, 6))
-    for leg in LEGS:
-        sel = root == leg
-        if sel.any():
-            m = chain_matrices(body, {j: planned[sel, c] for c, j in enumerate(JOINTS)}, leg,
-                               np.interp(t_sub[sel], time, columns[f"foot_{leg}_theta"]))
-            mass[sel], stiff[sel], jac[sel], points[sel], grav[sel] = m.mass, m.stiffness, m.jacobian, m.points, m.gravity
+    planned = np.stack([np.interp(t_sub, time, columns[c]) for c in COORDINATES])  # (9, n)
+    n = planned.shape[1]
+    m = chain_matrices(body, planned)
     instances = [_instance(specs[j], sized.get(j, {}), step) for j in JOINTS]
     previews = [[r for r in specs[j].roles if r in PREVIEW_ROLES] for j in JOINTS]
     ahead = [_previews(specs[j], sized.get(j, {}), time, columns[j], sustained[j], t_comm) for j in JOINTS]
-    q, w = planned[0].copy(), np.zeros(6)
-    current = root[0]
-    root_ankle = np.array([columns[f"ankle_{current}_x"][0], columns[f"ankle_{current}_y"][0]])
-    # the root's pitch beyond the pattern's: 0 from the flat start; a foot that becomes the root
-    # while it stands pitched (the front foot still on its heel) keeps that pitch, so the chain's
-    # pose does not jump at the change of root (the support rule reads it: a root pitched past
-    # FLAT_FOOT_PITCH supports only at its lower end).  Geometrically it is the root ankle's
-    # angle less the tilt (rooted_pose: shank = pitch - ankle), so ``lean`` shifts the joints the
-    # kinematics and gravity see, not the ones the actuators drive
-    tilt = 0.0
-    lean = np.zeros(6)
-    touching: dict[str, float] = {}
+    z, w = planned[:, 0].copy(), np.zeros(_NQ)
+    start = chain_pose(body, z[:, None]).points[:, 0]
+    # from rest: both feet flat on the floor, every point touching where it stands
+    touching = {leg: {end: start[point_rows(leg, end)[0]] for end in ENDS
+                      if start[point_rows(leg, end)[1]] <= 1e-9} for leg in LEGS}
     n_comm = len(t_comm)
-    out_q, out_tau, out_w = np.zeros((n_comm, 6)), np.zeros((n_comm, 6)), np.zeros((n_comm, 6))
-    out_root, out_ankle, out_other = np.empty(n_comm, dtype="<U1"), np.zeros((n_comm, 2)), np.zeros(n_comm)
-    out_tilt = np.zeros(n_comm)
+    out_z, out_w, out_tau = np.zeros((n_comm, _NQ)), np.zeros((n_comm, _NQ)), np.zeros((n_comm, 6))
+    out_code = {leg: np.zeros(n_comm) for leg in LEGS}
     try:
         for c, inst in enumerate(instances):  # held in the start pose first, as the plant's fixture holds it
-            inst.input_values[:] = [planned[0, c], planned[0, c], 0.0][:_n(specs[JOINTS[c]])] + \
-                [ahead[c][1][r] for r in previews[c]]
+            q0 = planned[3 + c, 0]
+            inst.input_values[:] = [q0, q0, 0.0][:_n(specs[JOINTS[c]])] + [ahead[c][1][r] for r in previews[c]]
             inst.reset()
             lag = specs[JOINTS[c]].interface.has("time_constant", "calculatedParameter")
             held = warmup_seconds(warmup, float(inst.outputs()[1]) if lag else 0.0)
             if held > 0:
                 inst.step_held(int(round(held / step)), step, what="the warm-up")
         ref = np.stack([np.interp(t_comm, time, columns[j]) for j in JOINTS], axis=1)
+        left_at = None
         for k in range(n_comm):
-            p = min(k * substeps, n - 1)
-            switched = root[p] != current
-            if switched:  # the pattern lifts the rear foot: the front one is the root now
-                old = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
-                                  np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"]) + tilt]))
-                root_ankle = root_ankle + old.positions[f"ankle_{root[p]}"][:, 0]
-                tilt = float(old.orientations[f"foot_{root[p]}"][0]
-                             - np.interp(t_sub[p], time, columns[f"foot_{root[p]}_theta"]))
-                current = root[p]
-                lean = np.zeros(6)
-                lean[JOINTS.index(f"ankle_{current}")] = -tilt
-            # the other foot's points where the chain's pose puts them, once a step: the Jacobian
-            # carries them through the step's substeps (the linearisation about the pattern alone
-            # is second order off, tens of micrometres at the errors of a slow walk)
-            exact = rooted_pose(body, {j: np.array([q[c]]) for c, j in enumerate(JOINTS)}, current,
-                                np.array([np.interp(t_sub[p], time, columns[f"foot_{current}_theta"]) + tilt]))
-            offset = exact.points[:, 0] - points[p] - jac[p] @ (q + lean - planned[p])
-            if switched:
-                here = exact.points[:, 0] + root_ankle[1] * _HEIGHTS
-                touching = {"heel": here[0], "toe": here[2]}  # the old root, on the floor where it stood
-            out_q[k], out_w[k], out_root[k], out_ankle[k], out_tilt[k] = q, w, current, root_ankle, tilt
-            out_other[k] = _CODE[frozenset(touching)]
+            if left_at is None and not (np.all(np.isfinite(z)) and np.all(np.abs(z[2:] - planned[2:, min(k * substeps, n - 1)]) < LEFT)):
+                left_at = float(t_comm[k])  # fallen: the linear model no longer describes it
+            if left_at is not None:  # the rest of the walk held at the last state it described
+                out_z[k], out_w[k], out_tau[k] = out_z[k - 1], 0.0, out_tau[k - 1]
+                for leg in LEGS:
+                    out_code[leg][k] = out_code[leg][k - 1]
+                continue
+            out_z[k], out_w[k] = z, w
+            for leg in LEGS:
+                out_code[leg][k] = _CODE[frozenset(touching[leg])]
+            points, z_k = chain_pose(body, z[:, None]).points[:, 0], z.copy()  # where the pose puts them
             tau0, dq, dw = np.zeros(6), np.zeros(6), np.zeros(6)
             for c, inst in enumerate(instances):
-                m = _n(specs[JOINTS[c]])
-                inst.input_values[:m] = [ref[k, c], q[c], w[c]][:m]
-                for i, r in enumerate(previews[c], start=m):
+                nin = _n(specs[JOINTS[c]])
+                inst.input_values[:nin] = [ref[k, c], z[3 + c], w[3 + c]][:nin]
+                for i, r in enumerate(previews[c], start=nin):
                     inst.input_values[i] = ahead[c][0][r][k]
                 inst.set_inputs()
                 tau0[c] = float(inst.outputs()[0])
                 dq[c] = inst.derivative(0, 1)
-                dw[c] = inst.derivative(0, 2) if m == 3 else 0.0
+                dw[c] = inst.derivative(0, 2) if nin == 3 else 0.0
             out_tau[k] = tau0
-            q0, w0 = q.copy(), w.copy()
+            q0, w0 = z[3:].copy(), w[3:].copy()
             drift = np.zeros(6)
             for c, inst in enumerate(instances):
                 inst.step(step, push_inputs=False)
                 drift[c] = (inst.output(0) - tau0[c]) / step  # the FMU stepped first: its states' share
+            give = np.diag(np.concatenate([np.zeros(3), dq]))
+            damp = np.diag(np.concatenate([np.zeros(3), dw]))
             for i in range(1, substeps + 1):
                 s = min(k * substeps + i, n - 1)  # the substep's end
                 p = s - 1                          # its start, where the chain's matrices are taken
-                # the other foot's heel x, y and toe x, y, linear in the joints' errors, from the
-                # root's ankle (its height above the floor where it really stands: a tilted root's
-                # ankle is not at the pattern's height)
-                here = points[p] + jac[p] @ (q + lean - planned[p]) + offset + root_ankle[1] * _HEIGHTS
+                here = points + m.jacobian[p] @ (z - z_k)
                 # the trapezoidal rule: A w⁺ = b (+ the contacts' forces), the forces at the substep's
-                # midpoint θ + dt (w + w⁺)/4, linear in w⁺; second order, and it does not damp the
+                # midpoint z + dt (w + w⁺)/4, linear in w⁺; second order, and it does not damp the
                 # chain's fast modes (a foot about its ankle) as implicit Euler's ω dt / 2 did
-                a = mass[p] / dt - dt / 4 * np.diag(dq) - np.diag(dw) / 2 + dt / 4 * stiff[p]
-                middle = q + dt / 4 * w
-                b = (mass[p] @ w / dt + tau0 + drift * (i - 0.5) * dt + dq * (middle - q0) + dw * (w / 2 - w0)
-                     - grav[p] - stiff[p] @ (middle + lean - 0.5 * (planned[p] + planned[s])))
+                a = m.mass[p] / dt - dt / 4 * give - damp / 2 + dt / 4 * m.stiffness[p]
+                middle = z + dt / 4 * w
+                actuators = np.zeros(_NQ)
+                actuators[3:] = tau0 + drift * (i - 0.5) * dt + dq * (middle[3:] - q0) + dw * (w[3:] / 2 - w0)
+                b = (m.mass[p] @ w / dt + actuators - m.gravity[p]
+                     - m.stiffness[p] @ (middle - 0.5 * (planned[:, p] + planned[:, s])))
                 before = w
-                touching, w = _contact(a, b, jac[p], here, touching, dt)
-                q = q + dt / 2 * (before + w)
+                touching, w = _contact(a, b, m.jacobian[p], here, touching, dt)
+                z = z + dt / 2 * (before + w)
     finally:
         for inst in instances:
             inst.close()
-    bad = np.flatnonzero(~np.isfinite(out_q).all(axis=1))
-    if len(bad):
-        raise FmuRunError(f"the chain's joint angles are not finite at t = {t_comm[bad[0]]:.6g} s")
     k = np.clip(np.searchsorted(t_comm, time, side="right") - 1, 0, n_comm - 1)
     spline = (lambda series: CubicSpline(t_comm, series)(time))
-    return ChainRun({j: spline(out_q[:, c]) for c, j in enumerate(JOINTS)}, out_root[k], out_ankle[k].T, out_tilt[k],
-                    out_other[k].astype(int), {j: np.interp(time, t_comm, out_tau[:, c]) for c, j in enumerate(JOINTS)},
-                    {j: np.interp(time, t_comm, out_w[:, c]) for c, j in enumerate(JOINTS)})
+    return ChainRun({j: spline(out_z[:, 3 + c]) for c, j in enumerate(JOINTS)},
+                    np.stack([spline(out_z[:, i]) for i in range(len(BASE))]),
+                    {leg: out_code[leg][k].astype(int) for leg in LEGS},
+                    {j: np.interp(time, t_comm, out_tau[:, c]) for c, j in enumerate(JOINTS)},
+                    {j: np.interp(time, t_comm, out_w[:, 3 + c]) for c, j in enumerate(JOINTS)}, left_at)
 
 
 def _n(spec: ActuatorSpec) -> int:
@@ -218,40 +187,54 @@ def _previews(spec: ActuatorSpec, sized: dict, time: np.ndarray, theta_ref: np.n
             {"theta_ref_ahead": float(theta_ref[0]), "tau_ref_ahead": float(needed[0])})
 
 
-def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray, touching: dict[str, float],
-             dt: float) -> tuple[dict[str, float], np.ndarray]:
-    """The other foot's contact set for one substep and the joints' new rates under it."""
-    sets = [tuple(touching)] + [s for s in CONTACT_SETS if set(s) != set(touching)]
-    # sticking first: a point slides only where no set holds it still
-    for points, stick in [(s, True) for s in sets] + [(s, False) for s in sets if s]:
-        held = {pt: touching.get(pt, here[_ROW[pt][0]]) for pt in points}
-        rate, pushed = _solve(a, b, jac, here, held, stick)
-        # a free point may not go further into the floor (0.1 µm: the solve's round-off)
-        deeper = any(here[_ROW[pt][1]] + dt * (jac[_ROW[pt][1]] @ rate) < min(0.0, here[_ROW[pt][1]]) - 1e-7
-                     for pt in ("heel", "toe") if pt not in held)
-        if pushed and not deeper:
-            return held, rate
-    held = {pt: touching.get(pt, here[_ROW[pt][0]]) for pt in ("heel", "toe")}  # none consistent: both hold
-    return held, _solve(a, b, jac, here, held, True)[0]
+def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray,
+             touching: dict[str, dict[str, float]], dt: float) -> tuple[dict[str, dict[str, float]], np.ndarray]:
+    """The feet's contact sets for one substep and the chain's new rates under them."""
+    now = (tuple(touching["r"]), tuple(touching["l"]))
+    sets = [now] + [c for c in product(FOOT_SETS, FOOT_SETS) if (set(c[0]), set(c[1])) != (set(now[0]), set(now[1]))]
+    # sticking first: a foot slides only where no set holds it still, and only while the other holds
+    for stick in STICKING:
+        for chosen in sets:
+            if not all(stick.values()) and not all(chosen):
+                continue
+            held = {leg: {end: touching[leg].get(end, here[point_rows(leg, end)[0]]) for end in ends}
+                    for leg, ends in zip(LEGS, chosen)}
+            rate, pushed = _solve(a, b, jac, here, held, stick)
+            # a free point may not go further into the floor (0.1 µm: the solve's round-off)
+            deeper = any(here[y] + dt * (jac[y] @ rate) < min(0.0, here[y]) - 1e-7
+                         for leg in LEGS for end in ENDS if end not in held[leg]
+                         for y in [point_rows(leg, end)[1]])
+            if pushed and not deeper:
+                return held, rate
+    held = {leg: {end: touching[leg].get(end, here[point_rows(leg, end)[0]]) for end in ENDS} for leg in LEGS}
+    return held, _solve(a, b, jac, here, held, STICKING[0])[0]  # none consistent: every point holds
 
 
-def _solve(a, b, jac, here, held: dict[str, float], stick: bool) -> tuple[np.ndarray, bool]:
-    """The new rates with the ``held`` points on the floor (the first also held in x if
-    ``stick``), and whether the floor pushes every one of them."""
+def _solve(a, b, jac, here, held: dict[str, dict[str, float]], stick: dict[str, bool]) -> tuple[np.ndarray, bool]:
+    """The new rates with the ``held`` points on the floor (each sticking foot's first point also
+    held in x), and whether the floor pushes every one of them."""
     rows, rhs = [], []
-    for pt in held:  # each touching point's depth back to the floor
-        rows.append(jac[_ROW[pt][1]])
-        rhs.append(-DEPTH_RATE * here[_ROW[pt][1]])
-    first = next(iter(held), None) if stick else None
-    if first is not None:  # and the foot held where it touched
-        rows.append(jac[_ROW[first][0]])
-        rhs.append(-DEPTH_RATE * (here[_ROW[first][0]] - held[first]))
+    for leg in LEGS:  # each touching point's depth back to the floor
+        for end in held[leg]:
+            y = point_rows(leg, end)[1]
+            rows.append(jac[y])
+            rhs.append(-DEPTH_RATE * here[y])
+    pushing = len(rows)
+    for leg in LEGS:  # and a sticking foot held where it touched
+        first = next(iter(held[leg]), None)
+        if stick[leg] and first is not None:
+            x = point_rows(leg, first)[0]
+            rows.append(jac[x])
+            rhs.append(-DEPTH_RATE * (here[x] - held[leg][first]))
     if not rows:
         return np.linalg.solve(a, b), True
     c = np.array(rows)
     r = len(rows)
-    kkt = np.zeros((6 + r, 6 + r))
-    kkt[:6, :6], kkt[:6, 6:], kkt[6:, :6] = a, -c.T, c
-    solution = np.linalg.solve(kkt, np.concatenate([b, rhs]))
+    kkt = np.zeros((_NQ + r, _NQ + r))
+    kkt[:_NQ, :_NQ], kkt[:_NQ, _NQ:], kkt[_NQ:, :_NQ] = a, -c.T, c
+    try:
+        solution = np.linalg.solve(kkt, np.concatenate([b, rhs]))
+    except np.linalg.LinAlgError:  # the points' rows dependent (a foot's two points on one line of the chain)
+        solution = np.linalg.lstsq(kkt, np.concatenate([b, rhs]), rcond=None)[0]
     # the floor's force on each touching point, up (the multipliers of its depth rows): it pushes
-    return solution[:6], bool(np.all(solution[6:6 + len(held)] >= 0))
+    return solution[:_NQ], bool(np.all(solution[_NQ:_NQ + pushing] >= 0))

@@ -32,9 +32,10 @@ from ..errors import UserError
 from ..fmi.instance import FmuRunError
 from ..master.runs import WARMUP, pattern_torques
 from ..model.body import JOINTS, LEGS
-from ..model.chain import chain_motion, lowest_sole
+from ..model.chain import chain_motion, lowest_sole, sole_slide
 from ..model.energy import CURRENT, POWER, joint_energy
 from ..model.kinematics import UnreachableError
+from ..model.motion import SWING
 from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, margin_holds, margin_reason, supporting_foot_tilt, windowed_margin
 from ..model.zmp import NonFiniteSample, second_derivative
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
@@ -306,28 +307,38 @@ def _real_margin(s: Setup, pattern, motion: dict) -> float:
 def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: CandidateDetail,
                  result: CandidateResult) -> None:
     """The real motion of the six actuators on one chain (``actuation/chain.py``) and its verdict:
-    the windowed margin of its own ZMP (Eq 6 on its motion) against the soles it stands on.  The
-    root foot stands flat and still by construction, so no tilt or slip is measured; a sole the
-    chain puts into the floor is reported as the stage's lowest sole."""
+    the windowed margin of its own ZMP (Eq 6 on its motion) against the soles it stands on, its
+    feet's tilt and slide against the walk's limits; a sole the chain puts into the floor is
+    reported as the stage's lowest sole."""
     s = ctx.setup
     f = s.scenario["filter"]
     h = f["torque_time_step"]
     sustained = {j: _sustained(pattern, table, h, j) for j in JOINTS}  # the load the sizing assumed, as Eq 12's
-    run = chain_run(s.body, ctx.specs, parameters, pattern.time, pattern.columns, pattern.contact, sustained,
-                    f["standalone_step"], WARMUP)
+    run = chain_run(s.body, ctx.specs, parameters, pattern.time, pattern.columns, sustained, f["standalone_step"], WARMUP)
     drawn: dict[str, np.ndarray] = {"time": pattern.time}
     for j in JOINTS:
         drawn[f"tau_{j}"], drawn[f"{j}_rate"] = run.torque[j], run.rate[j]
     _record_energy(joint_energy(drawn, {j: j for j in JOINTS}, s.gait.cycle_time), result)
-    # the root foot stands at the pattern's pitch and the tilt it had when it became the root
-    m = chain_motion(s.body, pattern.time, run.joints, run.root, run.root_ankle, run.other_contact,
-                     {leg: pattern.columns[f"foot_{leg}_theta"] + np.where(run.root == leg, run.root_tilt, 0.0)
-                      for leg in LEGS},
-                     s.scenario["evaluation"]["support_polygon"])
+    m = chain_motion(s.body, pattern.time, run.joints, run.base, run.contact, s.scenario["evaluation"]["support_polygon"])
     detail.real_joints, detail.real_motion = run.joints, m
-    result.margin_real_m = _real_margin(s, pattern, m)
     result.min_sole_height_m = lowest_sole(s.body, m)
-    result.max_slip_m, result.max_tilt_rad = 0.0, 0.0
+    # the walk's one verdict (model.verdict): a foot on the floor turned past the limit from its
+    # planned pitch has tipped (before the chain falls out of its linearisation), one that slides
+    # has slipped; then the margin
+    touching = {f"contact_{leg}": (run.contact[leg] != SWING).astype(float) for leg in LEGS}
+    tilt = supporting_foot_tilt({f"foot_{leg}_theta": pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
+                                {**m, **touching}, pattern.time >= s.run_up)
+    result.max_tilt_rad, result.max_slip_m = tilt.max_rad, sole_slide(s.body, m, run.contact)
+    if tilt.max_rad > TILT_LIMIT:
+        raise _Stop(Status.UNSTABLE_REAL, f"a foot of the chain on the floor tips {math.degrees(tilt.max_rad):.1f} deg at "
+                                          f"t = {tilt.time_s:.3f} s (limit {math.degrees(TILT_LIMIT):g} deg)")
+    if run.left_at is not None:
+        raise _Stop(Status.UNSTABLE_REAL, f"the chain falls at t = {run.left_at:.3f} s (a pitch or joint a radian from the "
+                                          f"pattern's)")
+    if result.max_slip_m > SLIP_LIMIT:
+        raise _Stop(Status.UNSTABLE_REAL, f"the chain slides a foot {result.max_slip_m * 1000:.1f} mm over the floor "
+                                          f"(limit {SLIP_LIMIT * 1000:g} mm)")
+    result.margin_real_m = _real_margin(s, pattern, m)
 
 
 def _record_energy(energy: dict, result: CandidateResult) -> None:

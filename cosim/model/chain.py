@@ -1,23 +1,24 @@
-"""The biped as one chain standing on a flat foot, linearised about a pattern: the fast path's
-coupled model of the real motion (``filter.real_trajectory: chain``; its stepping is
-``actuation/chain.py``).
+"""The biped as one chain on the floor, linearised about a pattern: the fast path's coupled model
+of the real motion (``filter.real_trajectory: chain``; its stepping is ``actuation/chain.py``).
 
 Eq 12 gives each joint its own inertia I_e and loads it with the torque the pattern needs there.
 On a chain the joints are not alone: a stance ankle that gives turns the whole body above it, so
 it moves the knee's and the hip's loads too, and in double support both feet on the floor close
-the chain.  Here Eq 12 becomes, for the six joint angles θ near the pattern's θ_p, with the
-*root* foot standing where it is (the foot that carries the robot; in double support the rear
-one, until it lifts):
+the chain.  Here the chain is the whole robot, free in the plane: its coordinates z are the
+right foot's pose (its ankle's x and y and its pitch: the *base*, a coordinate like any other,
+on the floor or in the air) and the six joint angles.  Eq 12 becomes, near the pattern's z_p,
 
-    M(θ_p) θ̈ = τ_actuators − ∇V(θ_p) − K_g(θ_p) (θ − θ_p) + Jᵀ f
+    M(z_p) z̈ = Bᵀ τ_actuators − ∇V(z_p) − K_g(z_p) (z − z_p) + Jᵀ f
 
-M is the joint-space mass matrix of the chain on its root foot, ∇V gravity's torque (the
-gradient of the potential energy), K_g its Hessian (gravity's stiffness: negative for a body
-that topples), J the Jacobian of the other foot's heel and toe and f the floor's forces on them.
+M is the mass matrix of the seven segments in z, ∇V gravity's generalised force (the gradient of
+the potential energy), K_g its Hessian (gravity's stiffness: negative for a body that topples),
+B picks the joints, J is the Jacobian of the four sole points (each foot's heel and toe) and f
+the floor's forces on them.  Neither foot is held by construction: a foot stands while the floor
+pushes its points, and turns about one edge when it pushes only there (the plant's feet rock back
+onto their heels in a delayed double support; a chain rooted on a foot held flat could not).
 Velocity products (Coriolis) are left out: the slow gaits' rates are small (docs/judges.md, "The
-chain", measures how little they weigh against the sizing's torques).  Everything here is a pure function over numpy
-arrays; the root foot stands at the pattern's pitch (flat: the premise of the ZMP criterion;
-``gait.feet: flat``) and the tilt it had when it became the root.
+chain", measures how little they weigh against the sizing's torques).  Pure functions over numpy
+arrays.
 """
 
 from __future__ import annotations
@@ -34,12 +35,20 @@ from .zmp import GRAVITY
 # round-off for this smooth kinematics) and of gravity's Hessian (second differences)
 FIRST_STEP = 1e-6
 SECOND_STEP = 1e-4
-# the other foot's points, in the order of ``ChainMatrices.points``' columns
-POINTS = ("heel_x", "heel_y", "toe_x", "toe_y")
+BASE = ("ankle_r_x", "ankle_r_y", "foot_r_theta")  # the base coordinates, as the pattern's columns name them
+COORDINATES = BASE + JOINTS
+# the sole points: rows 2 i (x) and 2 i + 1 (y) of ``ChainPose.points`` and the Jacobian
+POINTS = (("r", "heel"), ("r", "toe"), ("l", "heel"), ("l", "toe"))
 
 
 def other_leg(leg: str) -> str:
     return "l" if leg == "r" else "r"
+
+
+def point_rows(leg: str, end: str) -> tuple[int, int]:
+    """The x and y rows of one sole point."""
+    i = POINTS.index((leg, end))
+    return 2 * i, 2 * i + 1
 
 
 @dataclass(frozen=True)
@@ -50,7 +59,6 @@ class RootedPose:
     trunk: np.ndarray                   # (n,) rad
     positions: dict[str, np.ndarray]    # segment CoMs, knees and ankles (2, n)
     orientations: dict[str, np.ndarray]  # every segment's orientation (n,)
-    points: np.ndarray                  # (4, n): the other foot's heel x, y and toe x, y
 
 
 def rooted_pose(body: BodyModel, joints: dict[str, np.ndarray], root: str, pitch: np.ndarray) -> RootedPose:
@@ -63,118 +71,126 @@ def rooted_pose(body: BodyModel, joints: dict[str, np.ndarray], root: str, pitch
     knee = -body.shank_length * down(shank)
     hip = knee - body.thigh_length * down(thigh)
     legs = segment_orientations(trunk, joints)
-    positions = segment_positions(body, hip, trunk, legs)
-    other = other_leg(root)
-    ankle, foot = positions[f"ankle_{other}"], legs[other]["foot"]
-    points = np.concatenate([foot_point(ankle, foot, heel_local(body)), foot_point(ankle, foot, toe_local(body))])
-    return RootedPose(hip, trunk, positions, orientations_by_segment(trunk, legs), points)
+    return RootedPose(hip, trunk, segment_positions(body, hip, trunk, legs), orientations_by_segment(trunk, legs))
 
 
-def potential_energy(body: BodyModel, pose: RootedPose) -> np.ndarray:
-    """Gravity's potential energy of the chain (J, up to a constant), per sample."""
+@dataclass(frozen=True)
+class ChainPose:
+    """The chain's pose at coordinates z (n samples)."""
+
+    hip: np.ndarray                     # (2, n)
+    trunk: np.ndarray                   # (n,) rad
+    positions: dict[str, np.ndarray]    # segment CoMs, knees and ankles (2, n), on the floor's axes
+    orientations: dict[str, np.ndarray]  # every segment's orientation (n,)
+    points: np.ndarray                  # (8, n): the sole points' x and y (POINTS)
+
+
+def chain_pose(body: BodyModel, z: np.ndarray) -> ChainPose:
+    """The pose at coordinates ``z`` ((9, n), in COORDINATES' order)."""
+    joints = {j: z[3 + c] for c, j in enumerate(JOINTS)}
+    rooted = rooted_pose(body, joints, "r", z[2])
+    base = z[:2]
+    positions = {k: v + base for k, v in rooted.positions.items()}
+    points = np.concatenate([foot_point(positions[f"ankle_{leg}"], rooted.orientations[f"foot_{leg}"],
+                                        heel_local(body) if end == "heel" else toe_local(body))
+                             for leg, end in POINTS])
+    return ChainPose(rooted.hip + base, rooted.trunk, positions, rooted.orientations, points)
+
+
+def potential_energy(body: BodyModel, pose: ChainPose) -> np.ndarray:
+    """Gravity's potential energy of the chain (J, above the floor), per sample."""
     return GRAVITY * sum(body.segments[s].mass * pose.positions[s][1] for s in SEGMENT_NAMES)
 
 
 @dataclass(frozen=True)
 class ChainMatrices:
-    """The chain on its root foot at each sample of a pose (n samples, the six JOINTS)."""
+    """The chain at each sample of a pose (n samples, the nine COORDINATES)."""
 
-    mass: np.ndarray        # (n, 6, 6) kg m²: the joint-space mass matrix
-    stiffness: np.ndarray   # (n, 6, 6) N m/rad: gravity's, the Hessian of the potential energy
-    gravity: np.ndarray     # (n, 6) N m: the potential energy's gradient (the torque that holds the pose still)
-    jacobian: np.ndarray    # (n, 4, 6) m/rad: of the other foot's points (POINTS)
-    points: np.ndarray      # (n, 4) m: the other foot's points, relative to the root's ankle
+    mass: np.ndarray        # (n, 9, 9): the mass matrix (kg, kg m, kg m²)
+    stiffness: np.ndarray   # (n, 9, 9): gravity's, the Hessian of the potential energy
+    gravity: np.ndarray     # (n, 9): the potential energy's gradient (what holds the pose still)
+    jacobian: np.ndarray    # (n, 8, 9): of the sole points (POINTS)
 
 
-def _shifted(joints: dict[str, np.ndarray], moves: dict[str, float]) -> dict[str, np.ndarray]:
-    out = dict(joints)
-    for j, d in moves.items():
-        out[j] = out[j] + d
+def _shifted(z: np.ndarray, moves: dict[int, float]) -> np.ndarray:
+    out = z.copy()
+    for i, d in moves.items():
+        out[i] = out[i] + d
     return out
 
 
-def chain_matrices(body: BodyModel, joints: dict[str, np.ndarray], root: str, pitch: np.ndarray) -> ChainMatrices:
-    """M, K_g, ∇V and the other foot's points and Jacobian at the pose ``joints`` (each (n,)) on
-    the ``root`` foot at ``pitch``: M = Σ m Jᵥᵀ Jᵥ + I J_ωᵀ J_ω over the segments, from central
-    differences of the kinematics."""
-    n = len(pitch)
-    mass = np.zeros((n, 6, 6))
-    jacobian = np.zeros((n, 4, 6))
-    gravity = np.zeros((n, 6))
-    com = {s: np.zeros((n, 2, 6)) for s in SEGMENT_NAMES}
-    turn = {s: np.zeros((n, 6)) for s in SEGMENT_NAMES}
-    energy = (lambda moves: potential_energy(body, rooted_pose(body, _shifted(joints, moves), root, pitch)))
+def chain_matrices(body: BodyModel, z: np.ndarray) -> ChainMatrices:
+    """M, K_g, ∇V and the sole points' Jacobian at the coordinates ``z`` ((9, n)):
+    M = Σ m Jᵥᵀ Jᵥ + I J_ωᵀ J_ω over the segments, from central differences of the kinematics in
+    the base's pitch and the joints; the base's x and y move every point by themselves, and the
+    potential energy is linear in them."""
+    n = z.shape[1]
+    k = len(COORDINATES)
+    turning = range(2, k)  # the base's pitch and the joints
+    com = {s: np.zeros((n, 2, k)) for s in SEGMENT_NAMES}
+    turn = {s: np.zeros((n, k)) for s in SEGMENT_NAMES}
+    jacobian = np.zeros((n, 8, k))
+    gravity = np.zeros((n, k))
+    for s in SEGMENT_NAMES:
+        com[s][:, 0, 0] = com[s][:, 1, 1] = 1.0
+    jacobian[:, 0::2, 0] = jacobian[:, 1::2, 1] = 1.0
+    gravity[:, 1] = GRAVITY * sum(body.segments[s].mass for s in SEGMENT_NAMES)
+    energy = (lambda moves: potential_energy(body, chain_pose(body, _shifted(z, moves))))
     h = SECOND_STEP
-    centre = rooted_pose(body, joints, root, pitch)
-    level = potential_energy(body, centre)
-    # each joint's energy a step either side: its gradient and its Hessian's diagonal
-    side = {j: (energy({j: h}), energy({j: -h})) for j in JOINTS}
-    for c, j in enumerate(JOINTS):
-        plus = rooted_pose(body, _shifted(joints, {j: FIRST_STEP}), root, pitch)
-        minus = rooted_pose(body, _shifted(joints, {j: -FIRST_STEP}), root, pitch)
+    level = energy({})
+    side = {i: (energy({i: h}), energy({i: -h})) for i in turning}  # the gradient and the Hessian's diagonal
+    for i in turning:
+        plus, minus = chain_pose(body, _shifted(z, {i: FIRST_STEP})), chain_pose(body, _shifted(z, {i: -FIRST_STEP}))
         for s in SEGMENT_NAMES:
-            com[s][:, :, c] = ((plus.positions[s] - minus.positions[s]) / (2 * FIRST_STEP)).T
-            turn[s][:, c] = (plus.orientations[s] - minus.orientations[s]) / (2 * FIRST_STEP)
-        jacobian[:, :, c] = ((plus.points - minus.points) / (2 * FIRST_STEP)).T
-        gravity[:, c] = (side[j][0] - side[j][1]) / (2 * h)
+            com[s][:, :, i] = ((plus.positions[s] - minus.positions[s]) / (2 * FIRST_STEP)).T
+            turn[s][:, i] = (plus.orientations[s] - minus.orientations[s]) / (2 * FIRST_STEP)
+        jacobian[:, :, i] = ((plus.points - minus.points) / (2 * FIRST_STEP)).T
+        gravity[:, i] = (side[i][0] - side[i][1]) / (2 * h)
+    mass = np.zeros((n, k, k))
     for s in SEGMENT_NAMES:
         seg = body.segments[s]
         mass += seg.mass * np.einsum("nki,nkj->nij", com[s], com[s]) + seg.inertia * np.einsum("ni,nj->nij", turn[s], turn[s])
-    stiffness = np.zeros((n, 6, 6))
-    for a, ja in enumerate(JOINTS):
-        for b in range(a, 6):
-            jb = JOINTS[b]
+    stiffness = np.zeros((n, k, k))
+    for a in turning:
+        for b in range(a, k):
             if a == b:
-                value = (side[ja][0] - 2 * level + side[ja][1]) / h**2
+                value = (side[a][0] - 2 * level + side[a][1]) / h**2
             else:
-                value = (energy({ja: h, jb: h}) - energy({ja: h, jb: -h}) - energy({ja: -h, jb: h})
-                         + energy({ja: -h, jb: -h})) / (4 * h * h)
+                value = (energy({a: h, b: h}) - energy({a: h, b: -h}) - energy({a: -h, b: h})
+                         + energy({a: -h, b: -h})) / (4 * h * h)
             stiffness[:, a, b] = stiffness[:, b, a] = value
-    points = centre.points.T
-    return ChainMatrices(mass, stiffness, gravity, jacobian, points)
+    return ChainMatrices(mass, stiffness, gravity, jacobian)
 
 
-def stance_roots(on_r: np.ndarray, on_l: np.ndarray) -> np.ndarray:
-    """Per sample, the root leg: the foot alone on the floor, or in double support the one that
-    lifts next (the rear foot, which has carried the robot; the front one takes over as it lifts).
-    In a double support nothing lifts after (the walk's last), the foot that stood before it."""
-    n = len(on_r)
-    root = np.full(n, "", dtype="<U1")
-    single_r, single_l = on_r & ~on_l, on_l & ~on_r
-    root[single_r], root[single_l] = "r", "l"
-    lifts_next = ""
-    for i in range(n - 1, -1, -1):  # backwards: the foot that stands alone next lifts the other
-        if single_r[i] or single_l[i]:
-            lifts_next = other_leg(root[i])
-        elif on_r[i] and on_l[i]:
-            root[i] = lifts_next
-    stood = "l"
-    for i in range(n):
-        if not root[i]:
-            root[i] = stood
-        stood = root[i]
-    return root
-
-
-def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray], root: np.ndarray,
-                 root_ankle: np.ndarray, other_contact: np.ndarray, pitch: dict[str, np.ndarray],
-                 polygon: str) -> dict[str, np.ndarray]:
+def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray], base: np.ndarray,
+                 contact: dict[str, np.ndarray], polygon: str) -> dict[str, np.ndarray]:
     """The trace columns of the chain's real motion (``motion.motion_columns``: Eq 6's ZMP, the
-    support, the margin): its ``joints`` on the ``root`` foot, whose ankle stands at ``root_ankle``
-    (2, n) at the foot's ``pitch`` (per leg), the other foot touching as ``other_contact`` says.
-    Eq 6 is not differentiated across a change of root (a new phase)."""
-    from .motion import FLAT, motion_columns
+    support, the margin): its ``joints`` on its ``base`` ((3, n): the right ankle's x, y and the
+    right foot's pitch), each foot touching as ``contact`` says (motion.SWING/TOE/HEEL/FLAT).  The
+    support reads each foot's pitch (the scenario's rule, as for the plan)."""
+    from .motion import motion_columns
 
-    hip, trunk = np.zeros((2, len(time))), np.zeros(len(time))
+    rooted = rooted_pose(body, joints, "r", base[2])
+    return motion_columns(body, time, rooted.hip + base[:2], rooted.trunk, segment_orientations(rooted.trunk, joints),
+                          contact, polygon)
+
+
+def sole_slide(body: BodyModel, motion: dict[str, np.ndarray], contact: dict[str, np.ndarray]) -> float:
+    """The farthest (m) any heel or toe slides over the floor while it touches it without a
+    break (``contact``'s codes per foot), from where it touched."""
+    from .motion import FLAT, HEEL, TOE
+
+    worst = 0.0
     for leg in LEGS:
-        sel = root == leg
-        if sel.any():
-            pose = rooted_pose(body, {j: joints[j][sel] for j in JOINTS}, leg, pitch[leg][sel])
-            hip[:, sel] = pose.hip + root_ankle[:, sel]
-            trunk[sel] = pose.trunk
-    contact = {leg: np.where(root == leg, FLAT, other_contact).astype(int) for leg in LEGS}
-    starts = [int(i) for i in np.flatnonzero(root[1:] != root[:-1]) + 1]
-    return motion_columns(body, time, hip, trunk, segment_orientations(trunk, joints), contact, polygon, starts=starts)
+        ankle = np.stack([motion[f"ankle_{leg}_x"], motion[f"ankle_{leg}_y"]])
+        for local, codes in ((heel_local(body), (FLAT, HEEL)), (toe_local(body), (FLAT, TOE))):
+            x = foot_point(ankle, motion[f"foot_{leg}_theta"], local)[0]
+            on = np.isin(contact[leg], codes)
+            starts = np.flatnonzero(on & ~np.r_[False, on[:-1]])
+            for first in starts:
+                last = first + (np.argmin(on[first:]) if not on[first:].all() else len(on) - first)
+                worst = max(worst, float(np.max(np.abs(x[first:last] - x[first]))))
+    return worst
 
 
 def lowest_sole(body: BodyModel, motion: dict[str, np.ndarray]) -> float:
