@@ -275,7 +275,7 @@ def validate(data: Any, source: str, lines: dict[tuple, int] | None = None,
         if value is not None and value > half_step:
             fail(("control", key), f"{value} m is beyond Ds/2 = {half_step:g} m")
     if data["filter"]["real_trajectory"] == "chain" and data["gait"]["feet"] != "flat":
-        fail(("filter", "real_trajectory"), f"chain needs gait.feet = flat (the chain's root foot stands flat; "
+        fail(("filter", "real_trajectory"), f"chain needs gait.feet = flat (it is measured against the co-simulation on flat feet only; "
                                             f"this gait's feet are {data['gait']['feet']}): set gait.feet: flat, or "
                                             "filter.real_trajectory: standalone")
     if not data["limits"]["allow_large"]:

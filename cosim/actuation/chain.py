@@ -67,6 +67,7 @@ class ChainRun:
     contact: dict[str, np.ndarray]  # per leg and sample: the foot's contact code (motion.SWING/TOE/HEEL/FLAT)
     torque: dict[str, np.ndarray]   # N m: each actuator's torque
     rate: dict[str, np.ndarray]     # rad/s: each joint's rate
+    normal: dict[str, np.ndarray]   # N: the floor's normal force on each foot (its contact's multipliers)
     left_at: float | None           # s: where the chain left its linearisation (fallen: see chain_run), or None
 
 
@@ -94,6 +95,7 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
     n_comm = len(t_comm)
     out_z, out_w, out_tau = np.zeros((n_comm, _NQ)), np.zeros((n_comm, _NQ)), np.zeros((n_comm, 6))
     out_code = {leg: np.zeros(n_comm) for leg in LEGS}
+    out_normal = {leg: np.zeros(n_comm) for leg in LEGS}
     try:
         for c, inst in enumerate(instances):  # held in the start pose first, as the plant's fixture holds it
             q0 = planned[3 + c, 0]
@@ -106,12 +108,13 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
         ref = np.stack([np.interp(t_comm, time, columns[j]) for j in JOINTS], axis=1)
         left_at = None
         for k in range(n_comm):
-            if left_at is None and not (np.all(np.isfinite(z)) and np.all(np.abs(z[2:] - planned[2:, min(k * substeps, n - 1)]) < LEFT)):
+            off = np.abs(z[2:] - planned[2:, min(k * substeps, n - 1)])  # the pitches' and joints' errors
+            if left_at is None and not (np.all(np.isfinite(z)) and np.all(off < LEFT)):
                 left_at = float(t_comm[k])  # fallen: the linear model no longer describes it
             if left_at is not None:  # the rest of the walk held at the last state it described
                 out_z[k], out_w[k], out_tau[k] = out_z[k - 1], 0.0, out_tau[k - 1]
                 for leg in LEGS:
-                    out_code[leg][k] = out_code[leg][k - 1]
+                    out_code[leg][k], out_normal[leg][k] = out_code[leg][k - 1], out_normal[leg][k - 1]
                 continue
             out_z[k], out_w[k] = z, w
             for leg in LEGS:
@@ -149,7 +152,10 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                 b = (m.mass[p] @ w / dt + actuators - m.gravity[p]
                      - m.stiffness[p] @ (middle - 0.5 * (planned[:, p] + planned[:, s])))
                 before = w
-                touching, w = _contact(a, b, m.jacobian[p], here, touching, dt)
+                touching, w, normal = _contact(a, b, m.jacobian[p], here, touching, dt)
+                if i == 1:  # what the floor pushes each foot with, from the step's start
+                    for leg in LEGS:
+                        out_normal[leg][k] = normal[leg]
                 z = z + dt / 2 * (before + w)
     finally:
         for inst in instances:
@@ -160,7 +166,8 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                     np.stack([spline(out_z[:, i]) for i in range(len(BASE))]),
                     {leg: out_code[leg][k].astype(int) for leg in LEGS},
                     {j: np.interp(time, t_comm, out_tau[:, c]) for c, j in enumerate(JOINTS)},
-                    {j: np.interp(time, t_comm, out_w[:, 3 + c]) for c, j in enumerate(JOINTS)}, left_at)
+                    {j: np.interp(time, t_comm, out_w[:, 3 + c]) for c, j in enumerate(JOINTS)},
+                    {leg: out_normal[leg][k] for leg in LEGS}, left_at)
 
 
 def _n(spec: ActuatorSpec) -> int:
@@ -188,8 +195,9 @@ def _previews(spec: ActuatorSpec, sized: dict, time: np.ndarray, theta_ref: np.n
 
 
 def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray,
-             touching: dict[str, dict[str, float]], dt: float) -> tuple[dict[str, dict[str, float]], np.ndarray]:
-    """The feet's contact sets for one substep and the chain's new rates under them."""
+             touching: dict[str, dict[str, float]], dt: float) -> tuple[dict[str, dict[str, float]], np.ndarray, dict]:
+    """The feet's contact sets for one substep, the chain's new rates under them and the floor's
+    normal force on each foot (N)."""
     now = (tuple(touching["r"]), tuple(touching["l"]))
     sets = [now] + [c for c in product(FOOT_SETS, FOOT_SETS) if (set(c[0]), set(c[1])) != (set(now[0]), set(now[1]))]
     # sticking first: a foot slides only where no set holds it still, and only while the other holds
@@ -199,18 +207,20 @@ def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray,
                 continue
             held = {leg: {end: touching[leg].get(end, here[point_rows(leg, end)[0]]) for end in ends}
                     for leg, ends in zip(LEGS, chosen)}
-            rate, pushed = _solve(a, b, jac, here, held, stick)
+            rate, pushed, normal = _solve(a, b, jac, here, held, stick)
             # a free point may not go further into the floor (0.1 µm: the solve's round-off)
             deeper = any(here[y] + dt * (jac[y] @ rate) < min(0.0, here[y]) - 1e-7
                          for leg in LEGS for end in ENDS if end not in held[leg]
                          for y in [point_rows(leg, end)[1]])
             if pushed and not deeper:
-                return held, rate
+                return held, rate, normal
     held = {leg: {end: touching[leg].get(end, here[point_rows(leg, end)[0]]) for end in ENDS} for leg in LEGS}
-    return held, _solve(a, b, jac, here, held, STICKING[0])[0]  # none consistent: every point holds
+    rate, _, normal = _solve(a, b, jac, here, held, STICKING[0])  # none consistent: every point holds
+    return held, rate, normal
 
 
-def _solve(a, b, jac, here, held: dict[str, dict[str, float]], stick: dict[str, bool]) -> tuple[np.ndarray, bool]:
+def _solve(a, b, jac, here, held: dict[str, dict[str, float]],
+           stick: dict[str, bool]) -> tuple[np.ndarray, bool, dict[str, float]]:
     """The new rates with the ``held`` points on the floor (each sticking foot's first point also
     held in x), and whether the floor pushes every one of them."""
     rows, rhs = [], []
@@ -227,7 +237,7 @@ def _solve(a, b, jac, here, held: dict[str, dict[str, float]], stick: dict[str, 
             rows.append(jac[x])
             rhs.append(-DEPTH_RATE * (here[x] - held[leg][first]))
     if not rows:
-        return np.linalg.solve(a, b), True
+        return np.linalg.solve(a, b), True, {leg: 0.0 for leg in LEGS}
     c = np.array(rows)
     r = len(rows)
     kkt = np.zeros((_NQ + r, _NQ + r))
@@ -237,4 +247,7 @@ def _solve(a, b, jac, here, held: dict[str, dict[str, float]], stick: dict[str, 
     except np.linalg.LinAlgError:  # the points' rows dependent (a foot's two points on one line of the chain)
         solution = np.linalg.lstsq(kkt, np.concatenate([b, rhs]), rcond=None)[0]
     # the floor's force on each touching point, up (the multipliers of its depth rows): it pushes
-    return solution[:_NQ], bool(np.all(solution[_NQ:_NQ + pushing] >= 0))
+    up = solution[_NQ:_NQ + pushing]
+    feet = [leg for leg in LEGS for _ in held[leg]]
+    normal = {leg: float(sum(f for f, on in zip(up, feet) if on == leg)) for leg in LEGS}
+    return solution[:_NQ], bool(np.all(up >= 0)), normal

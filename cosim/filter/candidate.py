@@ -322,15 +322,17 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
     m = chain_motion(s.body, pattern.time, run.joints, run.base, run.contact, s.scenario["evaluation"]["support_polygon"])
     detail.real_joints, detail.real_motion = run.joints, m
     result.min_sole_height_m = lowest_sole(s.body, m)
-    # the walk's one verdict (model.verdict): a foot on the floor turned past the limit from its
-    # planned pitch has tipped (before the chain falls out of its linearisation), one that slides
-    # has slipped; then the margin
-    touching = {f"contact_{leg}": (run.contact[leg] != SWING).astype(float) for leg in LEGS}
+    # the walk's one verdict (model.verdict, as the plant's foot_tilt): a foot carrying the robot
+    # (half the floor's push or more) turned past the limit from its planned pitch has tipped
+    # (before the chain falls out of its linearisation), one that slides has slipped; then the margin
+    total = sum(np.maximum(run.normal[leg], 0.0) for leg in LEGS)
+    carrying = {f"contact_{leg}": ((run.contact[leg] != SWING) & (run.normal[leg] >= 0.5 * total) & (total > 0))
+                .astype(float) for leg in LEGS}
     tilt = supporting_foot_tilt({f"foot_{leg}_theta": pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
-                                {**m, **touching}, pattern.time >= s.run_up)
+                                {**m, **carrying}, pattern.time >= s.run_up)
     result.max_tilt_rad, result.max_slip_m = tilt.max_rad, sole_slide(s.body, m, run.contact)
     if tilt.max_rad > TILT_LIMIT:
-        raise _Stop(Status.UNSTABLE_REAL, f"a foot of the chain on the floor tips {math.degrees(tilt.max_rad):.1f} deg at "
+        raise _Stop(Status.UNSTABLE_REAL, f"a loaded foot of the chain tips {math.degrees(tilt.max_rad):.1f} deg at "
                                           f"t = {tilt.time_s:.3f} s (limit {math.degrees(TILT_LIMIT):g} deg)")
     if run.left_at is not None:
         raise _Stop(Status.UNSTABLE_REAL, f"the chain falls at t = {run.left_at:.3f} s (a pitch or joint a radian from the "
