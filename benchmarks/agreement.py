@@ -303,7 +303,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     if any(screen.endswith("_chain") for screen, _ in screen_pairs(rows, models)):
         lines += ["", "## Where the chain and the co-simulation disagree", "",
                   "The fast path's chain (`filter.real_trajectory: chain`, flat feet only): the six actuators on one "
-                  "chain linearised about the pattern, standing on its flat foot, the other foot's heel and toe on "
+                  "chain, the whole robot free in the plane, linearised about the pattern, each foot's heel and toe on "
                   "the floor while the floor pushes them ([the judges](../judges.md#the-chain)). Its disagreements "
                   "with the full co-simulation, as above:", ""]
         lines += disagreement_table(rows, models, "chain")
