@@ -47,11 +47,12 @@ from .spec import PREVIEW_ROLES, ActuatorSpec
 
 CHAIN_STEP = 5e-4  # s: the chain's substep within a communication step (its margins converged: docs/judges.md, "The chain")
 # rad: a pitch or joint this far from the pattern's has left the chain's linearisation (the robot has
-# fallen: the verdict's tilt limit is a tenth of it)
+# fallen: the verdict's tilt limit is under a tenth of it)
 LEFT = 1.0
 DEPTH_RATE = 100.0  # 1/s: a touching point's depth (and slide) is driven back at this rate, over 10 ms
 ENDS = ("heel", "toe")
 FOOT_SETS = (("heel", "toe"), ("heel",), ("toe",), ())
+CONTACT_SETS = tuple(product(FOOT_SETS, FOOT_SETS))  # (right, left); each foot's ends in ENDS' order
 # which feet stick, in the order tried: both, then one sliding while the other holds
 STICKING = ({"r": True, "l": True}, {"r": True, "l": False}, {"r": False, "l": True})
 _CODE = {frozenset(("heel", "toe")): FLAT, frozenset(("heel",)): HEEL, frozenset(("toe",)): TOE, frozenset(): SWING}
@@ -198,8 +199,8 @@ def _contact(a: np.ndarray, b: np.ndarray, jac: np.ndarray, here: np.ndarray,
              touching: dict[str, dict[str, float]], dt: float) -> tuple[dict[str, dict[str, float]], np.ndarray, dict]:
     """The feet's contact sets for one substep, the chain's new rates under them and the floor's
     normal force on each foot (N)."""
-    now = (tuple(touching["r"]), tuple(touching["l"]))
-    sets = [now] + [c for c in product(FOOT_SETS, FOOT_SETS) if (set(c[0]), set(c[1])) != (set(now[0]), set(now[1]))]
+    now = (tuple(touching["r"]), tuple(touching["l"]))  # held in ENDS' order, as CONTACT_SETS are
+    sets = [now] + [c for c in CONTACT_SETS if c != now]
     # sticking first: a foot slides only where no set holds it still, and only while the other holds
     for stick in STICKING:
         for chosen in sets:

@@ -36,7 +36,7 @@ from ..model.chain import chain_motion, lowest_sole, sole_slide
 from ..model.energy import CURRENT, POWER, joint_energy
 from ..model.kinematics import UnreachableError
 from ..model.motion import SWING
-from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, margin_holds, margin_reason, supporting_foot_tilt, windowed_margin
+from ..model.verdict import SLIP_LIMIT, TILT_LIMIT, carrying, margin_holds, margin_reason, supporting_foot_tilt, windowed_margin
 from ..model.zmp import NonFiniteSample, second_derivative
 from ..model.real_motion import SOLE_TOLERANCE, real_motion_from_joints
 from ..model.setup import Setup, pattern_of, setup
@@ -325,11 +325,10 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
     # the walk's one verdict (model.verdict, as the plant's foot_tilt): a foot carrying the robot
     # (half the floor's push or more) turned past the limit from its planned pitch has tipped
     # (before the chain falls out of its linearisation), one that slides has slipped; then the margin
-    total = sum(np.maximum(run.normal[leg], 0.0) for leg in LEGS)
-    carrying = {f"contact_{leg}": ((run.contact[leg] != SWING) & (run.normal[leg] >= 0.5 * total) & (total > 0))
-                .astype(float) for leg in LEGS}
+    loaded = carrying({leg: run.contact[leg] != SWING for leg in LEGS}, run.normal)
     tilt = supporting_foot_tilt({f"foot_{leg}_theta": pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
-                                {**m, **carrying}, pattern.time >= s.run_up)
+                                {**m, **{f"contact_{leg}": loaded[leg].astype(float) for leg in LEGS}},
+                                pattern.time >= s.run_up)
     result.max_tilt_rad, result.max_slip_m = tilt.max_rad, sole_slide(s.body, m, run.contact)
     if tilt.max_rad > TILT_LIMIT:
         raise _Stop(Status.UNSTABLE_REAL, f"a loaded foot of the chain tips {math.degrees(tilt.max_rad):.1f} deg at "

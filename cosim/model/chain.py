@@ -41,10 +41,6 @@ COORDINATES = BASE + JOINTS
 POINTS = (("r", "heel"), ("r", "toe"), ("l", "heel"), ("l", "toe"))
 
 
-def other_leg(leg: str) -> str:
-    return "l" if leg == "r" else "r"
-
-
 def point_rows(leg: str, end: str) -> tuple[int, int]:
     """The x and y rows of one sole point."""
     i = POINTS.index((leg, end))
@@ -175,6 +171,13 @@ def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray
                           contact, polygon)
 
 
+def _sole_ends(body: BodyModel, motion: dict[str, np.ndarray], leg: str) -> tuple[np.ndarray, np.ndarray]:
+    """One foot's heel and toe (2, n) in a motion's trace columns."""
+    ankle = np.stack([motion[f"ankle_{leg}_x"], motion[f"ankle_{leg}_y"]])
+    pitch = motion[f"foot_{leg}_theta"]
+    return foot_point(ankle, pitch, heel_local(body)), foot_point(ankle, pitch, toe_local(body))
+
+
 def sole_slide(body: BodyModel, motion: dict[str, np.ndarray], contact: dict[str, np.ndarray]) -> float:
     """The farthest (m) any heel or toe slides over the floor while it touches it without a
     break (``contact``'s codes per foot), from where it touched."""
@@ -182,19 +185,15 @@ def sole_slide(body: BodyModel, motion: dict[str, np.ndarray], contact: dict[str
 
     worst = 0.0
     for leg in LEGS:
-        ankle = np.stack([motion[f"ankle_{leg}_x"], motion[f"ankle_{leg}_y"]])
-        for local, codes in ((heel_local(body), (FLAT, HEEL)), (toe_local(body), (FLAT, TOE))):
-            x = foot_point(ankle, motion[f"foot_{leg}_theta"], local)[0]
+        for end, codes in zip(_sole_ends(body, motion, leg), ((FLAT, HEEL), (FLAT, TOE))):
             on = np.isin(contact[leg], codes)
-            starts = np.flatnonzero(on & ~np.r_[False, on[:-1]])
-            for first in starts:
-                last = first + (np.argmin(on[first:]) if not on[first:].all() else len(on) - first)
-                worst = max(worst, float(np.max(np.abs(x[first:last] - x[first]))))
+            firsts = np.flatnonzero(on & ~np.r_[False, on[:-1]])
+            lasts = np.flatnonzero(on & ~np.r_[on[1:], False]) + 1
+            for first, last in zip(firsts, lasts):
+                worst = max(worst, float(np.max(np.abs(end[0, first:last] - end[0, first]))))
     return worst
 
 
 def lowest_sole(body: BodyModel, motion: dict[str, np.ndarray]) -> float:
     """The lowest height (m) any heel or toe of a motion's trace columns reaches."""
-    ends = [foot_point(np.stack([motion[f"ankle_{leg}_x"], motion[f"ankle_{leg}_y"]]), motion[f"foot_{leg}_theta"], local)[1]
-            for leg in LEGS for local in (heel_local(body), toe_local(body))]
-    return float(np.min(ends))
+    return float(min(np.min(end[1]) for leg in LEGS for end in _sole_ends(body, motion, leg)))

@@ -94,6 +94,17 @@ def windowed_margin(time: np.ndarray, zmp: np.ndarray, lo: np.ndarray, hi: np.nd
     return float(windowed[i]), float(tw[i])
 
 
+CARRYING = 0.5  # of the floor's normal force: a foot pushed this much or more carries the robot
+
+
+def carrying(touching: dict[str, np.ndarray], normal: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per leg and sample, whether the foot carries the robot: it touches the floor (``touching``)
+    and takes at least ``CARRYING`` of the floor's normal force (``normal``, N per leg).  A foot
+    landing, still lightly loaded, may slap down as it likes."""
+    total = sum(np.maximum(normal[leg], 0.0) for leg in LEGS)
+    return {leg: np.asarray(touching[leg], bool) & (normal[leg] >= CARRYING * total) & (total > 0) for leg in LEGS}
+
+
 def foot_tilt(table: dict, motion: dict) -> np.ndarray:
     """Per sample, the largest turn away from its planned pitch (rad) of a foot that carries the
     robot (at least half of the floor's normal force: a foot landing, still lightly loaded, may
@@ -101,10 +112,11 @@ def foot_tilt(table: dict, motion: dict) -> np.ndarray:
     with the trunk upright."""
     n = len(table["time"])
     planned = segment_orientations(np.zeros(n), {j: table[f"{j}_ref"] for j in JOINTS})
-    total = sum(np.maximum(table[f"contact_{leg}_fy"], 0.0) for leg in LEGS)
+    loaded = carrying({leg: motion[f"contact_{leg}"] > 0 for leg in LEGS},
+                      {leg: table[f"contact_{leg}_fy"] for leg in LEGS})
     tilt = np.zeros(n)
     for leg in LEGS:
-        on = (motion[f"contact_{leg}"] > 0) & (table[f"contact_{leg}_fy"] >= 0.5 * total) & (total > 0)
+        on = loaded[leg]
         turn = np.abs(motion[f"foot_{leg}_theta"] - planned[leg]["foot"])
         tilt = np.where(on, np.maximum(tilt, turn), tilt)
     return tilt
@@ -203,4 +215,4 @@ def walk_verdict(table: dict, motion: dict, completed: bool, failure: str, start
                        float(tilt.max()), float(slip.max()))
 
 
-__all__ = ["MIN_MARGIN", "SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "Tilt", "WalkVerdict", "margin_holds", "margin_reason", "supporting_foot_tilt", "walk_verdict", "windowed_margin"]
+__all__ = ["CARRYING", "MIN_MARGIN", "SLIP_LIMIT", "TILT_LIMIT", "WINDOW", "Tilt", "WalkVerdict", "carrying", "margin_holds", "margin_reason", "supporting_foot_tilt", "walk_verdict", "windowed_margin"]
