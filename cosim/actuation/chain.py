@@ -81,10 +81,7 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
     t_comm = np.arange(0.0, time[-1] + step / 2, step)
     substeps = max(1, int(np.ceil(step / CHAIN_STEP - 1e-9)))
     dt = step / substeps
-    t_sub = np.arange(0.0, t_comm[-1] + dt / 2, dt)
-    planned = np.stack([np.interp(t_sub, time, columns[c]) for c in COORDINATES])  # (9, n)
-    n = planned.shape[1]
-    m = chain_matrices(body, planned)
+    planned = np.stack([np.interp(t_comm, time, columns[c]) for c in COORDINATES])  # (9, n_comm)
     instances = [_instance(specs[j], sized.get(j, {}), step) for j in JOINTS]
     previews = [[r for r in specs[j].roles if r in PREVIEW_ROLES] for j in JOINTS]
     ahead = [_previews(specs[j], sized.get(j, {}), time, columns[j], sustained[j], t_comm) for j in JOINTS]
@@ -109,7 +106,7 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
         ref = np.stack([np.interp(t_comm, time, columns[j]) for j in JOINTS], axis=1)
         left_at = None
         for k in range(n_comm):
-            off = np.abs(z[2:] - planned[2:, min(k * substeps, n - 1)])  # the pitches' and joints' errors
+            off = np.abs(z[2:] - planned[2:, k])  # the pitches' and joints' errors
             if left_at is None and not (np.all(np.isfinite(z)) and np.all(off < LEFT)):
                 left_at = float(t_comm[k])  # fallen: the linear model no longer describes it
             if left_at is not None:  # the rest of the walk held at the last state it described
@@ -120,7 +117,10 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             out_z[k], out_w[k] = z, w
             for leg in LEGS:
                 out_code[leg][k] = _CODE[frozenset(touching[leg])]
-            points, z_k = chain_pose(body, z[:, None]).points[:, 0], z.copy()  # where the pose puts them
+            # the chain's matrices and its sole points at its own state, the step's start: taken about
+            # the pattern instead, they put a swing leg's error into the stance foot's lever
+            m, z_k = chain_matrices(body, z[:, None]), z.copy()
+            mass, stiffness, gravity, jac, points = m.mass[0], m.stiffness[0], m.gravity[0], m.jacobian[0], m.points[0]
             tau0, dq, dw = np.zeros(6), np.zeros(6), np.zeros(6)
             for c, inst in enumerate(instances):
                 nin = _n(specs[JOINTS[c]])
@@ -140,20 +140,17 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
             give = np.diag(np.concatenate([np.zeros(3), dq]))
             damp = np.diag(np.concatenate([np.zeros(3), dw]))
             for i in range(1, substeps + 1):
-                s = min(k * substeps + i, n - 1)  # the substep's end
-                p = s - 1                          # its start, where the chain's matrices are taken
-                here = points + m.jacobian[p] @ (z - z_k)
+                here = points + jac @ (z - z_k)
                 # the trapezoidal rule: A w⁺ = b (+ the contacts' forces), the forces at the substep's
                 # midpoint z + dt (w + w⁺)/4, linear in w⁺; second order, and it does not damp the
                 # chain's fast modes (a foot about its ankle) as implicit Euler's ω dt / 2 did
-                a = m.mass[p] / dt - dt / 4 * give - damp / 2 + dt / 4 * m.stiffness[p]
+                a = mass / dt - dt / 4 * give - damp / 2 + dt / 4 * stiffness
                 middle = z + dt / 4 * w
                 actuators = np.zeros(_NQ)
                 actuators[3:] = tau0 + drift * (i - 0.5) * dt + dq * (middle[3:] - q0) + dw * (w[3:] / 2 - w0)
-                b = (m.mass[p] @ w / dt + actuators - m.gravity[p]
-                     - m.stiffness[p] @ (middle - 0.5 * (planned[:, p] + planned[:, s])))
+                b = mass @ w / dt + actuators - gravity - stiffness @ (middle - z_k)
                 before = w
-                touching, w, normal = _contact(a, b, m.jacobian[p], here, touching, dt)
+                touching, w, normal = _contact(a, b, jac, here, touching, dt)
                 if i == 1:  # what the floor pushes each foot with, from the step's start
                     for leg in LEGS:
                         out_normal[leg][k] = normal[leg]

@@ -106,56 +106,76 @@ class ChainMatrices:
     stiffness: np.ndarray   # (n, 9, 9): gravity's, the Hessian of the potential energy
     gravity: np.ndarray     # (n, 9): the potential energy's gradient (what holds the pose still)
     jacobian: np.ndarray    # (n, 8, 9): of the sole points (POINTS)
+    points: np.ndarray      # (n, 8): the sole points themselves (POINTS)
 
 
-def _shifted(z: np.ndarray, moves: dict[int, float]) -> np.ndarray:
-    out = z.copy()
-    for i, d in moves.items():
-        out[i] = out[i] + d
-    return out
+def _moves(k: int) -> tuple[np.ndarray, dict]:
+    """Every move of chain_matrices' differences as the columns of one (k, m) array of offsets:
+    none (the pose itself), each turning coordinate by ±FIRST_STEP (positions' derivatives) and by
+    ±SECOND_STEP (the energy's gradient and its Hessian's diagonal), and each pair by (±, ±)
+    SECOND_STEP (its other terms); and where each kind of move sits among the columns."""
+    h, turning = SECOND_STEP, list(range(2, k))
+    moves: list[dict[int, float]] = [{}]
+    where = {"first": [], "second": [], "pairs": []}
+    for i in turning:
+        where["first"].append((len(moves), len(moves) + 1))
+        moves += [{i: FIRST_STEP}, {i: -FIRST_STEP}]
+    for i in turning:
+        where["second"].append((len(moves), len(moves) + 1))
+        moves += [{i: h}, {i: -h}]
+    for a in turning:
+        for b in range(a + 1, k):
+            where["pairs"].append((a, b, *range(len(moves), len(moves) + 4)))
+            moves += [{a: sa * h, b: sb * h} for sa, sb in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+    offsets = np.zeros((k, len(moves)))
+    for c, move in enumerate(moves):
+        for i, d in move.items():
+            offsets[i, c] = d
+    return offsets, where
+
+
+_OFFSETS, _WHERE = _moves(len(COORDINATES))
 
 
 def chain_matrices(body: BodyModel, z: np.ndarray) -> ChainMatrices:
-    """M, K_g, ∇V and the sole points' Jacobian at the coordinates ``z`` ((9, n)):
+    """M, K_g, ∇V, the sole points and their Jacobian at the coordinates ``z`` ((9, n)):
     M = Σ m Jᵥᵀ Jᵥ + I J_ωᵀ J_ω over the segments, from central differences of the kinematics in
     the base's pitch and the joints; the base's x and y move every point by themselves, and the
-    potential energy is linear in them."""
-    n = z.shape[1]
-    k = len(COORDINATES)
-    turning = range(2, k)  # the base's pitch and the joints
-    com = {s: np.zeros((n, 2, k)) for s in SEGMENT_NAMES}
-    turn = {s: np.zeros((n, k)) for s in SEGMENT_NAMES}
-    jacobian = np.zeros((n, 8, k))
-    gravity = np.zeros((n, k))
-    for s in SEGMENT_NAMES:
-        com[s][:, 0, 0] = com[s][:, 1, 1] = 1.0
-    jacobian[:, 0::2, 0] = jacobian[:, 1::2, 1] = 1.0
-    gravity[:, 1] = GRAVITY * sum(body.segments[s].mass for s in SEGMENT_NAMES)
-    energy = (lambda moves: potential_energy(body, chain_pose(body, _shifted(z, moves))))
+    potential energy is linear in them.  Every shifted pose is taken in one vectorised call (the
+    chain asks for one sample at each communication step: its cost is the call's, not the moves')."""
+    n, k = z.shape[1], len(COORDINATES)
+    m = _OFFSETS.shape[1]
+    # column c * n + j: move c of sample j
+    pose = chain_pose(body, (z[:, None, :] + _OFFSETS[:, :, None]).reshape(k, m * n))
+    segments = [body.segments[s] for s in SEGMENT_NAMES]
+    masses = np.array([s.mass for s in segments])
+    inertias = np.array([s.inertia for s in segments])
+    energy = potential_energy(body, pose).reshape(m, n)
+    positions = np.stack([pose.positions[s] for s in SEGMENT_NAMES]).reshape(len(segments), 2, m, n)
+    angles = np.stack([pose.orientations[s] for s in SEGMENT_NAMES]).reshape(len(segments), m, n)
+    points = pose.points.reshape(8, m, n)
+    plus, minus = (np.array([w[0] for w in _WHERE["first"]]), np.array([w[1] for w in _WHERE["first"]]))
     h = SECOND_STEP
-    level = energy({})
-    side = {i: (energy({i: h}), energy({i: -h})) for i in turning}  # the gradient and the Hessian's diagonal
-    for i in turning:
-        plus, minus = chain_pose(body, _shifted(z, {i: FIRST_STEP})), chain_pose(body, _shifted(z, {i: -FIRST_STEP}))
-        for s in SEGMENT_NAMES:
-            com[s][:, :, i] = ((plus.positions[s] - minus.positions[s]) / (2 * FIRST_STEP)).T
-            turn[s][:, i] = (plus.orientations[s] - minus.orientations[s]) / (2 * FIRST_STEP)
-        jacobian[:, :, i] = ((plus.points - minus.points) / (2 * FIRST_STEP)).T
-        gravity[:, i] = (side[i][0] - side[i][1]) / (2 * h)
-    mass = np.zeros((n, k, k))
-    for s in SEGMENT_NAMES:
-        seg = body.segments[s]
-        mass += seg.mass * np.einsum("nki,nkj->nij", com[s], com[s]) + seg.inertia * np.einsum("ni,nj->nij", turn[s], turn[s])
+    # (n, ..., 9): the derivatives in every coordinate; the base's x and y move every point by themselves
+    com = np.zeros((n, len(segments), 2, k))
+    com[:, :, 0, 0] = com[:, :, 1, 1] = 1.0
+    com[..., 2:] = np.moveaxis((positions[:, :, plus] - positions[:, :, minus]) / (2 * FIRST_STEP), 3, 0)
+    turn = np.zeros((n, len(segments), k))
+    turn[..., 2:] = np.moveaxis((angles[:, plus] - angles[:, minus]) / (2 * FIRST_STEP), 2, 0)
+    jacobian = np.zeros((n, 8, k))
+    jacobian[:, 0::2, 0] = jacobian[:, 1::2, 1] = 1.0
+    jacobian[..., 2:] = np.moveaxis((points[:, plus] - points[:, minus]) / (2 * FIRST_STEP), 2, 0)
+    up, down_ = (np.array([w[0] for w in _WHERE["second"]]), np.array([w[1] for w in _WHERE["second"]]))
+    gravity = np.zeros((n, k))
+    gravity[:, 1] = GRAVITY * masses.sum()
+    gravity[:, 2:] = ((energy[up] - energy[down_]) / (2 * h)).T
+    mass = (np.einsum("s,nski,nskj->nij", masses, com, com) + np.einsum("s,nsi,nsj->nij", inertias, turn, turn))
     stiffness = np.zeros((n, k, k))
-    for a in turning:
-        for b in range(a, k):
-            if a == b:
-                value = (side[a][0] - 2 * level + side[a][1]) / h**2
-            else:
-                value = (energy({a: h, b: h}) - energy({a: h, b: -h}) - energy({a: -h, b: h})
-                         + energy({a: -h, b: -h})) / (4 * h * h)
-            stiffness[:, a, b] = stiffness[:, b, a] = value
-    return ChainMatrices(mass, stiffness, gravity, jacobian)
+    diagonal = ((energy[up] - 2 * energy[0] + energy[down_]) / h**2).T
+    stiffness[:, range(2, k), range(2, k)] = diagonal
+    for a, b, pp, pm, mp, mm in _WHERE["pairs"]:
+        stiffness[:, a, b] = stiffness[:, b, a] = (energy[pp] - energy[pm] - energy[mp] + energy[mm]) / (4 * h * h)
+    return ChainMatrices(mass, stiffness, gravity, jacobian, points[:, 0].T)
 
 
 def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray], base: np.ndarray,
