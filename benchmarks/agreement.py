@@ -157,7 +157,8 @@ def judge_actuators(gait: tuple, xed: float, xsd: float, cycles: float, models: 
             start = time.perf_counter()
             if mode == "chain" and gait[3] != "flat":
                 continue  # the chain stands on flat feet only (filter.real_trajectory: chain)
-            extra = [f"filter.real_trajectory={mode}"] if mode in ("plant", "chain") else []
+            # fast: one joint at a time (filter.real_trajectory: standalone, which auto is off flat feet)
+            extra = [f"filter.real_trajectory={'standalone' if mode == 'fast' else mode}"]
             sc = load(ROOT / "scenarios" / f"{MODELS[model]}.yaml", over + extra)
             r = evaluate_candidate(absolute_fmus(sc.data), sc.source, xed, xsd)
             rows.append(dict(key, judge=f"{model}_{mode}", stable=r.status.value == "stable", margin_m=r.margin_real_m,
@@ -255,6 +256,14 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
               f"{int((plan.status == 'unreachable').sum())} unreachable and {int(plan.stable.sum())} stable in their "
               "plan.", "",
               *confusion_table(rows, models)]
+    stable_plans = plan[plan.stable.astype(bool)]
+    flat = int((stable_plans.feet == "flat").sum())
+    lines += ["", "The screens: `MODEL_fast` is the fast path one joint at a time (`filter.real_trajectory: "
+              "standalone`), `MODEL_chain` its chain (`chain`, flat feet only). The default, `auto`, is the chain "
+              "on flat feet for these three models (each joint runs its own joint-interface FMU) and one joint at a "
+              f"time otherwise: {flat} of the {len(stable_plans)} planned-stable candidates here are on flat feet, so "
+              f"on {'all of them' if flat == len(stable_plans) else f'those {flat}'} the default fast path's verdicts "
+              "are the `_chain` rows."]
     cost = rows.groupby("judge")["seconds"].agg(["count", "sum"])
     lines += ["", "What each judge cost here (the journal's `seconds` summed over the candidates it judged, each "
               "from the scenario to its verdict; the machine's two workers at once): " +
@@ -303,7 +312,7 @@ def page(rows: pd.DataFrame, command: str, matrix: dict, resolution_steps: int, 
     if any(screen.endswith("_chain") for screen, _ in screen_pairs(rows, models)):
         lines += ["", "## Where the chain and the co-simulation disagree", "",
                   "The fast path's chain (`filter.real_trajectory: chain`, flat feet only): the six actuators on one "
-                  "chain, the whole robot free in the plane, linearised about the pattern, each foot's heel and toe on "
+                  "chain, the whole robot free in the plane, linearised about its own state, each foot's heel and toe on "
                   "the floor while the floor pushes them ([the judges](../judges.md#the-chain)). Its disagreements "
                   "with the full co-simulation, as above:", ""]
         lines += disagreement_table(rows, models, "chain")

@@ -53,7 +53,8 @@ def measure(tc: float, dsf: float, xed: float, xsd: float) -> dict:
     from cosim.pipeline import run_simulation
     from cosim.scenario import load
 
-    sc = load(ROOT / "scenarios" / "paper_dc.yaml", gait_overrides(tc, 0.06, dsf, "flat", 2))
+    sc = load(ROOT / "scenarios" / "paper_dc.yaml", gait_overrides(tc, 0.06, dsf, "flat", 2) +
+              ["filter.real_trajectory=standalone"])  # the fast path one joint at a time; the chain below
     s = setup(sc)
     pattern = pattern_of(s, xed, xsd)
     with tempfile.TemporaryDirectory(prefix="cosim-rock-") as tmp:

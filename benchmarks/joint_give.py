@@ -76,7 +76,8 @@ def main(argv=None) -> None:
     from cosim.scenario import load
 
     yaml = ROOT / "scenarios" / f"{MODELS[args.model]}.yaml"
-    over = gait_overrides(args.tc, args.ds, args.dsf, args.feet, 2)
+    # the fast path one joint at a time (filter.real_trajectory: standalone), with each of the two models
+    over = gait_overrides(args.tc, args.ds, args.dsf, args.feet, 2) + ["filter.real_trajectory=standalone"]
     standalone = [f"actuators.{j}.standalone_fmu={ROOT / SIBLING[args.model]}" for j in JOINTS]
     runs = {"standalone": fast_run(load(yaml, over + standalone), args.xed, args.xsd),
             "joint FMU": fast_run(load(yaml, over), args.xed, args.xsd)}

@@ -156,3 +156,28 @@ def test_the_chains_margin_keeps_its_value_at_half_its_substep(monkeypatch):
         monkeypatch.setattr(chain, "CHAIN_STEP", substep)
         margins.append(evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.0, 0.0).margin_real_m)
     assert abs(margins[1] - margins[0]) < 0.125e-3, margins
+
+
+def test_auto_takes_the_chain_only_on_flat_feet_with_joint_interface_fmus():
+    # filter.real_trajectory: auto is the fast path measured to agree with the co-simulation: the
+    # chain on flat feet where every joint runs its own joint-interface FMU, one joint at a time on
+    # rolling feet and for a joint with a standalone model (the SMA joints' siblings)
+    from helpers import DC_WALK
+    from cosim.filter import absolute_fmus
+    from cosim.filter.candidate import context_for
+    from cosim.scenario import load
+
+    def judge(name, overrides):
+        sc = load(ROOT / "scenarios" / f"{name}.yaml", overrides)
+        return context_for(absolute_fmus(sc.data), sc.source).real_trajectory
+
+    assert load(ROOT / "scenarios" / "paper_dc.yaml").data["filter"]["real_trajectory"] == "auto"
+    assert judge("paper_dc", DC_WALK) == "chain"
+    assert judge("paper_dc", []) == "standalone"  # the paper's rolling feet
+    assert judge("flat", []) == "chain"  # the delay on flat feet
+    assert judge("sma_walker", []) == "standalone"  # flat feet, SMA worm joints with their siblings
+    assert judge("paper_dc", DC_WALK + ["filter.real_trajectory=standalone"]) == "standalone"
+    assert judge("paper_dc", ["filter.real_trajectory=plant"]) == "plant"
+    # a named standalone model on a flat-footed gait keeps the one-joint path
+    named = [f"actuators.{j}.standalone_fmu={ROOT / 'fmus' / 'TransportDelayStandalone.fmu'}" for j in JOINTS]
+    assert judge("flat", named) == "standalone"

@@ -206,16 +206,18 @@ def test_dask_local_cluster_gives_exactly_the_pools_results(coarse_rows):
     assert json.dumps(a) == json.dumps(b)
 
 
-def test_any_actuator_fmu_takes_part_in_the_filter():
+@pytest.mark.parametrize("judge", ["standalone", "chain"])
+def test_any_actuator_fmu_takes_part_in_the_filter(judge):
     rows = {}
     for name, fmu in (("dc", "fmus/DCMotorJoint.fmu"), ("lag", "fmus/FirstOrderLagJoint.fmu")):
-        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + FROM_REST)
+        scenario = load(PAPER, [f"actuators.{j}.fmu={fmu}" for j in JOINTS] + FROM_REST +
+                        [f"filter.real_trajectory={judge}"])
         rows[name] = evaluate_candidate(absolute_fmus(scenario.data), scenario.source, FROM_REST_XED, FROM_REST_XSD)
-    for row in rows.values():
-        assert row.status in ("stable", "unstable_real") and np.isfinite(row.margin_real_m)
+    for row in rows.values():  # judged by its real motion (its lowest sole is the first thing read)
+        assert row.status in ("stable", "unstable_real") and np.isfinite(row.min_sole_height_m), row.reason
     assert math.isnan(rows["dc"].response_time_s["knee_r"])       # a motor has no wire to size
     assert rows["lag"].response_time_s["knee_r"] > 0.5              # the lag is Eq 17 of the sized wire
-    assert rows["dc"].margin_real_m != rows["lag"].margin_real_m
+    assert rows["dc"].min_sole_height_m != rows["lag"].min_sole_height_m  # each FMU's own real motion
 
 
 def test_a_bad_actuator_mapping_stops_the_sweep_before_it_starts(tmp_path):

@@ -26,11 +26,12 @@ DC = ROOT / "scenarios" / "paper_dc.yaml"
 GRID = [a for o in [*DC_WALK[:5], "gait.step_length=0.10", "filter.resolution=0.0166666667"] for a in ("--set", o)]
 CANDIDATES, REACHING = 9, 4
 
+# the flat-footed DC walk's fast path is the chain (filter.real_trajectory: auto), its FMU instances "chain"
 EXPECTED = {  # mode -> (status, words of the reason)
-    "abort": ("fmu_crash", ["died (SIGABRT)", "instance real", "last call doStep at t = "]),
-    "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance real", "last call doStep at t = "]),
-    "hang": ("fmu_timeout", ["no result after 10 s", "instance real", "last call doStep at t = "]),
-    "nan": ("fmu_error", ["joint angle of knee_r is not finite (nan)"]),
+    "abort": ("fmu_crash", ["died (SIGABRT)", "instance chain", "last call doStep at t = "]),
+    "segfault": ("fmu_crash", ["died (SIGSEGV)", "instance chain", "last call doStep at t = "]),
+    "hang": ("fmu_timeout", ["no result after 10 s", "instance chain", "last call doStep at t = "]),
+    "nan": ("fmu_error", ["(instance chain): the torque of knee_r or its derivative is not finite (nan)"]),
     "instantiate": ("fmu_error", ["instantiation failed", "instantiation refused"]),
     "step_error": ("fmu_error", ["the step failed", "doStep fails"]),
 }

@@ -164,15 +164,21 @@ def test_the_walk_from_rest_the_plans_own_joints_give_the_plan_back():
 
 
 def test_flat_feet_the_delayed_chain_stays_on_the_floor_where_the_plant_walks(flat_walk, tmp_path):
-    """The paper's delay on flat feet: the fast path's rebuilt chain keeps every sole within 1 mm of
-    the floor (it put one 38 mm under when it took the front heel for the rear foot's), and the
-    full co-simulation walks the same pattern to its end."""
+    """The paper's delay on flat feet: the fast path keeps every sole within 1 mm of the floor, its
+    default (the chain) and one joint at a time (whose rebuilt chain put one 38 mm under when it
+    took the front heel for the rear foot's), and the full co-simulation walks the same pattern to
+    its end."""
     from cosim.pipeline import run_simulation
     from cosim.filter import absolute_fmus, evaluate_candidate
+    from cosim.filter.candidate import context_for
 
     s, pattern = flat_walk
-    fast = evaluate_candidate(absolute_fmus(s.scenario.data), s.scenario.source, 0.01, 0.01)
-    assert fast.min_sole_height_m >= -1e-3, fast
+    for judge in ("auto", "standalone"):
+        sc = load(ROOT / "scenarios" / "flat.yaml", [f"filter.real_trajectory={judge}"])
+        assert context_for(absolute_fmus(sc.data), sc.source).real_trajectory == \
+            ("chain" if judge == "auto" else "standalone")
+        fast = evaluate_candidate(absolute_fmus(sc.data), sc.source, 0.01, 0.01)
+        assert fast.min_sole_height_m >= -1e-3, (judge, fast)
     sim = run_simulation(load(ROOT / "scenarios" / "flat.yaml", ["plant.gif=false"]), tmp_path, 0.01, 0.01, frames=False)
     assert sim.run.result.completed and sim.summary["simulation"]["walked_distance_m"] > \
         0.9 * sim.summary["simulation"]["planned_distance_m"]
@@ -181,10 +187,11 @@ def test_flat_feet_the_delayed_chain_stays_on_the_floor_where_the_plant_walks(fl
 # ---------------------------------------------------------------- contact band, resting, kinks
 
 def _agreement_gait(model: str, tc: float, dsf: float = 0.2, extra=()):
-    """One of benchmarks/agreement.py's gaits: flat feet, 6 cm steps, 2 steps from rest."""
+    """One of benchmarks/agreement.py's gaits: flat feet, 6 cm steps, 2 steps from rest; the fast
+    path one joint at a time (its construction is what these tests are about)."""
     return load(ROOT / "scenarios" / f"paper_{model}.yaml",
                 [f"gait.cycle_time={tc}", "gait.step_length=0.06", f"gait.double_support_fraction={dsf}",
-                 "gait.feet=flat", "gait.cycles=2", "plant.gif=false", *extra])
+                 "gait.feet=flat", "gait.cycles=2", "plant.gif=false", "filter.real_trajectory=standalone", *extra])
 
 
 def _fast(scenario, xed, xsd):

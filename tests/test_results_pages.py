@@ -88,7 +88,8 @@ def test_the_joint_give_page_gives_the_fast_paths_verdict_both_ways():
     command = re.search(r"`python benchmarks/joint_give.py ([^`]*)`", page).group(1).split()
     a = dict(zip(command[::2], command[1::2]))
     yaml = ROOT / "scenarios" / f"{MODELS[a['--model']]}.yaml"
-    over = gait_overrides(float(a["--tc"]), float(a["--ds"]), float(a["--dsf"]), a["--feet"], 2)
+    over = gait_overrides(float(a["--tc"]), float(a["--ds"]), float(a["--dsf"]), a["--feet"], 2) + \
+        ["filter.real_trajectory=standalone"]  # the page's fast path: one joint at a time, as joint_give runs it
     standalone = [f"actuators.{j}.standalone_fmu={ROOT / joint_give.SIBLING[a['--model']]}" for j in JOINTS]
     by_run = {r[0]: r for r in rows(ROOT / "docs" / "results" / "joint_give.md")}
     for name, extra in (("standalone", standalone), ("joint FMU", [])):

@@ -13,10 +13,13 @@ system).  (Implicit Euler there left the chain's margins dependent on the subste
 docs/judges.md, "The chain".)
 
 **Loads.** The chain moves under its actuators, gravity and the floor alone; the floor's forces
-are the contact's own (the KKT multipliers).  (Linearised as errors about the pattern, with the
+are the contact's own (the KKT multipliers).  The chain's matrices, gravity and sole points are
+its own state's, taken afresh at each communication step.  (Linearised as errors about the pattern, with the
 sizing's sustained torques and the floor forces they imply as the reference, the chain had
 carried whatever those torques differ from its own dynamics of the pattern as a load; smoothed
-over each contact change, they lifted the rear foot early: docs/judges.md, "The chain".)
+over each contact change, they lifted the rear foot early; and with the matrices taken about the
+pattern, its base on a swing foot, a lagging swing leg's error went into the stance foot's lever
+and tipped the robot over a toe that the plant's robot stood on: docs/judges.md, "The chain".)
 
 **Contact.** Each foot's heel and toe are unilateral points: a point at or under the floor
 touches it, held where it touched (it does not slide while the foot's other point holds; a foot
@@ -26,8 +29,7 @@ sixteen (both, heel, toe or none, per foot): the one the feet are in first, then
 first in which every touching point is pushed and no free point goes further into the floor.  A
 point's depth is driven back to the floor at ``DEPTH_RATE`` (a Baumgarte term).  The points are
 taken from the chain's pose at each communication point and carried through its substeps by
-their Jacobian (the linearisation about the pattern alone is second order off, tens of
-micrometres at a slow walk's errors).
+their Jacobian there.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from itertools import product
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..fmi.instance import FmuInstance
+from ..fmi.instance import FmuInstance, FmuRunError
 from ..model.body import JOINTS, LEGS
 from ..model.chain import BASE, COORDINATES, chain_matrices, chain_pose, point_rows
 from ..model.motion import FLAT, HEEL, SWING, TOE
@@ -46,8 +48,8 @@ from .real import SUBSTEP, warmup_seconds
 from .spec import PREVIEW_ROLES, ActuatorSpec
 
 CHAIN_STEP = 5e-4  # s: the chain's substep within a communication step (its margins converged: docs/judges.md, "The chain")
-# rad: a pitch or joint this far from the pattern's has left the chain's linearisation (the robot has
-# fallen: the verdict's tilt limit is under a tenth of it)
+# rad: a pitch or joint this far from the pattern's has fallen (the verdict's tilt limit is under a
+# tenth of it)
 LEFT = 1.0
 DEPTH_RATE = 100.0  # 1/s: a touching point's depth (and slide) is driven back at this rate, over 10 ms
 ENDS = ("heel", "toe")
@@ -69,7 +71,7 @@ class ChainRun:
     torque: dict[str, np.ndarray]   # N m: each actuator's torque
     rate: dict[str, np.ndarray]     # rad/s: each joint's rate
     normal: dict[str, np.ndarray]   # N: the floor's normal force on each foot (its contact's multipliers)
-    left_at: float | None           # s: where the chain left its linearisation (fallen: see chain_run), or None
+    left_at: float | None           # s: where the chain fell (a radian from the pattern: LEFT), or None
 
 
 def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, float]], time: np.ndarray,
@@ -131,12 +133,14 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                 tau0[c] = float(inst.outputs()[0])
                 dq[c] = inst.derivative(0, 1)
                 dw[c] = inst.derivative(0, 2) if nin == 3 else 0.0
+                _finite(specs[JOINTS[c]], (tau0[c], dq[c], dw[c]), float(t_comm[k]))
             out_tau[k] = tau0
             q0, w0 = z[3:].copy(), w[3:].copy()
             drift = np.zeros(6)
             for c, inst in enumerate(instances):
                 inst.step(step, push_inputs=False)
                 drift[c] = (inst.output(0) - tau0[c]) / step  # the FMU stepped first: its states' share
+                _finite(specs[JOINTS[c]], (drift[c],), float(t_comm[k] + step))
             give = np.diag(np.concatenate([np.zeros(3), dq]))
             damp = np.diag(np.concatenate([np.zeros(3), dw]))
             for i in range(1, substeps + 1):
@@ -166,6 +170,14 @@ def chain_run(body, specs: dict[str, ActuatorSpec], sized: dict[str, dict[str, f
                     {j: np.interp(time, t_comm, out_tau[:, c]) for c, j in enumerate(JOINTS)},
                     {j: np.interp(time, t_comm, out_w[:, 3 + c]) for c, j in enumerate(JOINTS)},
                     {leg: out_normal[leg][k] for leg in LEGS}, left_at)
+
+
+def _finite(spec: ActuatorSpec, values: tuple[float, ...], t: float) -> None:
+    """A NaN or an infinity from an FMU is that FMU's error, named, not a chain that falls."""
+    bad = [v for v in values if not np.isfinite(v)]
+    if bad:
+        raise FmuRunError(f"{spec.fmu} (instance chain): the torque of {spec.joint} or its derivative is not "
+                          f"finite ({bad[0]}) at t = {t:.6g} s")
 
 
 def _n(spec: ActuatorSpec) -> int:

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from ..errors import UserError
+from ..filter.candidate import JUDGES
 from ..filter import FAILED_EXIT, TOO_FAST_EXIT, run_filter, speed_limit
 
 HOLD_ENV = "COSIM_HOLD_SWEEP"
@@ -53,6 +54,7 @@ def main(args, scenario_loader) -> int:
         return TOO_FAST_EXIT
     b = summary["best"]
     print(f"best: xed = {b['xed_m'] * 100:.1f} cm, xsd = {b['xsd_m'] * 100:.1f} cm, min ZMP margin "
-          f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real ({counts}); "
+          f"{b['margin_planned_m'] * 1000:.2f} mm planned, {b['margin_real_m'] * 1000:.2f} mm real "
+          f"(judged by the {JUDGES[summary['real_trajectory']]}; {counts}); "
           f"outputs in {args.out}")
     return 0

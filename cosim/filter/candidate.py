@@ -166,6 +166,25 @@ class Context:
 
     setup: Setup
     specs: dict[str, ActuatorSpec]
+    real_trajectory: str  # the judge of the real motion: standalone, chain or plant (auto resolved)
+
+
+# how each judge of the real motion is named to a user
+JUDGES = {"standalone": "fast path, one joint at a time", "chain": "fast path's chain", "plant": "full co-simulation"}
+
+
+def resolve_real_trajectory(choice: str, feet: str, specs: dict[str, ActuatorSpec]) -> str:
+    """``filter.real_trajectory``'s judge; ``auto`` is the fast path measured to agree with the
+    co-simulation: the chain on flat feet where every joint runs its own joint-interface FMU (the
+    delay, the lag, the DC motors: there it agrees with the co-simulation where one joint at a
+    time does not on the DC motors, docs/judges.md, "The chain"), one joint at a time otherwise (rolling feet, which the chain
+    does not stand on; a joint with a standalone model, as the SMA joints' siblings, whose own
+    quasi-static equations are that joint's fast path and have not been measured on the chain)."""
+    if choice != "auto":
+        return choice
+    if feet == "flat" and all(spec.standalone is None for spec in specs.values()):
+        return "chain"
+    return "standalone"
 
 
 _CONTEXTS: dict[str, Context] = {}
@@ -176,7 +195,9 @@ def context_for(data: dict, source: str) -> Context:
     if key not in _CONTEXTS:
         _CONTEXTS.clear()
         scenario = Scenario(data=data, source=source)
-        _CONTEXTS[key] = Context(setup(scenario), actuator_specs(scenario["actuators"]))
+        specs = actuator_specs(scenario["actuators"])
+        judge = resolve_real_trajectory(scenario["filter"]["real_trajectory"], scenario["gait"]["feet"], specs)
+        _CONTEXTS[key] = Context(setup(scenario), specs, judge)
     return _CONTEXTS[key]
 
 
@@ -217,7 +238,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
                result: CandidateResult) -> None:
     s = ctx.setup
     f = s.scenario["filter"]
-    if f["real_trajectory"] == "plant":  # the pipeline's one co-simulation, as `cosim simulate` runs it
+    if ctx.real_trajectory == "plant":  # the pipeline's one co-simulation, as `cosim simulate` runs it
         with tempfile.TemporaryDirectory(prefix="cosim-cand-") as tmp:
             sim = cosimulate(s, pattern, ctx.specs, Path(tmp), parameters, table)
         run = sim.run
@@ -240,7 +261,7 @@ def real_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: Can
         if not sim.verdict.stable:
             raise _Stop(Status.UNSTABLE_REAL, sim.verdict.reason)
         return
-    if f["real_trajectory"] == "chain":
+    if ctx.real_trajectory == "chain":
         _chain_stage(ctx, pattern, table, parameters, detail, result)
         return
     inertia = eq12_inertia(s.body)
@@ -324,7 +345,7 @@ def _chain_stage(ctx: Context, pattern, table: dict, parameters: dict, detail: C
     result.min_sole_height_m = lowest_sole(s.body, m)
     # the walk's one verdict (model.verdict, as the plant's foot_tilt): a foot carrying the robot
     # (half the floor's push or more) turned past the limit from its planned pitch has tipped
-    # (before the chain falls out of its linearisation), one that slides has slipped; then the margin
+    # (before the chain falls), one that slides has slipped; then the margin
     loaded = carrying({leg: run.contact[leg] != SWING for leg in LEGS}, run.normal)
     tilt = supporting_foot_tilt({f"foot_{leg}_theta": pattern.columns[f"foot_{leg}_theta"] for leg in LEGS},
                                 {**m, **{f"contact_{leg}": loaded[leg].astype(float) for leg in LEGS}},
@@ -387,7 +408,7 @@ def _evaluate(ctx: Context, result: CandidateResult) -> CandidateDetail:
     s = ctx.setup
     with clock("pattern_s"):
         pattern = pattern_stage(s, result)
-    if s.scenario["filter"]["real_trajectory"] == "plant" and not sizes_wires(s.scenario["actuation"], ctx.specs):
+    if ctx.real_trajectory == "plant" and not sizes_wires(s.scenario["actuation"], ctx.specs):
         # nothing to size and no wire drive to preview the torque: the co-simulation is the first
         # run, as `cosim simulate` runs it, and its own torques are the joints' (real_stage)
         detail = CandidateDetail(pattern=pattern, torques=None, sizing={})

@@ -50,8 +50,9 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.FMU_CRASH, Status.FMU_TIMEOUT, Status.ERROR))
     verdict = "ok" if best else ("failed" if failed and not sum(counts[s.value] for s in (Status.UNSTABLE_REAL,
                                                                                           Status.FALLEN)) else "too_fast")
+    judge = context_for(absolute_fmus(scenario.data), scenario.source).real_trajectory
     summary = {"scenario": scenario.data, "provenance": provenance(scenario.data), "candidates": len(results),
-               "counts": counts, "cpu_time_s": timing,
+               "real_trajectory": judge, "counts": counts, "cpu_time_s": timing,
                "verdict": verdict, "best": None}
     if best is None:
         if verdict == "failed":

@@ -1,4 +1,4 @@
-"""The biped as one chain on the floor, linearised about a pattern: the fast path's coupled model
+"""The biped as one chain on the floor, linearised about its own state: the fast path's coupled model
 of the real motion (``filter.real_trajectory: chain``; its stepping is ``actuation/chain.py``).
 
 Eq 12 gives each joint its own inertia I_e and loads it with the torque the pattern needs there.
@@ -6,9 +6,10 @@ On a chain the joints are not alone: a stance ankle that gives turns the whole b
 it moves the knee's and the hip's loads too, and in double support both feet on the floor close
 the chain.  Here the chain is the whole robot, free in the plane: its coordinates z are the
 right foot's pose (its ankle's x and y and its pitch: the *base*, a coordinate like any other,
-on the floor or in the air) and the six joint angles.  Eq 12 becomes, near the pattern's z_p,
+on the floor or in the air) and the six joint angles.  Eq 12 becomes, near a state z_k (the
+chain's own, at each communication step: ``actuation/chain.py``),
 
-    M(z_p) z̈ = Bᵀ τ_actuators − ∇V(z_p) − K_g(z_p) (z − z_p) + Jᵀ f
+    M(z_k) z̈ = Bᵀ τ_actuators − ∇V(z_k) − K_g(z_k) (z − z_k) + Jᵀ f
 
 M is the mass matrix of the seven segments in z, ∇V gravity's generalised force (the gradient of
 the potential energy), K_g its Hessian (gravity's stiffness: negative for a body that topples),
