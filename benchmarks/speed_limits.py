@@ -112,7 +112,21 @@ def table(rows: list[dict]) -> list[str]:
     return out
 
 
+def judge_of(name: str) -> str:
+    """The fast path's judge of a case's real motion (``filter.real_trajectory: auto`` resolved)."""
+    from cosim.filter import absolute_fmus
+    from cosim.filter.candidate import JUDGES, context_for
+    from cosim.scenario import load
+
+    scenario, overrides = CASES[name]
+    sc = load(ROOT / "scenarios" / f"{scenario}.yaml", overrides)
+    return JUDGES[context_for(absolute_fmus(sc.data), sc.source).real_trajectory]
+
+
 def page(rows: list[dict], commit: str) -> str:
+    judges = {}
+    for r in rows:
+        judges.setdefault(judge_of(r["name"]), []).append(r["name"])
     lines = ["# The speed limit of each actuator model at one gait", "",
              provenance_line("python benchmarks/speed_limits.py", ("commits " if "," in commit else "commit ") + commit), "",
              "`cosim speed-limit` bisects the cycle time between 3 s and the scenario's 12 s to within 0.5 s, "
@@ -121,7 +135,8 @@ def page(rows: list[dict], commit: str) -> str:
              "20 % double support, 2.5 steps from rest): the SMA walker's own stiff SMA joint "
              "(`scenarios/sma_walker.yaml`), the paper's bias-spring SMA joint at the paper's actuation settings "
              "(as on [the two SMA joints' page](sma_joints.md)), and the paper's delay and lag models with that "
-             "gait set on them. "
+             "gait set on them. The fast path's judge of the real motion is its default (`filter.real_trajectory: "
+             "auto`): " + "; ".join(f"the {j} for {', '.join(names)}" for j, names in judges.items()) + ". "
              "The fast path is a screen: a speed limit it finds is worth what its verdicts are, and [the judges "
              "against each other](agreement.md) gives, per model, the walks it passes that the full co-simulation "
              "rejects; the full co-simulation's verdict on each limit's best candidate is its own column "
