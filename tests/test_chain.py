@@ -181,3 +181,41 @@ def test_auto_takes_the_chain_only_on_flat_feet_with_joint_interface_fmus():
     # a named standalone model on a flat-footed gait keeps the one-joint path
     named = [f"actuators.{j}.standalone_fmu={ROOT / 'fmus' / 'TransportDelayStandalone.fmu'}" for j in JOINTS]
     assert judge("flat", named) == "standalone"
+
+
+def test_the_chain_mirrored_walks_the_same_walk():
+    # an invariance: the same walk with its legs swapped (the left foot leading, so the chain's base,
+    # the right foot, is now the other one in every phase) is the same walk mirrored.  Its contact
+    # choices are made in a fixed order (the right foot's first), so a change of contact may fall a
+    # substep apart: the joints within a milliradian (their errors from the pattern are 10 to 20),
+    # the margin within half the margin rule.  (Taken about the pattern, the chain's matrices had
+    # put a swing leg's error into the stance foot's lever: which foot was the base then mattered.)
+    from helpers import DC_WALK
+    from cosim.actuation.chain import chain_run
+    from cosim.filter import absolute_fmus
+    from cosim.filter import candidate as c
+    from cosim.model.verdict import MIN_MARGIN, windowed_margin
+
+    sc = _dc(DC_WALK)
+    ctx = c.context_for(absolute_fmus(sc.data), sc.source)
+    result = c.CandidateResult(xed_m=0.0, xsd_m=0.0)
+    p = c.pattern_stage(ctx.setup, result)
+    table = c.torque_stage(ctx.setup, p, result)
+    _, sized = c.sizing_stage(ctx, table, result)
+    f = sc["filter"]
+    sustained = {j: c._sustained(p, table, f["torque_time_step"], j) for j in JOINTS}
+    swap = (lambda name: name.replace("_r", "_X").replace("_l", "_r").replace("_X", "_l"))
+    runs = [chain_run(ctx.setup.body, ctx.specs, sized, p.time, p.columns, sustained, f["standalone_step"], c.WARMUP),
+            chain_run(ctx.setup.body, {j: ctx.specs[swap(j)] for j in JOINTS}, {j: sized.get(swap(j), {}) for j in JOINTS},
+                      p.time, {swap(k): v for k, v in p.columns.items()}, {swap(j): v for j, v in sustained.items()},
+                      f["standalone_step"], c.WARMUP)]
+    first, mirrored = runs
+    for j in JOINTS:
+        assert np.max(np.abs(first.joints[j] - mirrored.joints[swap(j)])) < 2e-3, j
+        assert np.max(np.abs(first.joints[j] - p.columns[j])) > 5e-3, j  # the joints do give
+    margins = []
+    for run in runs:
+        m = chain_motion(ctx.setup.body, p.time, run.joints, run.base, run.contact, "touching")
+        margins.append(windowed_margin(p.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], ctx.setup.run_up,
+                                       m["evaluated"], "the chain's ZMP")[0])
+    assert margins[0] > MIN_MARGIN and abs(margins[0] - margins[1]) < MIN_MARGIN / 2
