@@ -219,3 +219,28 @@ def test_the_chain_mirrored_walks_the_same_walk():
         margins.append(windowed_margin(p.time, m["zmp_x"], m["support_min_x"], m["support_max_x"], ctx.setup.run_up,
                                        m["evaluated"], "the chain's ZMP")[0])
     assert margins[0] > MIN_MARGIN and abs(margins[0] - margins[1]) < MIN_MARGIN / 2
+
+
+def test_cosim_run_on_the_chain_writes_the_best_walks_real_motion(tmp_path):
+    # the default fast path on flat feet is the chain (auto): the filter's outputs for its best walk
+    # carry the chain's real motion, each foot's contact code and lowest sole as one-joint runs do
+    import json
+    import subprocess
+    import sys
+
+    import pandas as pd
+    from helpers import DC_WALK
+
+    out = tmp_path / "run"
+    sets = [a for o in DC_WALK[:5] + ["filter.resolution=0.03"] for a in ("--set", o)]
+    r = subprocess.run([sys.executable, "-m", "cosim", "run", str(ROOT / "scenarios" / "paper_dc.yaml"), *sets,
+                        "--workers", "2", "--quiet", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "judged by the fast path's chain" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["real_trajectory"] == "chain" and summary["best"] is not None
+    real = pd.read_csv(out / "best" / "real.csv")
+    assert set(real.contact_r.unique()) | set(real.contact_l.unique()) <= {0.0, 1.0, 2.0, 3.0}
+    assert (real.contact_r == 3.0).mean() > 0.3 and (real.contact_l == 3.0).mean() > 0.3  # flat feet, on the floor
+    assert real.lowest_sole_y.min() == pytest.approx(summary["best"]["min_sole_height_m"], abs=1e-12)
+    assert real.lowest_sole_y.min() > -1e-3

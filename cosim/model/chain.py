@@ -188,8 +188,14 @@ def chain_motion(body: BodyModel, time: np.ndarray, joints: dict[str, np.ndarray
     from .motion import motion_columns
 
     rooted = rooted_pose(body, joints, "r", base[2])
-    return motion_columns(body, time, rooted.hip + base[:2], rooted.trunk, segment_orientations(rooted.trunk, joints),
-                          contact, polygon)
+    columns = motion_columns(body, time, rooted.hip + base[:2], rooted.trunk, segment_orientations(rooted.trunk, joints),
+                             contact, polygon)
+    # the trace's own account of the feet, as the fast path's real.csv gives it: each foot's
+    # contact code and the lowest heel or toe at each sample
+    for leg in LEGS:
+        columns[f"contact_{leg}"] = np.asarray(contact[leg], dtype=float)
+    columns["lowest_sole_y"] = np.min([end[1] for leg in LEGS for end in _sole_ends(body, columns, leg)], axis=0)
+    return columns
 
 
 def _sole_ends(body: BodyModel, motion: dict[str, np.ndarray], leg: str) -> tuple[np.ndarray, np.ndarray]:
@@ -217,4 +223,4 @@ def sole_slide(body: BodyModel, motion: dict[str, np.ndarray], contact: dict[str
 
 def lowest_sole(body: BodyModel, motion: dict[str, np.ndarray]) -> float:
     """The lowest height (m) any heel or toe of a motion's trace columns reaches."""
-    return float(min(np.min(end[1]) for leg in LEGS for end in _sole_ends(body, motion, leg)))
+    return float(np.min(motion["lowest_sole_y"]))
