@@ -104,12 +104,14 @@ def main(argv=None) -> None:
     lines = ["# The DC motors' rock back at lift-off, and the fast path's construction", "",
              provenance_line("python benchmarks/dc_rock_back.py", f"commit {git_commit()}"), "",
              "The DC motors (`scenarios/paper_dc.yaml`) on 6 cm flat steps from rest, 2 steps. Per candidate: the "
-             "full co-simulation's verdict and windowed margin (and its time); the fast path's verdict and margin; "
+             "full co-simulation's verdict and windowed margin (and its time); the fast path's verdict and margin, one "
+             "joint at a time (`filter.real_trajectory: standalone`); "
              "the fast path's construction run on the co-simulation's own joint angles (its windowed margin and "
              "time); the largest, over the joints, RMS difference from the co-simulation's joint angles of the "
              "fast path's and of the plan's; the co-simulation's sway about its worst moment: its trunk's pitch and "
              f"its ZMP (the contact forces' CoP) from peak to peak over the {SWAY:g} s centred there; the fast path's "
-             "chain (`filter.real_trajectory: chain`: [the judges](../judges.md#the-chain)), its status and margin. "
+             "chain (`filter.real_trajectory: chain`, the default on these flat feet: [the judges](../judges.md#the-chain)), "
+             "its status and margin. "
              "Margins in mm.", "",
              ]
     for title, cases in (("", CASES), ("## Where the one-joint fast path and the co-simulation disagreed", DISAGREED)):
