@@ -85,10 +85,12 @@ def test_resume_records_the_crash_and_never_runs_it_again(hostile, tmp_path):
 
 
 def test_the_isolated_sweep_equals_the_plain_pool(tmp_path):
-    # the watched workers compute what a plain process pool computes (same rows, same numbers)
+    # the watched workers compute what a plain process pool computes (same rows, same numbers); the
+    # executors do not depend on the judge: the one-joint fast path, the faster of the two
     a, b = tmp_path / "watched", tmp_path / "pool"
     for out, executor in ((a, "process"), (b, "pool")):
-        r = cosim("run", DC, *GRID, "--executor", executor, "--workers", "2", "--out", out)
+        r = cosim("run", DC, *GRID, "--set", "filter.real_trajectory=standalone", "--executor", executor,
+                  "--workers", "2", "--out", out)
         assert r.returncode in (0, 3), r.stderr
     pd.testing.assert_frame_equal(pd.read_csv(a / "surface.csv"), pd.read_csv(b / "surface.csv"))
 
