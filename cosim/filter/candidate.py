@@ -176,10 +176,11 @@ JUDGES = {"standalone": "fast path, one joint at a time", "chain": "fast path's 
 def resolve_real_trajectory(choice: str, feet: str, specs: dict[str, ActuatorSpec]) -> str:
     """``filter.real_trajectory``'s judge; ``auto`` is the fast path measured to agree with the
     co-simulation: the chain on flat feet where every joint runs its own joint-interface FMU (the
-    delay, the lag, the DC motors: there it agrees with the co-simulation where one joint at a
-    time does not on the DC motors, docs/judges.md, "The chain"), one joint at a time otherwise (rolling feet, which the chain
-    does not stand on; a joint with a standalone model, as the SMA joints' siblings, whose own
-    quasi-static equations are that joint's fast path and have not been measured on the chain)."""
+    delay, the lag, the DC motors: there it agrees where one joint at a time does not on the DC
+    motors, docs/judges.md, "The chain"), one joint at a time otherwise (rolling feet, which the
+    chain does not stand on; a joint with a standalone model, as the SMA joints' siblings, whose
+    own quasi-static equations are that joint's fast path and have not been measured on the
+    chain)."""
     if choice != "auto":
         return choice
     if feet == "flat" and all(spec.standalone is None for spec in specs.values()):

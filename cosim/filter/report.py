@@ -50,9 +50,10 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
     failed = sum(counts[s.value] for s in (Status.FMU_ERROR, Status.FMU_CRASH, Status.FMU_TIMEOUT, Status.ERROR))
     verdict = "ok" if best else ("failed" if failed and not sum(counts[s.value] for s in (Status.UNSTABLE_REAL,
                                                                                           Status.FALLEN)) else "too_fast")
-    judge = context_for(absolute_fmus(scenario.data), scenario.source).real_trajectory
+    data = absolute_fmus(scenario.data)
+    ctx = context_for(data, scenario.source)  # the judge the sweep's candidates had, and the best's setup
     summary = {"scenario": scenario.data, "provenance": provenance(scenario.data), "candidates": len(results),
-               "real_trajectory": judge, "counts": counts, "cpu_time_s": timing,
+               "real_trajectory": ctx.real_trajectory, "counts": counts, "cpu_time_s": timing,
                "verdict": verdict, "best": None}
     if best is None:
         if verdict == "failed":
@@ -70,10 +71,9 @@ def write_filter_outputs(scenario: Scenario, out: Path, results: list[CandidateR
                                   "too short for these actuators")
         files.write_json(out / "summary.json", summary)
         return summary
-    data = absolute_fmus(scenario.data)
     if best_detail is None:
         best_detail = evaluate_candidate(data, scenario.source, best.xed_m, best.xsd_m, keep_detail=True).detail
-    s = context_for(data, scenario.source).setup
+    s = ctx.setup
     sizing = best_detail.sizing
     if sizing:
         files.write_csv(out / "actuators.csv", pd.DataFrame([v.as_row() for v in sizing.values()]))

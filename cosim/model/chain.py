@@ -110,32 +110,42 @@ class ChainMatrices:
     points: np.ndarray      # (n, 8): the sole points themselves (POINTS)
 
 
-def _moves(k: int) -> tuple[np.ndarray, dict]:
-    """Every move of chain_matrices' differences as the columns of one (k, m) array of offsets:
-    none (the pose itself), each turning coordinate by ±FIRST_STEP (positions' derivatives) and by
-    ±SECOND_STEP (the energy's gradient and its Hessian's diagonal), and each pair by (±, ±)
-    SECOND_STEP (its other terms); and where each kind of move sits among the columns."""
+@dataclass(frozen=True)
+class _Moves:
+    """Every move of chain_matrices' differences as the columns of one (k, m) array of offsets,
+    and where each kind of move sits among the columns."""
+
+    offsets: np.ndarray        # (k, m): none (the pose itself), then the moves below
+    plus: np.ndarray           # each turning coordinate by +FIRST_STEP (positions' derivatives)
+    minus: np.ndarray          # ... by -FIRST_STEP
+    up: np.ndarray             # each turning coordinate by +SECOND_STEP (the energy's gradient, the Hessian's diagonal)
+    down: np.ndarray           # ... by -SECOND_STEP
+    pairs: tuple[tuple[int, ...], ...]  # (a, b, ++, +-, -+, --): each pair by (±, ±) SECOND_STEP (the Hessian's other terms)
+
+
+def _moves(k: int) -> _Moves:
     h, turning = SECOND_STEP, list(range(2, k))
     moves: list[dict[int, float]] = [{}]
-    where = {"first": [], "second": [], "pairs": []}
+    first, second, pairs = [], [], []
     for i in turning:
-        where["first"].append((len(moves), len(moves) + 1))
+        first.append((len(moves), len(moves) + 1))
         moves += [{i: FIRST_STEP}, {i: -FIRST_STEP}]
     for i in turning:
-        where["second"].append((len(moves), len(moves) + 1))
+        second.append((len(moves), len(moves) + 1))
         moves += [{i: h}, {i: -h}]
     for a in turning:
         for b in range(a + 1, k):
-            where["pairs"].append((a, b, *range(len(moves), len(moves) + 4)))
+            pairs.append((a, b, *range(len(moves), len(moves) + 4)))
             moves += [{a: sa * h, b: sb * h} for sa, sb in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
     offsets = np.zeros((k, len(moves)))
     for c, move in enumerate(moves):
         for i, d in move.items():
             offsets[i, c] = d
-    return offsets, where
+    return _Moves(offsets, np.array([p for p, _ in first]), np.array([m for _, m in first]),
+                  np.array([u for u, _ in second]), np.array([d for _, d in second]), tuple(pairs))
 
 
-_OFFSETS, _WHERE = _moves(len(COORDINATES))
+_MOVES = _moves(len(COORDINATES))  # made once: chain_matrices runs at every communication step
 
 
 def chain_matrices(body: BodyModel, z: np.ndarray) -> ChainMatrices:
@@ -145,9 +155,10 @@ def chain_matrices(body: BodyModel, z: np.ndarray) -> ChainMatrices:
     potential energy is linear in them.  Every shifted pose is taken in one vectorised call (the
     chain asks for one sample at each communication step: its cost is the call's, not the moves')."""
     n, k = z.shape[1], len(COORDINATES)
-    m = _OFFSETS.shape[1]
+    mv = _MOVES
+    m = mv.offsets.shape[1]
     # column c * n + j: move c of sample j
-    pose = chain_pose(body, (z[:, None, :] + _OFFSETS[:, :, None]).reshape(k, m * n))
+    pose = chain_pose(body, (z[:, None, :] + mv.offsets[:, :, None]).reshape(k, m * n))
     segments = [body.segments[s] for s in SEGMENT_NAMES]
     masses = np.array([s.mass for s in segments])
     inertias = np.array([s.inertia for s in segments])
@@ -155,26 +166,23 @@ def chain_matrices(body: BodyModel, z: np.ndarray) -> ChainMatrices:
     positions = np.stack([pose.positions[s] for s in SEGMENT_NAMES]).reshape(len(segments), 2, m, n)
     angles = np.stack([pose.orientations[s] for s in SEGMENT_NAMES]).reshape(len(segments), m, n)
     points = pose.points.reshape(8, m, n)
-    plus, minus = (np.array([w[0] for w in _WHERE["first"]]), np.array([w[1] for w in _WHERE["first"]]))
     h = SECOND_STEP
     # (n, ..., 9): the derivatives in every coordinate; the base's x and y move every point by themselves
     com = np.zeros((n, len(segments), 2, k))
     com[:, :, 0, 0] = com[:, :, 1, 1] = 1.0
-    com[..., 2:] = np.moveaxis((positions[:, :, plus] - positions[:, :, minus]) / (2 * FIRST_STEP), 3, 0)
+    com[..., 2:] = np.moveaxis((positions[:, :, mv.plus] - positions[:, :, mv.minus]) / (2 * FIRST_STEP), 3, 0)
     turn = np.zeros((n, len(segments), k))
-    turn[..., 2:] = np.moveaxis((angles[:, plus] - angles[:, minus]) / (2 * FIRST_STEP), 2, 0)
+    turn[..., 2:] = np.moveaxis((angles[:, mv.plus] - angles[:, mv.minus]) / (2 * FIRST_STEP), 2, 0)
     jacobian = np.zeros((n, 8, k))
     jacobian[:, 0::2, 0] = jacobian[:, 1::2, 1] = 1.0
-    jacobian[..., 2:] = np.moveaxis((points[:, plus] - points[:, minus]) / (2 * FIRST_STEP), 2, 0)
-    up, down_ = (np.array([w[0] for w in _WHERE["second"]]), np.array([w[1] for w in _WHERE["second"]]))
+    jacobian[..., 2:] = np.moveaxis((points[:, mv.plus] - points[:, mv.minus]) / (2 * FIRST_STEP), 2, 0)
     gravity = np.zeros((n, k))
     gravity[:, 1] = GRAVITY * masses.sum()
-    gravity[:, 2:] = ((energy[up] - energy[down_]) / (2 * h)).T
+    gravity[:, 2:] = ((energy[mv.up] - energy[mv.down]) / (2 * h)).T
     mass = (np.einsum("s,nski,nskj->nij", masses, com, com) + np.einsum("s,nsi,nsj->nij", inertias, turn, turn))
     stiffness = np.zeros((n, k, k))
-    diagonal = ((energy[up] - 2 * energy[0] + energy[down_]) / h**2).T
-    stiffness[:, range(2, k), range(2, k)] = diagonal
-    for a, b, pp, pm, mp, mm in _WHERE["pairs"]:
+    stiffness[:, range(2, k), range(2, k)] = ((energy[mv.up] - 2 * energy[0] + energy[mv.down]) / h**2).T
+    for a, b, pp, pm, mp, mm in mv.pairs:
         stiffness[:, a, b] = stiffness[:, b, a] = (energy[pp] - energy[pm] - energy[mp] + energy[mm]) / (4 * h * h)
     return ChainMatrices(mass, stiffness, gravity, jacobian, points[:, 0].T)
 
